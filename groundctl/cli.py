@@ -1,0 +1,183 @@
+"""The ``groundctl`` command line: ``check`` and ``plan`` here, ``fly`` from groundctl.cli_fly if present."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import click
+
+from planner.errors import MissionError
+from planner.mission import load_mission
+from planner.mission_model import DroneSpec, Mission
+from planner.route import Infeasible, RouteQuery, RouteResult
+
+EXIT_OK = 0
+EXIT_INFEASIBLE = 1
+"""``plan``: some drone has no route (the others are still planned and written)."""
+EXIT_BAD_INPUT = 2
+
+
+@dataclass(frozen=True)
+class DronePlan:
+    """One drone's planning outcome with the time it took."""
+
+    drone: DroneSpec
+    result: RouteResult
+    planning_ms: float
+
+
+def plan_independent(mission: Mission, on_plan: Callable[[DronePlan], None] | None = None) -> list[DronePlan]:
+    """Plan every drone on its own (no reservations: collision avoidance is the fleet planner's job).
+
+    Args:
+        mission: the loaded mission; routes are planned in ``mission.world`` with its run options.
+        on_plan: called with each drone's plan as soon as it is made (progress for long fleets).
+
+    Returns:
+        One DronePlan per drone, in fleet order.
+    """
+    from planner.astar import plan_route  # the search is the slow import; `check` does not need it
+
+    plans = []
+    for drone in mission.drones:
+        query = RouteQuery(
+            drone.start,
+            drone.goal,
+            drone.start_step,
+            horizon=mission.options.horizon,
+            objective=mission.options.objective,
+        )
+        began = time.perf_counter()
+        result = plan_route(mission.world, query)
+        plans.append(DronePlan(drone, result, (time.perf_counter() - began) * 1000.0))
+        if on_plan is not None:
+            on_plan(plans[-1])
+    return plans
+
+
+def _reason(infeasible: Infeasible | None) -> str:
+    if infeasible is None:
+        return "no route"
+    return f"{infeasible.reason}: {infeasible.detail}" if infeasible.detail else infeasible.reason
+
+
+def format_header(ids: Sequence[str]) -> tuple[str, int]:
+    """The table header for these drone ids, and the id column width."""
+    width = max([len("drone"), *(len(i) for i in ids)])
+    return f"{'drone':<{width}}  {'steps':>5}  {'fuel':>6}  {'refuels':>7}  {'plan ms':>8}  status", width
+
+
+def format_row(plan: DronePlan, width: int) -> str:
+    """One drone's table row: steps, fuel burned, refuels, planning ms, status (and why when infeasible)."""
+    route = plan.result.route
+    if route is None:
+        return (f"{plan.drone.id:<{width}}  {'-':>5}  {'-':>6}  {'-':>7}  {plan.planning_ms:>8.1f}  "
+                f"infeasible ({_reason(plan.result.infeasible)})")
+    return (f"{plan.drone.id:<{width}}  {route.length:>5}  {route.fuel_burned:>6.1f}  "
+            f"{route.refuels:>7}  {plan.planning_ms:>8.1f}  planned")
+
+
+def format_totals(plans: Sequence[DronePlan]) -> list[str]:
+    """Totals: drones planned/infeasible, total/average planning ms, average steps and fuel, refuels."""
+    routes = [p.result.route for p in plans if p.result.route is not None]
+    total_ms = sum(p.planning_ms for p in plans)
+    lines = [f"drones: {len(plans)}, planned: {len(routes)}, infeasible: {len(plans) - len(routes)}",
+             f"planning ms: total {total_ms:.1f}, average {total_ms / max(len(plans), 1):.1f}"]
+    if routes:
+        lines.append(f"average steps: {sum(r.length for r in routes) / len(routes):.2f}, "
+                     f"average fuel: {sum(r.fuel_burned for r in routes) / len(routes):.2f}, "
+                     f"refuels: {sum(r.refuels for r in routes)}")
+    return lines
+
+
+def format_table(plans: Sequence[DronePlan]) -> list[str]:
+    """The per-drone table and the totals, as lines."""
+    header, width = format_header([p.drone.id for p in plans])
+    return [header, *(format_row(p, width) for p in plans), "", *format_totals(plans)]
+
+
+def _load(path: str) -> Mission:
+    """Load a mission or exit 2 with the loader's one-line message on stderr."""
+    try:
+        return load_mission(path)
+    except MissionError as err:
+        click.echo(str(err), err=True)
+        sys.exit(EXIT_BAD_INPUT)
+
+
+@click.group(name="groundctl", context_settings={"help_option_names": ["-h", "--help"]})
+def groundctl() -> None:
+    """Plan, check and fly drone-fleet missions."""
+
+
+@groundctl.command()
+@click.argument("mission", type=click.Path(dir_okay=False))
+def check(mission: str) -> None:
+    """Check MISSION: print a summary (exit 0) or the first error as file:line:column: field: msg (exit 2)."""
+    loaded = _load(mission)
+    world = loaded.world
+    nx, ny, nz = world.size
+    closures = len(world.closures)
+    epochs = len(world.wind.epochs)
+    events = len(loaded.events)
+    click.echo(
+        f"{mission}: ok: mission {loaded.name!r}, grid {nx}x{ny}x{nz}, "
+        f"{int(world.blocked.sum())} obstacle cells ({world.blocked.mean():.1%}), "
+        f"{len(world.stations)} stations, {len(world.safe_zones)} safe zones, {closures} storms, "
+        f"wind {'calm' if world.wind.is_calm() else f'{epochs} epochs'}, "
+        f"fuel {world.fuel.capacity:g}/{world.fuel.refuel:g}, {len(loaded.drones)} drones, "
+        f"{events} events"
+    )
+
+
+@groundctl.command()
+@click.argument("mission", type=click.Path(dir_okay=False))
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Write the plan document (groundctl-plan/1) to this file.",
+)
+def plan(mission: str, json_path: str | None) -> None:
+    """Plan every drone of MISSION on its own and print the table.
+
+    Exit 0 when every drone has a route, 1 when some are infeasible, 2 on bad input.
+    """
+    loaded = _load(mission)
+    header, width = format_header([d.id for d in loaded.drones])
+    click.echo(header)
+    plans = plan_independent(loaded, lambda p: click.echo(format_row(p, width)))
+    click.echo("")
+    for line in format_totals(plans):
+        click.echo(line)
+    if json_path is not None:
+        from planner.plan_doc import plan_document, write_plan_document
+
+        doc = plan_document(loaded, [p.drone for p in plans], [p.result for p in plans])
+        try:
+            write_plan_document(json_path, doc)
+        except OSError as exc:
+            click.echo(f"{json_path}: cannot write the plan document: {exc.strerror or exc}", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        click.echo(f"plan written to {json_path}")
+    sys.exit(EXIT_OK if all(p.result.ok for p in plans) else EXIT_INFEASIBLE)
+
+
+# `fly` lives in its own module (another engineer's); a missing module is fine, a broken one must show.
+if importlib.util.find_spec("groundctl.cli_fly") is not None:
+    groundctl.add_command(importlib.import_module("groundctl.cli_fly").fly)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Console-script entry point (``groundctl = "groundctl.cli:main"``)."""
+    groundctl.main(args=list(argv) if argv is not None else None, prog_name="groundctl")
+
+
+if __name__ == "__main__":
+    main()

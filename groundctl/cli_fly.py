@@ -1,0 +1,75 @@
+"""``groundctl fly MISSION [--headless] [--rate R] [--out DIR] [--lead K] [--loss P] [--timeout-s T]``."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import click
+
+from planner.errors import MissionError
+
+EXIT_BAD_INPUT = 2
+DEFAULT_TIMEOUT_S = 1800.0
+"""A stuck flight ends after this much wall time (exit 1), never a hang."""
+KILL_SPEC = re.compile(r"^[A-Za-z0-9_.-]+@\d+$")
+
+
+def _fail(message: str) -> None:
+    click.echo(f"groundctl fly: {message}", err=True)
+    sys.exit(EXIT_BAD_INPUT)
+
+
+@click.command("fly")
+@click.argument("mission_path", metavar="MISSION", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--headless", is_flag=True, help="No UI: one line per event and a progress line.")
+@click.option("--rate", type=float, default=None, help="Emulator steps per second (default: the mission's run.rate).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Where flight.tlog, events.jsonl and report.json go (default: flight-out/<mission name>).")
+@click.option("--lead", "lead_steps", type=int, default=None,
+              help="Replans keep this many steps ahead unchanged (default: the mission's run.lead_steps).")
+@click.option("--loss", type=float, default=0.0, help="Emulator packet loss per direction, 0 <= P < 1.")
+@click.option("--timeout-s", type=float, default=DEFAULT_TIMEOUT_S, show_default=True,
+              help="Wall-clock limit of the whole flight (exit 1 when reached).")
+@click.option("--kill", multiple=True, metavar="ID@STEP",
+              help="Emulator only: drone ID stops answering from mission step STEP (fault injection).")
+def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | None, lead_steps: int | None,
+        loss: float, timeout_s: float, kill: tuple[str, ...]) -> None:
+    """Plan, upload and fly MISSION; exit 0 only if every drone arrived or parked and the referee saw no
+    collision, crash or fuel-out."""
+    from planner.mission import load_mission
+
+    if not mission_path.is_file():
+        _fail(f"{mission_path}: no such mission file")
+    try:
+        mission = load_mission(mission_path)
+    except MissionError as exc:
+        click.echo(str(exc), err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    if rate is not None and not rate > 0:
+        _fail(f"--rate must be > 0, not {rate}")
+    if not 0.0 <= loss < 1.0:
+        _fail(f"--loss must be in [0, 1), not {loss}")
+    if lead_steps is not None and lead_steps < 0:
+        _fail(f"--lead must be >= 0, not {lead_steps}")
+    if not timeout_s > 0:
+        _fail(f"--timeout-s must be > 0, not {timeout_s}")
+    ids = {d.id for d in mission.drones}
+    for spec in kill:
+        if not KILL_SPEC.match(spec) or spec.split("@")[0] not in ids:
+            _fail(f"--kill {spec!r}: expected ID@STEP with a drone id of the mission")
+    if kill and any(d.endpoint is not None for d in mission.drones):
+        _fail("--kill works only with the bundled emulator (the mission names endpoints)")
+    out = out_dir if out_dir is not None else Path("flight-out") / mission.name
+    emulator_args = tuple(arg for spec in kill for arg in ("--kill", spec))
+    if headless:
+        from groundctl.headless import run_headless
+
+        sys.exit(run_headless(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss,
+                              timeout_s=timeout_s, emulator_args=emulator_args))
+    try:
+        from groundctl.tui.app import run_app
+    except ImportError:
+        _fail("the Textual UI (groundctl.tui) is not available in this build; use --headless")
+    sys.exit(run_app(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss))

@@ -1,0 +1,138 @@
+"""Mission time: the mission step from the vehicles' time_boot_ms (emulator) or from the ground clock (real)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+
+class MissionClockError(RuntimeError):
+    """The mission clock was asked for a step before it knew the time."""
+
+
+class MissionClock(Protocol):
+    """What the controller needs from mission time; all steps are mission steps (0 = launch, T0)."""
+
+    def observe(self, time_boot_ms: int) -> None:
+        """Feed the time stamp of a telemetry message (ignored by clocks that do not use it)."""
+
+    def known(self) -> bool:
+        """True once the clock can tell the time."""
+
+    def time_s(self) -> float:
+        """Mission time in seconds (negative before launch)."""
+
+    def step(self) -> int:
+        """The mission step in progress now."""
+
+    def step_of(self, time_boot_ms: int | None) -> int:
+        """The mission step a stamped message describes (its stamp, or now when it carries none)."""
+
+
+class TelemetryClock:
+    """Mission time read from the emulator's time_boot_ms (sim time = emulator step * step_s).
+
+    The newest stamp seen on any link is the anchor; between stamps the time is extrapolated at the
+    emulator's rate so that the loop can tell a step has begun even when a packet is lost. The clock never
+    runs backwards: a late, older stamp (another link, latency) does not move it.
+    """
+
+    def __init__(self, step_s: float, rate: float, clock: Callable[[], float] = time.monotonic) -> None:
+        if step_s <= 0 or rate <= 0:
+            raise ValueError("step_s and rate must be positive")
+        self.step_s = step_s
+        self.rate = rate
+        """Emulator steps per wall-clock second."""
+        self._clock = clock
+        self._anchor_sim_s: float | None = None
+        self._anchor_wall_s = 0.0
+        self._last_sim_s = -math.inf
+        self.t0_step: int | None = None
+        """The emulator step that is mission step 0 (SIM_T0); None until launch is decided."""
+
+    def observe(self, time_boot_ms: int) -> None:
+        sim_s = time_boot_ms / 1000.0
+        if self._anchor_sim_s is None or sim_s > self._extrapolate():
+            self._anchor_sim_s = sim_s
+            self._anchor_wall_s = self._clock()
+
+    def known(self) -> bool:
+        return self._anchor_sim_s is not None
+
+    def _extrapolate(self) -> float:
+        if self._anchor_sim_s is None:
+            raise MissionClockError("no telemetry time stamp seen yet")
+        return self._anchor_sim_s + (self._clock() - self._anchor_wall_s) * self.rate * self.step_s
+
+    def sim_time_s(self) -> float:
+        """The emulator's sim time now (seconds since it started)."""
+        now = max(self._extrapolate(), self._last_sim_s)
+        self._last_sim_s = now
+        return now
+
+    def emulator_step(self) -> int:
+        """The emulator step in progress now."""
+        return math.floor(self.sim_time_s() / self.step_s + 1e-9)
+
+    def set_t0(self, t0_step: int) -> None:
+        self.t0_step = t0_step
+
+    def time_s(self) -> float:
+        return self.sim_time_s() - self._t0() * self.step_s
+
+    def step(self) -> int:
+        return self.emulator_step() - self._t0()
+
+    def step_of(self, time_boot_ms: int | None) -> int:
+        if time_boot_ms is None:
+            return self.step()
+        return math.floor(time_boot_ms / 1000.0 / self.step_s + 1e-9) - self._t0()
+
+    def _t0(self) -> int:
+        if self.t0_step is None:
+            raise MissionClockError("launch step T0 not set")
+        return self.t0_step
+
+
+class WallClock:
+    """Mission time from the ground station's own clock, for real endpoints (their boot times differ).
+
+    Mission step 0 begins at wall time ``t0_wall_s``; a step lasts ``step_s`` wall seconds. Message stamps
+    are ignored: a message describes the step in which it was received.
+    """
+
+    def __init__(self, step_s: float, clock: Callable[[], float] = time.monotonic) -> None:
+        if step_s <= 0:
+            raise ValueError("step_s must be positive")
+        self.step_s = step_s
+        self._clock = clock
+        self.t0_wall_s: float | None = None
+
+    def start_at(self, t0_wall_s: float) -> None:
+        """Declare the wall time at which mission step 0 begins."""
+        self.t0_wall_s = t0_wall_s
+
+    def observe(self, time_boot_ms: int) -> None:
+        return None
+
+    def known(self) -> bool:
+        return self.t0_wall_s is not None
+
+    def time_s(self) -> float:
+        if self.t0_wall_s is None:
+            raise MissionClockError("launch time not set")
+        return self._clock() - self.t0_wall_s
+
+    def step(self) -> int:
+        return math.floor(self.time_s() / self.step_s + 1e-9)
+
+    def step_of(self, time_boot_ms: int | None) -> int:
+        return self.step()
+
+    def wall_time_of_step(self, step: int) -> float:
+        """Wall time at which mission step ``step`` begins."""
+        if self.t0_wall_s is None:
+            raise MissionClockError("launch time not set")
+        return self.t0_wall_s + step * self.step_s

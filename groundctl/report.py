@@ -1,0 +1,190 @@
+"""The flight report: the paper's Table 1 metrics from what was flown, the referee's counts, the exit code."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from groundctl.tracking import DroneTrack
+from planner.route import Route
+from planner.types import Cell
+
+SAFE_END_STATES = ("arrived", "parked")
+"""A drone in one of these states at the end counts as a success for the exit code."""
+
+REFEREE_FAILURE_KEYS = ("collisions", "vertex_collisions", "swap_collisions", "traffic_collisions", "crashes",
+                        "obstacle_crashes", "fuel_outs")
+"""Referee counts (docs/emulator.md) that must all be zero for exit 0; near-misses and traffic conflicts
+(within the one-cell buffer) are reported but do not fail the flight."""
+
+
+@dataclass
+class DroneOutcome:
+    """How one drone's flight ended, and its figures as flown."""
+
+    id: str
+    status: str
+    """arrived, parked, lost, failed, flying (the flight ended first), landed (somewhere else)."""
+    goal: Cell
+    start_step: int
+    end_step: int | None
+    """The step it landed (arrived or parked); None if it never did."""
+    path_length_steps: int
+    fuel_burned: float
+    refuels: int
+    replans: int
+    optimal_length_steps: int | None = None
+    """Its independent optimum (alone in the initial world), for the optimality ratio."""
+    optimal_cost: float | None = None
+    flown_cost: float = 0.0
+    """Cost by the mission's objective: fuel burned, or steps."""
+    planning_ms: float = 0.0
+
+
+@dataclass
+class FlightReport:
+    """Everything report.json holds; ``exit_code`` applies the rule of `groundctl fly`."""
+
+    mission: str
+    objective: str
+    wall_time_s: float
+    final_step: int
+    drones: list[DroneOutcome]
+    initial_planning_ms: float
+    replan_latency_ms: list[float] = field(default_factory=list)
+    """Wall time of each replan job, from submission to the new plan (before uploads)."""
+    replans_by_reason: dict[str, int] = field(default_factory=dict)
+    events: dict[str, int] = field(default_factory=dict)
+    referee: dict[str, object] | None = None
+    """The emulator's summary counts (None for real endpoints)."""
+    timed_out: bool = False
+    message: str = ""
+    timing: dict[str, float] = field(default_factory=dict)
+    """Loop figures: lag behind the emulator per step (p50/p95 ms), stale-plan steps, CPU seconds."""
+
+    def metrics(self) -> dict[str, float]:
+        """The paper's Table 1, from what was flown (averages over drones that have figures)."""
+        drones = self.drones
+        n = max(len(drones), 1)
+        optimal = [d for d in drones if d.optimal_cost is not None and d.optimal_length_steps is not None]
+        total_optimal_cost = sum(d.optimal_cost or 0.0 for d in optimal)
+        total_flown_cost = sum(d.flown_cost for d in optimal)
+        replan_ms = sum(self.replan_latency_ms)
+        return {
+            "total_simulation_time_s": round(self.wall_time_s, 3),
+            "total_path_planning_time_s": round((self.initial_planning_ms + replan_ms) / 1000.0, 4),
+            "average_path_planning_time_s": round(self.initial_planning_ms / 1000.0 / n, 5),
+            "average_path_length_steps": round(sum(d.path_length_steps for d in drones) / n, 3),
+            "average_optimal_length_steps": round(
+                sum(d.optimal_length_steps or 0 for d in optimal) / max(len(optimal), 1), 3),
+            "optimality_ratio": round(total_flown_cost / total_optimal_cost, 4) if total_optimal_cost > 0 else 1.0,
+            "average_fuel_consumed": round(sum(d.fuel_burned for d in drones) / n, 3),
+            "total_refuels": float(sum(d.refuels for d in drones)),
+            "replans": float(len(self.replan_latency_ms)),
+        }
+
+    def referee_problems(self) -> dict[str, int]:
+        """Non-zero referee counts that fail the flight."""
+        if self.referee is None:
+            return {}
+        return {k: int(v) for k, v in self.referee.items()  # type: ignore[call-overload]
+                if k in REFEREE_FAILURE_KEYS and isinstance(v, (int, float)) and v}
+
+    def exit_code(self) -> int:
+        """0 only if every drone arrived or parked safely and the referee (if any) saw nothing wrong."""
+        if self.timed_out:
+            return 1
+        if any(d.status not in SAFE_END_STATES for d in self.drones):
+            return 1
+        return 1 if self.referee_problems() else 0
+
+    def to_json(self) -> dict[str, object]:
+        body = asdict(self)
+        body["table1"] = self.metrics()
+        body["exit_code"] = self.exit_code()
+        latency = self.replan_latency_ms
+        body["replan_latency_p50_ms"] = round(statistics.median(latency), 3) if latency else None
+        body["replan_latency_p95_ms"] = round(percentile(latency, 95), 3) if latency else None
+        return body
+
+
+def percentile(values: list[float], pct: float) -> float:
+    """Nearest-rank percentile (0 for no values)."""
+    if not values:
+        return 0.0
+    ordered = sorted(values)
+    rank = max(0, min(len(ordered) - 1, math.ceil(pct / 100.0 * len(ordered)) - 1))
+    return ordered[rank]
+
+
+def referee_counts(summary: dict[str, object]) -> dict[str, object]:
+    """The counts of an emulator summary JSON (``counts`` if it nests them, else its top-level numbers)."""
+    counts = summary.get("counts")
+    if isinstance(counts, dict):
+        return dict(counts)
+    return {k: v for k, v in summary.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
+def flown_fuel(route: Route | None, track: DroneTrack, stations: frozenset[Cell], refuel: float) -> float:
+    """Fuel burned as flown: the route's burn where the vehicle was seen on it, else the observed fuel drop.
+
+    Telemetry may miss steps (loss), so where the vehicle was seen where the route says (or not seen at all)
+    the route's burn is taken; where it was seen elsewhere the burn is recovered from the fuel readings
+    (adding back a station's refuel, which the reading already contains).
+    """
+    if route is None:
+        return 0.0
+    total = 0.0
+    for prev, cur in zip(route.steps, route.steps[1:], strict=False):
+        seen = track.cells.get(cur.step)
+        if seen is None or tuple(seen) == tuple(cur.cell):
+            total += cur.burn
+            continue
+        before, after = track.fuel.get(prev.step), track.fuel.get(cur.step)
+        if before is None or after is None:
+            total += cur.burn
+            continue
+        drop = before - after + (refuel if seen in stations else 0.0)
+        total += max(0.0, drop)
+    return round(total, 6)
+
+
+def format_table1(report: FlightReport) -> str:
+    """The end-of-flight text: Table 1, replans, the referee's counts, the verdict."""
+    m = report.metrics()
+    lines = ["Table 1 (as flown)",
+             f"  Total simulation time        {m['total_simulation_time_s']:.2f} s",
+             f"  Total path planning time     {m['total_path_planning_time_s']:.3f} s",
+             f"  Average path planning time   {m['average_path_planning_time_s']:.4f} s",
+             f"  Average path length          {m['average_path_length_steps']:.2f} steps",
+             f"  Average optimal length       {m['average_optimal_length_steps']:.2f} steps",
+             f"  Optimality ratio             {m['optimality_ratio']:.3f} ({report.objective})",
+             f"  Average fuel consumed        {m['average_fuel_consumed']:.2f} units",
+             f"  Total refuels                {int(m['total_refuels'])}"]
+    reasons = ", ".join(f"{k} {v}" for k, v in sorted(report.replans_by_reason.items())) or "none"
+    lines.append(f"Replans: {len(report.replan_latency_ms)} ({reasons})")
+    statuses: dict[str, int] = {}
+    for drone in report.drones:
+        statuses[drone.status] = statuses.get(drone.status, 0) + 1
+    lines.append("Drones: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
+    if report.referee is not None:
+        shown = ", ".join(f"{k} {v}" for k, v in sorted(report.referee.items()) if isinstance(v, (int, float)))
+        lines.append(f"Referee: {shown}")
+    if report.message:
+        lines.append(report.message)
+    lines.append("Result: " + ("OK" if report.exit_code() == 0 else "FAILED"))
+    return "\n".join(lines)
+
+
+def write_report(path: Path, report: FlightReport) -> None:
+    """Write report.json atomically (temp file + rename: a reader never sees half a report)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".json", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as handle:
+        json.dump(report.to_json(), handle, indent=2, default=str)
+    os.replace(tmp, path)

@@ -1,0 +1,235 @@
+"""Tracking: telemetry to observed cell, fuel and step per drone; comparison with the plan; where it goes next.
+
+Pure: no sockets, no clock. The controller feeds decoded telemetry values in and acts on what comes out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from planner.cost import clip, fuel_after, outcome
+from planner.grid import Frame, World
+from planner.route import Route, RouteStep
+from planner.types import MOVES, WAIT, Action, Cell, Move
+
+SNAP_TOLERANCE_FRACTION = 0.35
+"""A position snaps to the cell containing it when it lies within this fraction of the (horizontal) cell
+size of the cell centre. The emulator reports cell centres exactly; a real vehicle between two cells (in
+transit, or hovering off-centre in wind) is not judged at all rather than judged wrongly."""
+
+FUEL_TOLERANCE = 0.25
+"""Observed fuel may differ from the plan by this much before it counts as a deviation (DESIGN decision)."""
+
+MAH_PER_FUEL_UNIT = 100.0
+"""BATTERY_STATUS scale of the emulator (docs/emulator.md): 1 fuel unit = 100 mAh consumed."""
+
+
+@dataclass(frozen=True)
+class Snap:
+    """A position snapped to the grid: ``cell`` is None when it lies too far from every cell centre."""
+
+    cell: Cell | None
+    offset_m: float
+    """Distance from the centre of the containing cell."""
+
+
+def snap_position(frame: Frame, lat_deg: float, lon_deg: float, alt_m: float,
+                  tolerance_m: float | None = None) -> Snap:
+    """Snap a geographic position (altitude AMSL) to its cell, within a tolerance of the cell centre.
+
+    Args:
+        frame: the mission's frame.
+        lat_deg: latitude.
+        lon_deg: longitude.
+        alt_m: altitude above mean sea level (GLOBAL_POSITION_INT.alt / 1000).
+        tolerance_m: largest accepted distance from the cell centre; default
+            ``SNAP_TOLERANCE_FRACTION`` of the horizontal cell size.
+
+    Returns:
+        The snap; its cell may lie outside the grid (the caller decides what that means).
+    """
+    if tolerance_m is None:
+        tolerance_m = SNAP_TOLERANCE_FRACTION * frame.cell_m
+    local = frame.geo_to_local_m(lat_deg, lon_deg, alt_m)
+    cell = frame.local_m_to_cell(*local)
+    offset = frame.offset_from_centre_m(cell, *local)
+    return Snap(cell if offset <= tolerance_m else None, offset)
+
+
+def fuel_from_battery(capacity: float, current_consumed_mah: int | None,
+                      battery_remaining_pct: int | None = None) -> float | None:
+    """Fuel units on board from BATTERY_STATUS.
+
+    The emulator reports ``current_consumed`` with 1 fuel unit = 100 mAh (going down again on refuelling);
+    a vehicle that does not report it (-1) falls back to ``battery_remaining`` percent of the capacity.
+    """
+    if current_consumed_mah is not None and current_consumed_mah >= 0:
+        return max(0.0, round(capacity - current_consumed_mah / MAH_PER_FUEL_UNIT, 6))
+    if battery_remaining_pct is not None and 0 <= battery_remaining_pct <= 100:
+        return capacity * battery_remaining_pct / 100.0
+    return None
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """A drone is not where (or not with the fuel) its plan says at ``step``."""
+
+    drone: str
+    step: int
+    kind: str
+    """``position`` or ``fuel``."""
+    observed_cell: Cell
+    planned_cell: Cell
+    observed_fuel: float | None
+    planned_fuel: float
+
+    def describe(self) -> str:
+        if self.kind == "position":
+            return (f"at {tuple(self.observed_cell)} instead of {tuple(self.planned_cell)} "
+                    f"at step {self.step}")
+        return (f"fuel {self.observed_fuel:.2f} instead of {self.planned_fuel:.2f} at step {self.step}")
+
+
+def route_step_at(route: Route, step: int) -> RouteStep | None:
+    """The route's entry at ``step``; None outside it."""
+    index = step - route.start.step
+    if 0 <= index < len(route.steps):
+        return route.steps[index]
+    return None
+
+
+def compare(drone: str, route: Route, step: int, cell: Cell | None, fuel: float | None,
+            fuel_tolerance: float = FUEL_TOLERANCE) -> Deviation | None:
+    """Compare an observation at mission ``step`` with the route the vehicle is flying.
+
+    A position differing from the planned cell is a deviation. Fuel is compared with the plan at ``step``
+    and at ``step - 1`` (BATTERY_STATUS carries no time stamp, so it may describe the previous step): only
+    a difference larger than the tolerance from both counts.
+
+    Returns:
+        The deviation, or None when the observation agrees (or there is nothing to compare: before the
+        route's start, after its end, or a position not snapped).
+    """
+    planned = route_step_at(route, step)
+    if planned is None or cell is None:
+        return None
+    if tuple(cell) != tuple(planned.cell):
+        return Deviation(drone, step, "position", Cell(*cell), planned.cell, fuel, planned.fuel)
+    if fuel is None:
+        return None
+    previous = route_step_at(route, step - 1)
+    candidates = [planned.fuel] + ([previous.fuel] if previous is not None else [])
+    if all(abs(fuel - value) > fuel_tolerance for value in candidates):
+        return Deviation(drone, step, "fuel", Cell(*cell), planned.cell, fuel, planned.fuel)
+    return None
+
+
+@dataclass
+class DroneTrack:
+    """What has been observed of one drone, step by step (the record the report is computed from)."""
+
+    id: str
+    cells: dict[int, Cell] = field(default_factory=dict)
+    fuel: dict[int, float] = field(default_factory=dict)
+    last_step: int | None = None
+    last_cell: Cell | None = None
+    last_fuel: float | None = None
+    refuels: int = 0
+
+    def record(self, step: int, cell: Cell | None, fuel: float | None) -> bool:
+        """Record an observation; returns True when the fuel went up (a refuel) since the previous one."""
+        refuelled = False
+        if cell is not None:
+            self.cells[step] = cell
+            self.last_cell = cell
+        if fuel is not None:
+            if self.last_fuel is not None and fuel > self.last_fuel + 1e-6:
+                refuelled = True
+                self.refuels += 1
+            self.fuel[step] = fuel
+            self.last_fuel = fuel
+        if self.last_step is None or step > self.last_step:
+            self.last_step = step
+        return refuelled
+
+
+def _chebyshev(a: Cell, b: Cell) -> int:
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2]))
+
+
+def _euclid2(a: Cell, b: Cell) -> int:
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2
+
+
+def autopilot_action(world: World, cell: Cell, step: int, target: Cell, hold: bool) -> Action | None:
+    """The action the vehicle's autopilot takes at ``step`` towards waypoint ``target`` (DESIGN section 5).
+
+    The model of the emulator's autopilot (docs/emulator.md): it compensates for the wind it measures and
+    ranks every move by where the wind puts it: exact landing first, then the Chebyshev and Euclidean
+    distance of the landing to the target, then the burn, then the fixed move order. Only the best distance
+    class is considered (it flies the straight line and stops at an obstacle, it does not detour). A hold
+    item on the current cell of a pad is a wait. None: it holds in place (blocked).
+    """
+    if tuple(target) == tuple(cell):
+        return WAIT if hold and world.is_pad(cell) else None
+    ranked: list[tuple[int, float, int, Move]] = []
+    for order, move in enumerate(MOVES):
+        intended = Cell(cell[0] + move[0], cell[1] + move[1], cell[2] + move[2])
+        if not world.in_bounds(intended):
+            continue
+        wind = world.wind_at(intended, step)
+        landing = Cell(clip(intended[0] + wind[0], world.size[0]), clip(intended[1] + wind[1], world.size[1]),
+                       clip(intended[2] + wind[2], world.size[2]))
+        ranked.append((_chebyshev(landing, target), _euclid2(landing, target), order, move))
+    if not ranked:
+        return None
+    ranked.sort()
+    best_class = ranked[0][:2]
+    legal: list[tuple[float, int, Move]] = []
+    for cheb, eucl, order, move in ranked:
+        if (cheb, eucl) != best_class:
+            break
+        result = outcome(world, cell, move, step)
+        if not isinstance(result, str):
+            legal.append((result.burn, order, move))
+    return min(legal)[2] if legal else None
+
+
+def predict_flight(world: World, start: RouteStep, waypoints: list[tuple[Cell, bool]], until_step: int
+                   ) -> tuple[list[RouteStep], int]:
+    """Where a vehicle flying its uploaded waypoints goes from ``start`` until ``until_step``.
+
+    Args:
+        world: the world as the ground station believes it.
+        start: the observed state (its action fields are ignored).
+        waypoints: the remaining waypoints in order, the current one first, each with its hold flag.
+        until_step: the last step to predict.
+
+    Returns:
+        The predicted entries for steps ``start.step + 1 .. until_step`` (legal by the model, so they can be
+        uploaded as waypoints) and how many waypoints they consume.
+    """
+    steps: list[RouteStep] = []
+    state = RouteStep(start.step, Cell(*start.cell), start.fuel)
+    index = 0
+    while state.step < until_step:
+        while index < len(waypoints) and tuple(waypoints[index][0]) == tuple(state.cell) \
+                and not (waypoints[index][1] and world.is_pad(state.cell)):
+            index += 1  # already there: the item counts as reached
+        if index >= len(waypoints):
+            break
+        target, hold = waypoints[index]
+        action = autopilot_action(world, state.cell, state.step, target, hold)
+        if action is None:
+            break
+        result = outcome(world, state.cell, action, state.step)
+        if isinstance(result, str):
+            break
+        left = fuel_after(world, state.fuel, result)
+        if left is None:
+            break  # the vehicle would run dry: the deviation check will have it replanned or parked
+        state = RouteStep(state.step + 1, result.landing, left, action, result.wind, result.burn)
+        steps.append(state)
+        if tuple(result.landing) == tuple(target):
+            index += 1
+    return steps, index

@@ -1,0 +1,393 @@
+"""Per-drone runtime of the flight controller: telemetry in, deviations out, links, snapshot and report.
+
+Split from groundctl.controller (which owns the loop, the replans and the uploads) to keep both small.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from groundctl import bringup
+from groundctl.airspace import _replan
+from groundctl.emulator import EmulatorProcess
+from groundctl.errors import GroundctlError, LinkError
+from groundctl.fleet_state import DroneView, FleetSnapshot
+from groundctl.link import Message, VehicleLink
+from groundctl.missionclock import TelemetryClock
+from groundctl.report import DroneOutcome, FlightReport, flown_fuel, referee_counts
+from groundctl.telemetry import VehicleTelemetry
+from groundctl.tracking import DroneTrack, compare, predict_flight, route_step_at, snap_position
+from planner.mission_model import DroneSpec
+from planner.route import Route, RouteStep
+from planner.types import WAIT, Cell
+
+if TYPE_CHECKING:
+    from groundctl.controller import FleetController
+
+HOVER_BURN = 1.0
+"""A vehicle holding off a pad burns this much per step times alpha (the emulator's documented rule)."""
+READY_TIMEOUT_S = 60.0
+UP_TIMEOUT_S = 15.0
+ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
+TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
+
+
+def merge_route(full: Route | None, prefix: list[RouteStep] | None, new: Route) -> Route:
+    """The whole route to upload: the old route before the change, the predicted prefix, the new part.
+
+    Mission items stay aligned with route steps (item seq = step index + 1 from the original start), so the
+    vehicle's current item keeps its meaning across an upload.
+    """
+    if full is None or new.start.step < full.start.step:
+        return new
+    start = full.start.step
+    if prefix:
+        head = list(full.steps[:max(0, prefix[0].step - start)]) + prefix[:-1]
+    else:
+        head = list(full.steps[:max(0, new.start.step - start)])
+    steps = head + list(new.steps)
+    if any(s.step != steps[0].step + i for i, s in enumerate(steps)):
+        return new
+    return Route(tuple(steps))
+
+
+def seq_for_step(route: Route, step: int, n_items: int) -> int:
+    """The mission item the vehicle flies towards at ``step`` (item 1 is the start cell, LAND the last)."""
+    return max(1, min(n_items - 1, step - route.start.step + 1))
+
+
+def divergence_step(old: Route, new: Route) -> int | None:
+    """The first step at which the two routes put the drone in different cells (None: identical)."""
+    first = min(old.start.step, new.start.step)
+    last = max(old.end.step, new.end.step)
+    for step in range(first, last + 1):
+        if old.cell_at(step) != new.cell_at(step):
+            return step
+    return None
+
+
+@dataclass
+class DroneRuntime:
+    """One drone as the controller tracks it."""
+
+    spec: DroneSpec
+    link: VehicleLink
+    telemetry: VehicleTelemetry
+    goal: Cell
+    track: DroneTrack
+    route: Route | None = None
+    """The newest plan (whole route from the original start)."""
+    flying: Route | None = None
+    """The route on the vehicle (last confirmed upload)."""
+    unsent: Route | None = None
+    """A plan whose upload failed (sent again when the link is back)."""
+    upload: asyncio.Task[None] | None = None
+    state: str = "connecting"
+    replans: int = 0
+    parked: bool = False
+    ended: bool = False
+    deviation: RouteStep | None = None
+    """The observed state of a deviation waiting for its replan (checks pause meanwhile)."""
+    deviation_sent: bool = False
+    deviation_seq: int | None = None
+    prefix: list[RouteStep] | None = None
+    optimal: Route | None = None
+    planning_ms: float = 0.0
+    was_airborne: bool = False
+    link_was_up: bool = True
+    landed_step: int | None = None
+    status: str = ""
+    fuel_history: deque[float] = field(default_factory=lambda: deque(maxlen=120))
+
+    @property
+    def id(self) -> str:
+        return self.spec.id
+
+    # --- telemetry -------------------------------------------------------------------------------------
+
+    def on_message(self, ctl: FleetController, msg: Message) -> None:
+        kind = msg.get_type()
+        clock = ctl.clock
+        if kind in TIME_STAMPED and isinstance(clock, TelemetryClock):
+            clock.observe(msg.time_boot_ms)
+        if not clock.known() or (isinstance(clock, TelemetryClock) and clock.t0_step is None):
+            return
+        if kind == "GLOBAL_POSITION_INT":
+            self._on_position(ctl, clock.step_of(msg.time_boot_ms))
+        elif kind == "BATTERY_STATUS":
+            fuel = self.telemetry.fuel(ctl.world.fuel.capacity)
+            if fuel is not None and self.track.last_step is not None:
+                if self.track.record(self.track.last_step, None, fuel) and self.state == "flying":
+                    ctl._emit("refuel", self.id, f"fuel up to {fuel:.1f} at {tuple(self.track.last_cell or ())}")
+        elif kind == "WIND":
+            self._on_wind(ctl, clock.step())
+        elif kind == "ADSB_VEHICLE":
+            self._on_adsb(ctl, msg, clock.step())
+        elif kind == "STATUSTEXT":
+            self._on_text(ctl, msg, clock.step())
+
+    def _on_position(self, ctl: FleetController, step: int) -> None:
+        t = self.telemetry
+        if t.lat_deg is None or t.lon_deg is None or t.alt_m is None:
+            return
+        airborne = t.airborne or (t.landed_state is None and (t.relative_alt_m or 0.0) > 1.0)
+        self.was_airborne = self.was_airborne or airborne
+        if not airborne:
+            return
+        snap = snap_position(ctl.world.frame, t.lat_deg, t.lon_deg, t.alt_m)
+        fuel = t.fuel(ctl.world.fuel.capacity)
+        self.track.record(step, snap.cell, None)
+        route = self.flying
+        if route is None or self.state != "flying" or self.deviation is not None or ctl.paused:
+            return
+        if step >= route.end.step:
+            return  # landing: it leaves the airspace at its last route step, its position drops to the ground
+        deviation = compare(self.id, route, step, snap.cell, fuel)
+        if deviation is None:
+            return
+        planned = route_step_at(route, step)
+        self.deviation = RouteStep(step, deviation.observed_cell,
+                                   fuel if fuel is not None else (planned.fuel if planned else 0.0))
+        self.deviation_sent = False
+        self.deviation_seq = t.mission_seq
+        ctl._emit("deviation", self.id, deviation.describe(), what=deviation.kind,
+                  observed=deviation.observed_cell, planned=deviation.planned_cell)
+        ctl._replan_wakeup.set()
+
+    def _on_wind(self, ctl: FleetController, step: int) -> None:
+        cell = self.track.cells.get(step)
+        if cell is None or self.state != "flying":
+            return  # a report we cannot pin to a cell at this very step is not learnt from
+        frame = ctl.world.frame
+        wind = self.telemetry.wind_cells(frame.cell_m, frame.cell_up_m, ctl.step_s)
+        if wind is not None:
+            ctl.airspace.report_wind(cell, step, wind)
+
+    def _on_adsb(self, ctl: FleetController, msg: Message, step: int) -> None:
+        frame, step_s = ctl.world.frame, ctl.step_s
+        cell = frame.geo_to_cell(msg.lat / 1e7, msg.lon / 1e7, msg.altitude / 1000.0)
+        velocity = None
+        if msg.flags & ADSB_VELOCITY_FLAGS == ADSB_VELOCITY_FLAGS:
+            hv = msg.hor_velocity / 100.0
+            heading = math.radians(msg.heading / 100.0)
+
+            def cells(v: float, size: float) -> int:
+                return max(-1, min(1, round(v * step_s / size)))
+
+            velocity = (cells(hv * math.sin(heading), frame.cell_m), cells(hv * math.cos(heading), frame.cell_m),
+                        cells(msg.ver_velocity / 100.0, frame.cell_up_m))
+        known = msg.ICAO_address in ctl.airspace.tracks and ctl.airspace.tracks[msg.ICAO_address].predicted
+        callsign = msg.callsign.rstrip("\x00").strip() if isinstance(msg.callsign, str) else ""
+        predicted = ctl.airspace.report_traffic(msg.ICAO_address, callsign, cell, step, velocity)
+        if predicted is not None and not known:
+            ctl._emit("airspace", None, f"traffic {predicted.ident} seen at {tuple(cell)} moving "
+                      f"{tuple(predicted.velocity)}", icao=msg.ICAO_address)
+
+    def _on_text(self, ctl: FleetController, msg: Message, step: int) -> None:
+        text = msg.text.rstrip("\x00") if isinstance(msg.text, str) else ""
+        cell = ctl.airspace.report_obstacle(text, step)
+        if cell is not None:
+            ctl._emit("airspace", self.id, f"obstacle reported at {tuple(cell)}", cell=cell)
+        elif text.startswith("Crash") and not self.ended:
+            self.state, self.ended, self.status = "failed", True, "failed"
+            ctl._emit("failed", self.id, text)
+
+    # --- per step --------------------------------------------------------------------------------------
+
+    def on_step(self, ctl: FleetController, step: int) -> None:
+        up = self.link.is_up
+        if up != self.link_was_up:
+            self.link_was_up = up
+            if up:
+                ctl._emit("link-restored", self.id, "link back")
+                if self.unsent is not None and not self.ended:
+                    ctl._start_upload(self, self.unsent)
+            else:
+                ctl._emit("link-lost", self.id, f"silent ({self.link.last_error or 'no telemetry'}); "
+                          "it keeps flying its uploaded mission, its plan stands for it")
+        if self.track.last_fuel is not None:
+            self.fuel_history.append(self.track.last_fuel)
+        t = self.telemetry
+        if self.ended or not self.was_airborne or t.landed_state != mavlink2.MAV_LANDED_STATE_ON_GROUND:
+            return
+        self.landed_step = max(self.track.cells) if self.track.cells else step  # its last step airborne
+        self.ended = True
+        cell = self.track.last_cell
+        route = self.flying or self.route
+        at_end = cell is not None and route is not None and (cell[0], cell[1]) == tuple(route.end.cell[:2])
+        if at_end and route is not None and tuple(route.end.cell) == tuple(self.goal) and not self.parked:
+            self.state, self.status = "landed", "arrived"
+            ctl._emit("arrival", self.id, f"landed at its goal {tuple(self.goal)}")
+        elif at_end and self.parked:
+            self.state, self.status = "parked", "parked"
+            ctl._emit("parked", self.id, f"landed on pad {tuple(route.end.cell)}")  # type: ignore[union-attr]
+        else:
+            self.state, self.status = "landed", "landed"
+            ctl._emit("arrival", self.id, f"landed away from its goal, at {tuple(cell or ())}")
+
+    def state_change(self, ctl: FleetController, now: int) -> Any:
+        """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""
+        if self.deviation is None or self.deviation_sent or self.flying is None:
+            return None
+        self.deviation_sent = True
+        observed = self.deviation
+        route = self.flying
+        seq = self.deviation_seq if self.deviation_seq is not None else observed.step - route.start.step + 2
+        waypoints = [(s.cell, s.action == WAIT) for s in route.steps[max(0, seq - 1):]]
+        until = max(now + ctl.lead, observed.step)
+        world = ctl.airspace.world
+        predicted, _ = predict_flight(world, observed, waypoints, until)
+        prefix = [observed, *predicted]
+        while prefix[-1].step < until:  # blocked or out of waypoints: it holds there, burning
+            last = prefix[-1]
+            burn = 0.0 if world.is_pad(last.cell) else HOVER_BURN * world.alpha_at(last.cell)
+            prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9))))
+        self.prefix = prefix
+        end = prefix[-1]
+        return _replan().StateChange(self.id, end.cell, end.fuel, end.step)
+
+    def take_prefix(self, new_start_step: int) -> list[RouteStep] | None:
+        prefix, self.prefix = self.prefix, None
+        if prefix and prefix[-1].step == new_start_step:
+            return prefix
+        return None
+
+    def view(self, step: int) -> DroneView:
+        route = self.route
+        remaining: tuple[Cell, ...] = ()
+        next_wp = eta = None
+        if route is not None and not self.ended:
+            remaining = tuple(s.cell for s in route.steps if s.step >= step)
+            nxt = route_step_at(route, step + 1)
+            next_wp = nxt.cell if nxt is not None else None
+            eta = max(0, route.end.step - step)
+        t = self.telemetry
+        text = (f"mode {t.custom_mode} {'armed' if t.armed else 'disarmed'} seq {t.mission_seq} "
+                f"fuel {self.track.last_fuel if self.track.last_fuel is not None else '-'}")
+        state = "lost" if not self.link.is_up and not self.ended and self.state not in ("connecting",) else self.state
+        return DroneView(self.id, state, self.track.last_cell, self.goal, self.track.last_fuel,
+                         float(route.start.fuel if route else 0.0) or 20.0, next_wp, eta, self.replans,
+                         self.link.is_up, remaining, tuple(self.fuel_history), text)
+
+
+# --- links ------------------------------------------------------------------------------------------------
+
+
+async def open_links(ctl: FleetController) -> None:
+    """Start the emulator if needed, connect every vehicle, ask for its streams and wait until it is ready."""
+    mission = ctl.mission
+    endpoints: list[str | None] = [d.endpoint for d in mission.drones]
+    if ctl.use_emulator:
+        extra = list(ctl.emulator_args) + (["--loss", repr(ctl.loss)] if ctl.loss > 0 else [])
+        emulator = EmulatorProcess(mission.path, len(mission.drones), rate=ctl.rate, boot_s=ctl.boot_s,
+                                   extra_args=extra, workdir=ctl.out_dir / "emulator",
+                                   summary_path=ctl.out_dir / "referee.json")
+        ctl._emulator = emulator
+        emulator.start()
+        await emulator.wait_heard()
+        endpoints = [e or emulator.endpoints[i] for i, e in enumerate(endpoints)]
+        ctl._emit("info", None, f"emulator up on {emulator.endpoints[0]} (+{len(endpoints) - 1})")
+    for index, spec in enumerate(mission.drones):
+        endpoint = endpoints[index]
+        assert endpoint is not None
+        link = VehicleLink(endpoint, name=spec.id, target_system=index + 1 if spec.endpoint is None else None,
+                           tlog=ctl._tlog)
+        telemetry = VehicleTelemetry()
+        telemetry.attach(link)
+        drone = DroneRuntime(spec, link, telemetry, Cell(*spec.goal), DroneTrack(spec.id))
+        link.add_listener(lambda msg, d=drone: d.on_message(ctl, msg))
+        ctl.drones[spec.id] = drone
+    await asyncio.gather(*(_bring_up(ctl, d) for d in ctl.drones.values()))
+    failed = [d.id for d in ctl.drones.values() if d.state == "failed"]
+    if len(failed) == len(ctl.drones):
+        raise GroundctlError("no vehicle came up: " + ", ".join(failed))
+
+
+async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
+    steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
+    try:
+        await drone.link.start()
+        await drone.link.wait_state("up", UP_TIMEOUT_S)
+        # Position and battery at twice the step rate: every step is seen at least once, with a stamp.
+        await bringup.request_streams(drone.link, max(2.0, 2.0 * steps_hz),
+                                      (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS,
+                                       mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
+        await bringup.request_streams(drone.link, max(1.0, steps_hz),
+                                      (mavlink2.MAVLINK_MSG_ID_WIND, mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE))
+        await bringup.request_streams(drone.link, 2.0,
+                                      (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                       mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
+        await bringup.wait_ready(drone.link, drone.telemetry, READY_TIMEOUT_S)
+        drone.state = "ready"
+        ctl._emit("info", drone.id, f"ready on {drone.link.name}")
+    except (LinkError, GroundctlError) as exc:
+        drone.state, drone.ended, drone.status = "failed", True, "failed"
+        ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
+
+
+async def close_links(ctl: FleetController) -> dict[str, object] | None:
+    """Close every link, stop the emulator (it writes the referee summary) and return its counts."""
+    for drone in ctl.drones.values():
+        with contextlib.suppress(Exception):
+            await drone.link.close()
+    emulator = ctl._emulator
+    if not isinstance(emulator, EmulatorProcess):
+        return None
+    await asyncio.to_thread(emulator.stop)
+    try:
+        summary = emulator.read_summary()
+    except GroundctlError as exc:
+        ctl._emit("error", None, str(exc))
+        return None
+    ctl.referee_vehicles = summary.get("vehicles", {})  # type: ignore[attr-defined]
+    return referee_counts(summary)
+
+
+# --- snapshot and report ----------------------------------------------------------------------------------
+
+
+def make_snapshot(ctl: FleetController) -> FleetSnapshot:
+    step = ctl.step
+    links_up = sum(1 for d in ctl.drones.values() if d.link.is_up)
+    time_s = step * ctl.step_s
+    epoch = ctl.airspace.world.wind.epoch_index(max(step, 0))
+    return FleetSnapshot(ctl.mission.name, step, time_s, epoch, links_up, len(ctl.drones), ctl.paused,
+                         ctl.finished, tuple(d.view(step) for d in ctl.drones.values()),
+                         ctl.airspace.view(max(step, 0)))
+
+
+def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
+    world = ctl.world
+    objective = ctl.mission.options.objective
+    referee_vehicles: dict[str, Any] = getattr(ctl, "referee_vehicles", {}) or {}
+    outcomes = []
+    for drone in ctl.drones.values():
+        status = drone.status or ("lost" if drone.state == "lost" else "flying" if not drone.ended else drone.state)
+        truth = referee_vehicles.get(drone.id, {})
+        if status in ("lost", "flying") and truth.get("state") == "arrived":
+            status = "arrived"  # the link died but the referee saw it land at its goal
+        route = drone.flying or drone.route
+        start = drone.spec.start_step
+        end = truth.get("step") if status == "arrived" and truth.get("step") is not None else drone.landed_step
+        last = end if end is not None else (drone.track.last_step if drone.track.last_step is not None else start)
+        fuel = flown_fuel(route, drone.track, world.stations, world.fuel.refuel)
+        length = max(0, int(last) - start)
+        optimal = drone.optimal
+        outcomes.append(DroneOutcome(
+            drone.id, status, drone.goal, start, end, length, fuel, drone.track.refuels, drone.replans,
+            optimal.length if optimal else None,
+            (optimal.fuel_burned if objective == "fuel" else float(optimal.length)) if optimal else None,
+            fuel if objective == "fuel" else float(length), drone.planning_ms))
+    report = FlightReport(ctl.mission.name, objective, ctl._clock() - ctl._started_s, ctl.step, outcomes,
+                          ctl.initial_planning_ms, list(ctl.replan_latency_ms), dict(ctl.replans_by_reason),
+                          {k: ctl.events.count(k) for k in ("deviation", "replan", "upload", "conflict", "refuel",
+                                                            "arrival", "parked", "link-lost", "airspace")},
+                          ctl.referee, timed_out, ctl._message, ctl.loop_figures())
+    return report

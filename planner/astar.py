@@ -1,0 +1,292 @@
+"""Single-drone A* over (cell, fuel, step): wind epochs, closures, refuelling, reservations, a horizon."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from heapq import heappop, heappush
+from weakref import WeakKeyDictionary
+
+import numpy as np
+
+from planner.cost import FUEL_DIGITS, Outcome, outcome
+from planner.grid import World
+from planner.heuristic import Bounds, world_bounds
+from planner.reservations import Reservations
+from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
+from planner.types import MOVES, WAIT, Action, Cell
+
+_ACTIONS: tuple[Action, ...] = (*MOVES, WAIT)
+
+Row = list[tuple[int, Cell, float, bool, Outcome]]
+"""Legal actions from one cell under one phase pair: (landing index, landing, burn, station?, outcome)."""
+
+
+@dataclass
+class _Tables:
+    """Per-world cache: flat cell list and, per (phase of t, phase of t+1), lazily filled outcome rows."""
+
+    cells: list[Cell]
+    rows: dict[tuple[int, int], list[Row | None]]
+    dyadic: bool
+    """Every burn is a multiple of 1/256 (alpha values are): sums are exact in binary floating point."""
+
+
+_TABLES: WeakKeyDictionary[World, _Tables] = WeakKeyDictionary()
+
+
+def _tables(world: World) -> _Tables:
+    found = _TABLES.get(world)
+    if found is None:
+        nx, ny, nz = world.size
+        cells = [Cell(x, y, z) for x in range(nx) for y in range(ny) for z in range(nz)]
+        alpha = world.alpha if world.alpha is not None else np.ones(1)
+        found = _Tables(cells, {}, bool(np.all(alpha * 64 == np.round(alpha * 64))) and float(np.max(alpha)) < 1e6)
+        _TABLES[world] = found
+    return found
+
+
+def _dyadic(value: float) -> bool:
+    """Infinite, or a multiple of 1/256 small enough that sums of such values stay exact."""
+    return math.isinf(value) or (value * 256 == round(value * 256) and abs(value) < 1e9)
+
+
+def _index(world: World, cell: Cell) -> int:
+    _, ny, nz = world.size
+    return (cell[0] * ny + cell[1]) * nz + cell[2]
+
+
+def _row(world: World, tables: _Tables, rows: list[Row | None], idx: int, step: int) -> Row:
+    """Outcomes of all actions from cell ``idx`` at ``step``; they depend only on the phases of step, step+1."""
+    cell = tables.cells[idx]
+    row: Row = []
+    for action in _ACTIONS:
+        result = outcome(world, cell, action, step)
+        if isinstance(result, str):
+            continue
+        landing = result.landing
+        row.append((_index(world, landing), landing, result.burn, landing in world.stations, result))
+    rows[idx] = row
+    return row
+
+
+def warm(world: World) -> None:
+    """Fill the outcome cache for every cell at every phase pair (optional: rows are filled lazily anyway).
+
+    Benchmarks call this so per-query timings exclude the one-off table build, as networkx's do.
+    """
+    tables = _tables(world)
+    last = world.last_change_step
+    for step in range(last + 1):
+        key = (world.phase(step), world.phase(step + 1))
+        rows = tables.rows.setdefault(key, [None] * len(tables.cells))
+        for idx in range(len(tables.cells)):
+            if rows[idx] is None:
+                _row(world, tables, rows, idx, step)
+
+
+@dataclass
+class _Found:
+    node: tuple[object, ...] | None
+    expansions: int
+
+
+def _search(world: World, query: RouteQuery, reservations: Reservations | None, start_fuel: float,
+            capacity: float, limit_step: int | None) -> _Found:
+    """The one A*: returns the goal node (idx, fuel, step, g1, g2, parent, outcome) or None.
+
+    Lexicographic cost (g1, g2): (burn, steps) for objective "fuel", (steps, burn) for "steps". States at the
+    same (cell, folded step) are pruned by dominance: an expanded state with at least as much fuel and no
+    later step (its g is no larger, since it was popped first under a consistent heuristic) dominates.
+    After ``fold`` nothing in the world or the reservations changes, so steps fold there.
+    """
+    tables = _tables(world)
+    cells = tables.cells
+    refuel = world.fuel.refuel
+    last_change = world.last_change_step
+    fold = max(last_change, reservations.last_step) if reservations is not None else last_change
+    by_fuel = query.objective == "fuel"
+    gx, gy, gz = query.goal
+    goal_idx = _index(world, query.goal)
+    start = query.start
+    start_step = query.start_step
+    if reservations is not None and not reservations.is_free(start, start_step):
+        return _Found(None, 0)
+    bounds_by_step: dict[int, Bounds] = {}
+    phase = world.phase
+    closed: dict[tuple[int, int], list[tuple[float, int]]] = {}
+    best: dict[tuple[int, float, int], tuple[float, float, int]] = {}
+    start_node = (_index(world, start), start_fuel, start_step, 0.0, 0.0, None, None)
+    heap: list[tuple[float, float, int, int, tuple[object, ...]]] = [(0.0, 0.0, 0, 0, start_node)]
+    counter = 1
+    expansions = 0
+    timed = limit_step is not None
+    exact = tables.dyadic and all(_dyadic(v) for v in (start_fuel, refuel, capacity))
+    while heap:
+        entry = heappop(heap)
+        node = entry[4]
+        idx, fuel, step, g1, g2 = node[0], node[1], node[2], node[3], node[4]
+        key = (idx, step if step < fold else fold)
+        labels = closed.get(key)
+        if labels is None:
+            closed[key] = [(fuel, step)]  # type: ignore[list-item]
+        else:
+            if any(lf >= fuel and (ls <= step or not timed) for lf, ls in labels):  # type: ignore[operator]
+                continue
+            labels.append((fuel, step))  # type: ignore[arg-type]
+        expansions += 1
+        if idx == goal_idx:
+            return _Found(node, expansions)
+        if timed and step >= limit_step:  # type: ignore[operator]
+            continue
+        t = step if step < last_change else last_change  # type: ignore[operator]
+        pair = (phase(t), phase(t + 1))
+        rows = tables.rows.get(pair)
+        if rows is None:
+            rows = [None] * len(cells)
+            tables.rows[pair] = rows
+        row = rows[idx]
+        if row is None:
+            row = _row(world, tables, rows, idx, t)
+        nstep = step + 1  # type: ignore[operator]
+        bounds = bounds_by_step.get(nstep if nstep < last_change else last_change)
+        if bounds is None:
+            bounds = world_bounds(world, nstep)
+            bounds_by_step[nstep if nstep < last_change else last_change] = bounds
+        nfold = nstep if nstep < fold else fold
+        depth = nstep - start_step
+        origin = cells[idx]
+        wzc, wc, wxy, wz = bounds.zcheb, bounds.cheb, bounds.cheb_xy, bounds.z
+        plain = wc <= wzc and wxy <= wzc and wz <= 2 * wzc  # then |dz| + cheb >= each other norm
+        inv_reach = 1.0 / bounds.step_reach
+        for lidx, landing, cost, station, result in row:
+            if reservations is not None and not reservations.move_allowed(step, origin, landing):  # type: ignore[arg-type]
+                continue
+            # Same arithmetic as planner.cost.fuel_after (inlined: this loop is the hot path). Dyadic
+            # values (multiples of 1/256) are exact in binary, so rounding them changes nothing.
+            nfuel = fuel - cost if exact else round(fuel - cost, FUEL_DIGITS)  # type: ignore[operator]
+            if nfuel < 0:
+                continue
+            if station:
+                nfuel = min(nfuel + refuel if exact else round(nfuel + refuel, FUEL_DIGITS), capacity)
+            if by_fuel:
+                n1 = g1 + cost if exact else round(g1 + cost, FUEL_DIGITS)  # type: ignore[operator]
+                n2 = g2 + 1.0  # type: ignore[operator]
+            else:
+                n1 = g1 + 1.0  # type: ignore[operator]
+                n2 = g2 + cost if exact else round(g2 + cost, FUEL_DIGITS)  # type: ignore[operator]
+            bkey = (lidx, nfuel, nfold)
+            old = best.get(bkey)
+            if old is not None and (old[0] < n1 or (old[0] == n1 and old[1] <= n2)) and (
+                    old[2] <= nstep or not timed):
+                continue
+            best[bkey] = (n1, n2, nstep)
+            # Inlined Bounds.fuel_to_go / steps_to_go (see planner.heuristic for the proof).
+            adx = landing[0] - gx
+            if adx < 0:
+                adx = -adx
+            ady = landing[1] - gy
+            if ady < 0:
+                ady = -ady
+            adz = landing[2] - gz
+            if adz < 0:
+                adz = -adz
+            hxy = adx if adx > ady else ady
+            c3 = hxy if hxy > adz else adz
+            hf = wzc * (adz + c3)
+            if not plain:
+                hf = max(hf, wc * c3, wxy * hxy, wz * adz)
+            if by_fuel:
+                f1 = n1 + hf
+                f2 = n2 + c3 * inv_reach
+            else:
+                f1 = n1 + c3 * inv_reach
+                f2 = n2 + hf
+            # Ties on f go to the deeper node: on integer costs that cuts expansions many-fold.
+            heappush(heap, (f1, f2, -depth, counter, (lidx, nfuel, nstep, n1, n2, node, result)))
+            counter += 1
+    return _Found(None, expansions)
+
+
+def _route(world: World, node: tuple[object, ...]) -> Route:
+    tables = _tables(world)
+    steps: list[RouteStep] = []
+    current: tuple[object, ...] | None = node
+    while current is not None:
+        idx, fuel, step, _, _, parent, result = current
+        cell = tables.cells[idx]  # type: ignore[index]
+        if result is None:
+            steps.append(RouteStep(step, cell, fuel))  # type: ignore[arg-type]
+        else:
+            out: Outcome = result  # type: ignore[assignment]
+            steps.append(RouteStep(step, cell, fuel, out.action, out.wind, out.burn))  # type: ignore[arg-type]
+        current = parent  # type: ignore[assignment]
+    return Route(tuple(reversed(steps)))
+
+
+def _check(world: World, query: RouteQuery) -> None:
+    if not world.in_bounds(query.start):
+        raise ValueError(f"start {tuple(query.start)} is outside the grid {world.size}")
+    if not world.in_bounds(query.goal):
+        raise ValueError(f"goal {tuple(query.goal)} is outside the grid {world.size}")
+    if query.objective not in ("fuel", "steps"):
+        raise ValueError(f"objective must be 'fuel' or 'steps', not {query.objective!r}")
+    if query.horizon < 0:
+        raise ValueError(f"horizon must be >= 0, not {query.horizon}")
+    if query.fuel is not None and not query.fuel >= 0:
+        raise ValueError(f"start fuel must be >= 0, not {query.fuel}")
+
+
+def plan_route(world: World, query: RouteQuery, reservations: Reservations | None = None) -> RouteResult:
+    """The optimal route for one drone, or why there is none.
+
+    The route starts at ``query.start`` at ``query.start_step`` (the start cell is occupied then) with
+    ``query.fuel`` (None: a full tank) and ends at the first step it lands in ``query.goal``, at the latest at
+    ``start_step + horizon``. Objective "fuel" minimises total burn, ties by fewer steps; "steps" minimises
+    steps, ties by less burn.
+
+    When the search fails, the reason is found by re-searching relaxed problems (only then, so feasible
+    queries pay nothing): without the reservations (success: "blocked-by-traffic"); with unlimited fuel and no
+    horizon (failure: "unreachable"); with fuel but no horizon (success: "beyond-horizon", failure:
+    "not-enough-fuel"). Every search terminates: steps fold once nothing changes and fuel levels are finite.
+
+    Args:
+        world: the world as the planner knows it (its wind schedule is used as given).
+        query: start, goal, start step, start fuel, horizon and objective.
+        reservations: cells and swaps held by other drones and traffic; None or empty for none.
+
+    Returns:
+        A RouteResult with the route, or with ``infeasible`` set; ``expansions`` counts all searches run.
+
+    Raises:
+        ValueError: start or goal outside the grid, an unknown objective, negative horizon or fuel.
+    """
+    _check(world, query)
+    if reservations is not None and not (reservations.cells or reservations.swaps or reservations.forever):
+        reservations = None
+    capacity = world.fuel.capacity
+    start_fuel = capacity if query.fuel is None else round(float(query.fuel), FUEL_DIGITS)
+    limit = query.start_step + query.horizon
+    found = _search(world, query, reservations, start_fuel, capacity, limit)
+    total = found.expansions
+    if found.node is not None:
+        return RouteResult(_route(world, found.node), None, total)
+    if reservations is not None:
+        free = _search(world, query, None, start_fuel, capacity, limit)
+        total += free.expansions
+        if free.node is not None:
+            return RouteResult(None, Infeasible("blocked-by-traffic",
+                                                "a route exists without the other drones' reservations"), total)
+    relaxed = _search(world, query, None, math.inf, math.inf, None)
+    total += relaxed.expansions
+    if relaxed.node is None:
+        return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
+                                            f"{tuple(query.goal)} even ignoring fuel and time"), total)
+    untimed = _search(world, query, None, start_fuel, capacity, None)
+    total += untimed.expansions
+    if untimed.node is not None:
+        arrival = untimed.node[2]
+        return RouteResult(None, Infeasible("beyond-horizon", f"the cheapest fuel-feasible route arrives "
+                                            f"at step {arrival}, after the horizon step {limit}"), total)
+    return RouteResult(None, Infeasible("not-enough-fuel", "every path runs the tank dry, even with refuelling"),
+                       total)

@@ -1,0 +1,172 @@
+"""Benchmarks: ``python -m planner.bench single`` (this module) and ``fleet`` (planner.bench_fleet, if present)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import statistics
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from planner.astar import plan_route, warm
+from planner.grid import FuelParams, World
+from planner.route import RouteQuery
+from planner.types import MOVES, Cell
+from planner.wind import seeded_schedule
+
+
+def _percentile(values: Sequence[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, max(0, math.ceil(q * len(ordered)) - 1))]
+
+
+def bench_world(seed: int, size: int = 30, density: float = 0.15, **kwargs: object) -> World:
+    """A seeded cubic world with random static obstacles."""
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((size, size, size)) < density
+    return World(size=(size, size, size), blocked=blocked, **kwargs)  # type: ignore[arg-type]
+
+
+def bench_pairs(world: World, count: int, seed: int) -> list[tuple[Cell, Cell]]:
+    """``count`` seeded (start, goal) pairs of distinct free cells."""
+    rng = np.random.default_rng(seed)
+    free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
+    pairs = []
+    while len(pairs) < count:
+        a, b = (free[int(i)] for i in rng.integers(len(free), size=2))
+        if a != b:
+            pairs.append((a, b))
+    return pairs
+
+
+def nx_graph(world: World) -> object:
+    """The calm-air move graph of ``world`` as a networkx DiGraph (weight 1, or 2 with a vertical component)."""
+    import networkx as nx
+
+    graph = nx.DiGraph()
+    nx_, ny, nz = world.size
+    free = ~world.blocked
+    for x, y, z in np.argwhere(free):
+        for dx, dy, dz in MOVES:
+            a, b, c = x + dx, y + dy, z + dz
+            if 0 <= a < nx_ and 0 <= b < ny and 0 <= c < nz and free[a, b, c]:
+                graph.add_edge((int(x), int(y), int(z)), (int(a), int(b), int(c)), weight=2.0 if dz else 1.0)
+    return graph
+
+
+def _timed(fn: Callable[[], object]) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    value = fn()
+    return (time.perf_counter() - t0) * 1000.0, value
+
+
+def _summary(label: str, times_ms: list[float], expansions: list[int] | None, extra: str = "") -> str:
+    exp = "" if expansions is None else (f"  expansions median {statistics.median(expansions):.0f} "
+                                         f"p95 {_percentile(expansions, 0.95):.0f}")
+    return (f"{label:<28} median {statistics.median(times_ms):8.3f} ms  p95 {_percentile(times_ms, 0.95):8.3f} ms"
+            f"{exp}{extra}")
+
+
+def single(queries: int = 100, seed: int = 7) -> int:
+    """The single-drone benchmark (see docs/search.md); returns a process exit code."""
+    import networkx as nx
+
+    world = bench_world(seed, fuel=FuelParams(math.inf, 0.0))
+    pairs = bench_pairs(world, queries, seed + 1)
+    build_ms, graph = _timed(lambda: nx_graph(world))
+    warm_ms, _ = _timed(lambda: warm(world))
+    print(f"world 30^3, 15% obstacles, {queries} queries, seed {seed}; calm, unlimited fuel, cost 1 (2 if dz != 0)")
+    print(f"setup: networkx graph {build_ms:.0f} ms, planner outcome table {warm_ms:.0f} ms (both excluded below)")
+
+    ours_ms: list[float] = []
+    ours_exp: list[int] = []
+    ours_cost: list[float | None] = []
+    for start, goal in pairs:
+        elapsed, result = _timed(lambda s=start, g=goal: plan_route(world, RouteQuery(s, g, horizon=10_000)))
+        ours_ms.append(elapsed)
+        ours_exp.append(result.expansions)  # type: ignore[attr-defined]
+        route = result.route  # type: ignore[attr-defined]
+        ours_cost.append(None if route is None else route.fuel_burned)
+
+    def h(a: tuple[int, int, int], b: tuple[int, int, int]) -> float:
+        calls[0] += 1
+        dx, dy, dz = abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2])
+        return 2 * dz + max(0, max(dx, dy) - dz)
+
+    nx_ms: list[float] = []
+    nx_calls: list[int] = []
+    nx_cost: list[float | None] = []
+    for start, goal in pairs:
+        calls = [0]
+
+        def run(s: Cell = start, g: Cell = goal) -> float | None:
+            try:
+                path = nx.astar_path(graph, tuple(s), tuple(g), heuristic=h, weight="weight")
+            except nx.NetworkXNoPath:
+                return None
+            return float(sum(graph[u][v]["weight"] for u, v in zip(path, path[1:], strict=False)))
+
+        elapsed, cost = _timed(run)
+        nx_ms.append(elapsed)
+        nx_calls.append(calls[0])
+        nx_cost.append(cost)  # type: ignore[arg-type]
+
+    mismatches = [i for i, (a, b) in enumerate(zip(ours_cost, nx_cost, strict=True))
+                  if (a is None) != (b is None) or (a is not None and b is not None and abs(a - b) > 1e-9)]
+    print(_summary("planner.astar", ours_ms, ours_exp))
+    print(_summary("networkx.astar_path", nx_ms, None,
+                   f"  heuristic calls median {statistics.median(nx_calls):.0f}"))
+    ratio = statistics.median(nx_ms) / statistics.median(ours_ms)
+    print(f"speed-up (median networkx / median planner): {ratio:.1f}x (target >= 20x)")
+    print(f"optimal costs agree on {queries - len(mismatches)}/{queries} queries "
+          f"({sum(c is None for c in ours_cost)} without a path)")
+
+    full = bench_world(seed, stations=frozenset(), wind=seeded_schedule((30, 30, 30), seed=seed, period=5, epochs=6),
+                       fuel=FuelParams(20.0, 10.0))
+    rng = np.random.default_rng(seed + 2)
+    free = [Cell(*map(int, c)) for c in np.argwhere(~full.blocked)]
+    stations = frozenset(free[int(i)] for i in rng.choice(len(free), size=150, replace=False))
+    full = World(size=full.size, blocked=full.blocked, stations=stations, wind=full.wind, fuel=full.fuel)
+    full_ms: list[float] = []
+    full_exp: list[int] = []
+    verdicts: dict[str, int] = {}
+    for start, goal in pairs:
+        elapsed, result = _timed(lambda s=start, g=goal: plan_route(full, RouteQuery(s, g, horizon=200)))
+        full_ms.append(elapsed)
+        full_exp.append(result.expansions)  # type: ignore[attr-defined]
+        info = result.infeasible  # type: ignore[attr-defined]
+        verdict = "ok" if info is None else info.reason
+        verdicts[verdict] = verdicts.get(verdict, 0) + 1
+    print("full model: 6 wind epochs of 5 steps, fuel 20, refuel 10, 150 stations, horizon 200 "
+          "(cold outcome cache: lazily filled, included)")
+    print(_summary("planner.astar (full)", full_ms, full_exp, f"  verdicts {verdicts}"))
+    if mismatches:
+        print(f"FAIL: optimal costs differ on queries {mismatches}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Dispatch ``single`` here and ``fleet`` to planner.bench_fleet.main (if that module exists)."""
+    parser = argparse.ArgumentParser(prog="python -m planner.bench", description=__doc__)
+    parser.add_argument("which", choices=("single", "fleet"))
+    parser.add_argument("rest", nargs=argparse.REMAINDER)
+    args = parser.parse_args(argv)
+    if args.which == "single":
+        return single()
+    try:
+        module = importlib.import_module("planner.bench_fleet")
+    except ModuleNotFoundError as exc:
+        if exc.name != "planner.bench_fleet":
+            raise
+        print("planner.bench_fleet is not there yet", file=sys.stderr)
+        return 2
+    return int(module.main(args.rest) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

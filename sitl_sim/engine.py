@@ -1,0 +1,222 @@
+"""The emulator's core: the fleet, the step clock (S and T0), the true world and the referee, no sockets."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from planner.mission_model import Mission
+from planner.types import Cell
+from sitl_sim.mav import mavlink
+from sitl_sim.protocol import VehicleLink
+from sitl_sim.referee import Airborne, Incident, Referee, VehicleRecord
+from sitl_sim.vehicle import Notice, Vehicle
+from sitl_sim.world_truth import TrueWorld, event_summary
+
+DISARM_DELAY_S = 10.0
+"""ArduCopter's DISARM_DELAY: armed on the ground this long (sim time) without taking off: disarm."""
+
+
+@dataclass
+class SimOptions:
+    """How to run the emulator (the CLI flags)."""
+
+    rate: float | None = None
+    """Steps per wall second; None: the mission's run.rate."""
+    boot_s: float = 1.0
+    """Wall seconds before the vehicles are ready to arm."""
+    stream_defaults: bool = False
+    signing_key: bytes | None = None
+    kills: dict[str, int] = field(default_factory=dict)
+    """drone id -> mission step from which its link is dead."""
+    summary_path: Path = Path("sitl_sim_summary.json")
+    log: TextIO | None = None
+
+
+class Simulation:
+    """N vehicles over one true world; ``tick`` advances the emulator step S by one."""
+
+    def __init__(self, mission: Mission, options: SimOptions, now: float) -> None:
+        self.mission = mission
+        self.options = options
+        self.truth = TrueWorld(mission)
+        self.step_s = mission.options.step_s
+        self.rate = options.rate if options.rate is not None else mission.options.rate
+        self.start_wall = now
+        self.step_started = now
+        self.sim_step = 0
+        self.t0: int | None = None
+        self.referee = Referee(mission.name, log=options.log)
+        world = self.truth.world
+        self.vehicles: list[Vehicle] = []
+        self.links: list[VehicleLink] = []
+        for index, drone in enumerate(mission.drones):
+            start = Cell(*drone.start)
+            v = Vehicle(index=index, drone=drone, capacity=world.fuel.capacity, fuel=world.fuel.capacity,
+                        cell=start, home_cell=start, step_s=self.step_s)
+            self.vehicles.append(v)
+            self.links.append(VehicleLink(self, v, signing_key=options.signing_key,
+                                          stream_defaults=options.stream_defaults, now=now))
+            self.referee.vehicles[drone.id] = VehicleRecord(drone.id, v.sysid, start, v.fuel,
+                                                            goal=Cell(*drone.goal))
+        self._rejected_seen = 0
+        self.arrived: set[str] = set()
+
+    # --- clock -----------------------------------------------------------------------------------------
+
+    def mission_step(self) -> int | None:
+        """m = S - T0, or None before anyone launched."""
+        return None if self.t0 is None else self.sim_step - self.t0
+
+    def world_step(self) -> int:
+        """The step to ask the true world at: the mission step, or -1 (nothing happened yet) before T0."""
+        m = self.mission_step()
+        return -1 if m is None else m
+
+    def time_boot_ms(self, now: float) -> int:
+        frac = min(max((now - self.step_started) * self.rate, 0.0), 0.999)
+        return int((self.sim_step + frac) * self.step_s * 1000)
+
+    def ready(self, now: float) -> bool:
+        return now - self.start_wall >= self.options.boot_s
+
+    def get_t0(self) -> float:
+        return -1.0 if self.t0 is None else float(self.t0)
+
+    def set_t0(self, value: float) -> None:
+        self.t0 = None if value < 0 else int(round(value))
+        self.referee.log_event(self.mission_step(), f"T0 set to {self.get_t0():.0f}")
+        self.referee.dirty = True
+
+    def entered_auto(self) -> None:
+        if self.t0 is None:
+            self.t0 = self.sim_step
+            self.referee.log_event(0, f"T0 = {self.t0} (first AUTO)")
+            self.referee.dirty = True
+
+    def link_alive(self, index: int) -> bool:
+        """False once the vehicle's --kill step has come: it neither sends nor receives."""
+        kill = self.options.kills.get(self.vehicles[index].drone.id)
+        m = self.mission_step()
+        return kill is None or m is None or m < kill
+
+    def vehicle_crashed(self, v: Vehicle, kind: str) -> None:
+        """A crash caused by a command (forced disarm in flight)."""
+        self.referee.record(Incident(self.mission_step(), "crash", (v.drone.id,), v.cell, kind))
+
+    # --- one step --------------------------------------------------------------------------------------
+
+    def tick(self, now: float) -> None:
+        """Advance S by one: every vehicle flies, events take effect, the referee checks, reports go out."""
+        ws = self.world_step()
+        before = [v.cell if v.airborne else None for v in self.vehicles]
+        notes: list[list[Notice]] = [v.fly(self.truth, ws, self.sim_step) for v in self.vehicles]
+        self.sim_step += 1
+        self.step_started = now
+        m = self.mission_step()
+        ws = self.world_step()
+        world = self.truth.world
+        if m is not None:
+            for event in self.truth.events_at(m):
+                self.referee.log_event(m, "applied: " + event_summary(event))
+            for event in self.truth.events_at(m, known=True):
+                for link in self.links:
+                    link.text("Event: " + event_summary(event))
+        self._auto_disarm()
+        for index, v in enumerate(self.vehicles):
+            for note in notes[index]:
+                if note.kind == "fuel_out":
+                    self.referee.record(Incident(m, "fuel_out", (v.drone.id,), note.cell), "fuel_outs")
+                elif note.kind == "landed":
+                    goal = self.truth.goal_of(v.drone, ws)
+                    if note.cell == goal:
+                        self.arrived.add(v.drone.id)
+                        self.referee.record(Incident(m, "arrival", (v.drone.id,), note.cell), "arrivals")
+                    else:
+                        self.arrived.discard(v.drone.id)
+                        self.referee.record(Incident(m, "landed_elsewhere", (v.drone.id,), note.cell,
+                                                     f"goal {goal[0]},{goal[1]},{goal[2]}"), "landed_elsewhere")
+        for v in self.vehicles:
+            if v.airborne and not world.is_open(v.cell, ws):
+                self.referee.record(Incident(m, "obstacle_crash", (v.drone.id,), v.cell), "obstacle_crashes")
+                v.crash("obstacle")
+        airborne = [Airborne(v.drone.id, v.cell, before[i]) for i, v in enumerate(self.vehicles) if v.airborne]
+        traffic = self.truth.traffic_at(ws) if m is not None else []
+        crashes = self.referee.check_step(m, airborne, [(t.traffic.ident, t.cell) for t in traffic])
+        by_id = {v.drone.id: v for v in self.vehicles}
+        for drone_id, kind in crashes:
+            if not by_id[drone_id].crashed:
+                by_id[drone_id].crash(kind)
+        for index, v in enumerate(self.vehicles):
+            self._update_record(v, m, ws)
+            link = self.links[index]
+            if not self.link_alive(index):
+                continue
+            for note in notes[index]:
+                link.notice(note, now)
+            if v.crashed and v.crash_kind != "fuel_out" and any(c[0] == v.drone.id for c in crashes):
+                link.text(f"Crash: {v.crash_kind}", mavlink.MAV_SEVERITY_CRITICAL)
+            if traffic and link.has_client:
+                for t in traffic:
+                    link.send(self._adsb(t.traffic, t.cell))
+        rejected = sum(link.rejected for link in self.links)
+        if rejected != self._rejected_seen:
+            self.referee.counts["rejected_messages"] = rejected
+            self._rejected_seen = rejected
+            self.referee.dirty = True
+        if self.referee.dirty:
+            self.write_summary(final=False)
+
+    def _auto_disarm(self) -> None:
+        limit = math.ceil(DISARM_DELAY_S / self.step_s)
+        for index, v in enumerate(self.vehicles):
+            if not v.armed or v.airborne:
+                continue
+            due = v.disarm_at
+            if due is None and v.armed_on_ground_since is not None:
+                due = v.armed_on_ground_since + limit
+            if due is not None and self.sim_step >= due:
+                v.armed = False
+                v.armed_on_ground_since = None
+                v.disarm_at = None
+                if self.link_alive(index):
+                    self.links[index].text("Disarming motors")
+
+    def _update_record(self, v: Vehicle, m: int | None, ws: int) -> None:
+        if v.crashed:
+            state = "crashed"
+        elif v.airborne:
+            state = "flying"
+        elif v.landed:
+            state = "arrived" if v.drone.id in self.arrived else "landed"
+        else:
+            state = "ground"
+        self.referee.update_vehicle(v.drone.id, v.cell, v.fuel, state, m, self.truth.goal_of(v.drone, ws))
+
+    def _adsb(self, traffic: Any, cell: Cell) -> Any:
+        frame = self.truth.world.frame
+        lat, lon, alt = frame.cell_to_geo(cell)
+        vx, vy, vz = traffic.velocity
+        east, north = vx * frame.cell_m / self.step_s, vy * frame.cell_m / self.step_s
+        up = vz * frame.cell_up_m / self.step_s
+        heading = (math.degrees(math.atan2(east, north)) % 360.0) if (east or north) else 0.0
+        flags = (mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE
+                 | mavlink.ADSB_FLAGS_VALID_HEADING | mavlink.ADSB_FLAGS_VALID_VELOCITY
+                 | mavlink.ADSB_FLAGS_VALID_CALLSIGN)
+        return mavlink.MAVLink_adsb_vehicle_message(
+            traffic.icao, round(lat * 1e7), round(lon * 1e7), mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+            round(alt * 1000), round(heading * 100) % 36000, round(math.hypot(east, north) * 100),
+            round(up * 100), traffic.ident.encode()[:8], mavlink.ADSB_EMITTER_TYPE_LIGHT, 1, flags, 0)
+
+    # --- summary ---------------------------------------------------------------------------------------
+
+    def summary_extra(self, final: bool) -> dict[str, Any]:
+        return {"final": final, "sim_step": self.sim_step, "t0": self.t0, "mission_step": self.mission_step(),
+                "step_s": self.step_s, "rate": self.rate,
+                "rejected_by_vehicle": {v.drone.id: link.rejected for v, link in zip(self.vehicles, self.links,
+                                                                                      strict=True)}}
+
+    def write_summary(self, *, final: bool) -> None:
+        self.referee.write_summary(self.options.summary_path, self.summary_extra(final))

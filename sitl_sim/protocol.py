@@ -1,0 +1,349 @@
+"""One vehicle's MAVLink endpoint: bytes in, state changes and replies out (no sockets, no clock)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Protocol
+
+from sitl_sim.items import home_item, item_cell
+from sitl_sim.mav import (ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink)
+from sitl_sim.mission_server import MissionServer
+from sitl_sim.params import vehicle_params
+from sitl_sim.streams import STREAMABLE, StreamSchedule
+from sitl_sim.telemetry import MAH_PER_FUEL, SimView, Telemetry
+from sitl_sim.vehicle import SEVERITY_INFO, Notice, Vehicle
+
+S = mavlink
+ACCEPTED = S.MAV_RESULT_ACCEPTED
+FAILED = S.MAV_RESULT_FAILED
+UNSUPPORTED = S.MAV_RESULT_UNSUPPORTED
+TEMPORARILY_REJECTED = S.MAV_RESULT_TEMPORARILY_REJECTED
+MAVLINK_EPOCH_UNIX_S = 1420070400
+"""Signing timestamps count 10 us units from 2015-01-01 (MAVLink 2 signing spec)."""
+FTP_NAK = 129
+FTP_ERR_FAIL = 1
+
+
+class SimHost(SimView, Protocol):
+    """What a link needs from the engine besides telemetry."""
+
+    sim_step: int
+    step_s: float
+    rate: float
+
+    def get_t0(self) -> float: ...
+
+    def set_t0(self, value: float) -> None: ...
+
+    def entered_auto(self) -> None: ...
+
+
+class _Sink:
+    """pymavlink writes packed messages here; the socket loop drains ``out``."""
+
+    def __init__(self) -> None:
+        self.out: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.out.append(bytes(data))
+
+
+class VehicleLink:
+    """The MAVLink side of one vehicle (sysid = index + 1, compid 1)."""
+
+    def __init__(self, sim: SimHost, vehicle: Vehicle, *, signing_key: bytes | None = None,
+                 stream_defaults: bool = False, now: float = 0.0) -> None:
+        self.sim = sim
+        self.v = vehicle
+        self.sink = _Sink()
+        self.mav = S.MAVLink(self.sink, srcSystem=vehicle.sysid, srcComponent=1)
+        self.mav.robust_parsing = True  # a corrupt datagram becomes MAVLink_bad_data, not an exception
+        if signing_key is not None:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.link_id = 0
+            self.mav.signing.timestamp = int((time.time() - MAVLINK_EPOCH_UNIX_S) * 1e5)
+            self.mav.signing.allow_unsigned_callback = lambda _mav, _msgid: False
+        self.has_client = False
+        self.streams = StreamSchedule()
+        if stream_defaults:
+            self.streams.start_defaults(now)
+        self.telemetry = Telemetry(sim, vehicle)
+        world = sim.truth.world
+        self.params = vehicle_params(vehicle.sysid, vehicle.capacity * MAH_PER_FUEL, sim.step_s, sim.rate,
+                                     sim.get_t0, sim.set_t0)
+        self.missions = MissionServer(home=lambda: home_item(world.frame, vehicle.home_cell),
+                                      on_commit=self._mission_committed, on_set_current=self._set_current,
+                                      current=lambda: vehicle.current)
+        self.home_sent = False
+        self.received = 0
+
+    @property
+    def rejected(self) -> int:
+        """Messages dropped for a missing or wrong signature."""
+        return int(self.mav.signing.reject_count)
+
+    # --- output ----------------------------------------------------------------------------------------
+
+    def send(self, msg: Any) -> None:
+        if self.has_client:
+            self.mav.send(msg)
+
+    def text(self, text: str, severity: int = SEVERITY_INFO) -> None:
+        self.send(S.MAVLink_statustext_message(severity, text.encode()[:50]))
+
+    def take_output(self) -> list[bytes]:
+        out = self.sink.out
+        self.sink.out = []
+        return out
+
+    # --- input -----------------------------------------------------------------------------------------
+
+    def receive(self, data: bytes, now: float) -> None:
+        """Parse one datagram and act on every message in it."""
+        self.has_client = True
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except S.MAVError:
+            return  # only without robust parsing; kept for safety against a garbled header
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                continue
+            self.received += 1
+            self.handle(msg, now)
+
+    def handle(self, msg: Any, now: float) -> None:
+        kind = msg.get_type()
+        target = getattr(msg, "target_system", None)
+        if target is not None and target not in (0, self.v.sysid):
+            return
+        if kind == "COMMAND_LONG":
+            self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+                                msg.param7], now, msg.confirmation)
+        elif kind == "COMMAND_INT":
+            self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z], now, 0,
+                          frame=msg.frame)
+        elif kind == "SET_MODE":
+            ok = bool(msg.base_mode & S.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) and self.set_mode(msg.custom_mode)
+            self._ack(msg, S.MAVLINK_MSG_ID_SET_MODE, ACCEPTED if ok else FAILED)
+        elif kind.startswith("PARAM_"):
+            for reply in self.params.handle(msg):
+                self.send(reply)
+        elif kind.startswith("MISSION_"):
+            for reply in self.missions.handle(msg, now):
+                self.send(reply)
+            if kind == "MISSION_SET_CURRENT":
+                self.send(self.telemetry.build("MISSION_CURRENT", now))
+        elif kind == "REQUEST_DATA_STREAM":
+            self.streams.request_stream(msg.req_stream_id, msg.req_message_rate, bool(msg.start_stop), now)
+        elif kind == "FILE_TRANSFER_PROTOCOL":
+            self._ftp_nak(msg)
+        elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
+            self._position_target(msg)
+
+    # --- commands --------------------------------------------------------------------------------------
+
+    def _ack(self, msg: Any, command: int, result: int) -> None:
+        self.send(S.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
+                                                msg.get_srcComponent()))
+
+    def _command(self, msg: Any, p: list[float], now: float, confirmation: int, frame: int = 0) -> None:
+        cmd = int(msg.command)
+        result = self.run_command(cmd, p, now, frame=frame, is_int=msg.get_type() == "COMMAND_INT")
+        self._ack(msg, cmd, result)
+
+    def run_command(self, cmd: int, p: list[float], now: float, *, frame: int = 0, is_int: bool = False) -> int:
+        """Execute a COMMAND_LONG/COMMAND_INT; returns the MAV_RESULT (every command gets an ACK)."""
+        v = self.v
+        if cmd == S.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self._arm(p[0] >= 0.5, round(p[1]) == FORCE_ARM_MAGIC, now)
+        if cmd == S.MAV_CMD_DO_SET_MODE:
+            if not (int(p[0]) & S.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+                return FAILED
+            return ACCEPTED if self.set_mode(int(p[1])) else FAILED
+        if cmd == S.MAV_CMD_NAV_TAKEOFF:
+            if v.airborne and v.mode == GUIDED:
+                return ACCEPTED  # a repeated takeoff (its ACK was lost) changes nothing
+            if v.mode != GUIDED or not v.armed or v.crashed:
+                return FAILED
+            self.notice(v.take_off(float(p[6]), self.sim.truth.world), now)
+            return ACCEPTED
+        if cmd == S.MAV_CMD_NAV_LAND:
+            return ACCEPTED if self.set_mode(LAND) else FAILED
+        if cmd == S.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return ACCEPTED if self.set_mode(RTL) else FAILED
+        if cmd == S.MAV_CMD_MISSION_START:
+            return ACCEPTED if self.set_mode(AUTO) else FAILED
+        if cmd == S.MAV_CMD_DO_SET_MISSION_CURRENT:
+            seq = int(p[0])
+            if not 0 <= seq < len(self.missions.items(0)):
+                return FAILED
+            self.missions.set_current(seq)
+            self.send(self.telemetry.build("MISSION_CURRENT", now))
+            return ACCEPTED
+        if cmd == S.MAV_CMD_SET_MESSAGE_INTERVAL:
+            name = STREAMABLE.get(int(p[0]))
+            if name is None:
+                return UNSUPPORTED
+            interval_us = p[1]
+            self.streams.set_interval(name, None if interval_us < 0 else
+                                      (0.25 if interval_us == 0 else interval_us / 1e6), now)
+            return ACCEPTED
+        if cmd == S.MAV_CMD_REQUEST_MESSAGE:
+            return self._send_named(STREAMABLE.get(int(p[0])), now)
+        if cmd == S.MAV_CMD_GET_HOME_POSITION:
+            return self._send_named("HOME_POSITION", now)
+        if cmd == S.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return self._send_named("AUTOPILOT_VERSION", now)
+        if cmd == S.MAV_CMD_DO_CHANGE_SPEED:
+            if p[1] > 0:
+                v.speed_m_s = float(p[1])
+            return ACCEPTED
+        return UNSUPPORTED
+
+    def _send_named(self, name: str | None, now: float) -> int:
+        if name is None:
+            return UNSUPPORTED
+        msg = self.telemetry.build(name, now)
+        if msg is None:
+            return TEMPORARILY_REJECTED if name == "HOME_POSITION" else UNSUPPORTED
+        # ArduPilot answers REQUEST_MESSAGE with the ACK first; the order does not matter over UDP anyway.
+        self.send(msg)
+        return ACCEPTED
+
+    def _arm(self, arm: bool, force: bool, now: float) -> int:
+        v = self.v
+        if not arm:
+            if not v.armed:
+                return ACCEPTED
+            if v.airborne and not force:
+                self.text("Disarm: vehicle is flying", S.MAV_SEVERITY_CRITICAL)
+                return FAILED
+            if v.airborne:
+                v.crash("disarmed_in_air")
+                self.sim.vehicle_crashed(v, "disarmed_in_air")
+            v.armed = False
+            v.armed_on_ground_since = None
+            return ACCEPTED
+        if v.armed:
+            return ACCEPTED
+        if v.crashed:
+            self.text("PreArm: Crashed", S.MAV_SEVERITY_CRITICAL)
+            return FAILED
+        if not force:
+            if not self.sim.ready(now):
+                self.text("PreArm: EKF3 waiting for GPS config data", S.MAV_SEVERITY_CRITICAL)
+                self.text("PreArm: GPS 1: Bad fix", S.MAV_SEVERITY_CRITICAL)
+                return FAILED
+            if v.mode not in ARMABLE_MODES:
+                self.text("Arm: Mode not armable", S.MAV_SEVERITY_CRITICAL)
+                return FAILED
+        v.armed = True
+        if not v.airborne:
+            v.armed_on_ground_since = self.sim.sim_step
+            v.disarm_at = None
+        self.text("Arming motors", S.MAV_SEVERITY_INFO)
+        if v.mode == AUTO and not v.airborne:
+            self._auto_takeoff(now)
+        return ACCEPTED
+
+    def set_mode(self, mode: int) -> bool:
+        """Change flight mode as ArduCopter would; False when refused."""
+        v = self.v
+        if mode not in COPTER_MODES:
+            return False
+        if mode == v.mode:
+            return True  # repeated mode changes are harmless
+        if mode == AUTO:
+            if len(self.missions.items(0)) < 2:
+                self.text("Mode change to AUTO failed: no mission", S.MAV_SEVERITY_WARNING)
+                return False
+            v.mode = AUTO
+            v.set_current(1)
+            self.sim.entered_auto()
+            if v.armed and not v.airborne:
+                self._auto_takeoff(0.0)
+            return True
+        v.mode = mode
+        v.guided_target = None
+        return True
+
+    def _auto_takeoff(self, now: float) -> None:
+        """AUTO on the ground and armed: run item 1 (NAV_TAKEOFF) at once, like a GUIDED takeoff."""
+        v = self.v
+        items = self.missions.items(0)
+        if len(items) < 2 or v.crashed:
+            return
+        item = items[1]
+        world = self.sim.truth.world
+        if item.command == S.MAV_CMD_NAV_TAKEOFF:
+            alt = item.z if item.frame != S.MAV_FRAME_GLOBAL else item.z - world.frame.origin_alt_m
+        else:
+            cell = item_cell(item, world.frame, world.frame.origin_alt_m, v.cell)
+            alt = (cell[2] + 0.5) * world.frame.cell_up_m
+        self.notice(v.take_off(alt, world), now)
+        if item.command == S.MAV_CMD_NAV_TAKEOFF:
+            v.set_current(1)
+            self.notice(Notice("reached", seq=1), now)
+            self.notice(Notice("text", text="Reached command #1"), now)
+            v.set_current(2)
+            self.notice(Notice("current", seq=2), now)
+
+    def _position_target(self, msg: Any) -> None:
+        v = self.v
+        if v.mode != GUIDED or not v.airborne:
+            return
+        world = self.sim.truth.world
+        alt = msg.alt
+        if msg.coordinate_frame in (S.MAV_FRAME_GLOBAL_RELATIVE_ALT, S.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            alt += world.frame.origin_alt_m
+        v.guided_target = world.frame.geo_to_cell(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+
+    def _ftp_nak(self, msg: Any) -> None:
+        """Refuse MAVFTP so MAVProxy falls back to the parameter protocol at once (FIELD-NOTES)."""
+        payload = list(msg.payload)
+        reply = [0] * 251
+        seq = (payload[0] | (payload[1] << 8)) + 1
+        reply[0], reply[1] = seq & 0xFF, (seq >> 8) & 0xFF
+        reply[2] = payload[2]  # session
+        reply[3] = FTP_NAK
+        reply[4] = 1  # size of the data: one error code
+        reply[5] = payload[3]  # the opcode refused
+        reply[12] = FTP_ERR_FAIL
+        self.send(S.MAVLink_file_transfer_protocol_message(0, msg.get_srcSystem(), msg.get_srcComponent(),
+                                                           reply))
+
+    # --- mission hooks ---------------------------------------------------------------------------------
+
+    def _mission_committed(self, mission_type: int, items: list[Any]) -> None:
+        if mission_type == S.MAV_MISSION_TYPE_MISSION:
+            self.v.set_items(list(items))
+
+    def _set_current(self, seq: int) -> None:
+        self.v.set_current(seq)
+
+    # --- periodic --------------------------------------------------------------------------------------
+
+    def poll(self, now: float) -> None:
+        """Send what is due: streams, a mission re-request, HOME_POSITION once ready."""
+        for reply in self.missions.poll(now):
+            self.send(reply)
+        if not self.has_client:
+            return
+        if not self.home_sent and self.sim.ready(now):
+            self.home_sent = True
+            self._send_named("HOME_POSITION", now)
+        for name in self.streams.take_due(now):
+            msg = self.telemetry.build(name, now)
+            if msg is not None:
+                self.mav.send(msg)
+
+    def notice(self, note: Notice, now: float) -> None:
+        """Report what the vehicle's step produced."""
+        if note.kind == "reached":
+            self.send(S.MAVLink_mission_item_reached_message(note.seq))
+        elif note.kind == "current":
+            self.send(self.telemetry.build("MISSION_CURRENT", now))
+        elif note.kind == "text":
+            self.text(note.text, note.severity)

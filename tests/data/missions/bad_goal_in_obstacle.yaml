@@ -1,0 +1,8 @@
+grid: {size: [10, 10, 5]}
+obstacles:
+  cells: [[9, 9, 0]]
+fleet:
+  drones:
+    - id: a
+      start: [0, 0, 0]
+      goal: [9, 9, 0]

@@ -1,0 +1,5 @@
+grid: {size: [10, 10, 5]}
+fleet:
+  drones:
+    - {id: a, start: [0, 0, 0], goal: [9, 9, 0]}
+    - {id: b, start: [0, 0, 0], goal: [9, 8, 0]}

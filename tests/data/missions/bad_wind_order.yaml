@@ -1,0 +1,9 @@
+grid: {size: [10, 10, 5]}
+wind:
+  model: schedule
+  epochs:
+    - {from_step: 5}
+    - {from_step: 5, prevailing: [1, 0, 0]}
+fleet:
+  drones:
+    - {id: a, start: [0, 0, 0], goal: [9, 9, 0]}

@@ -1,0 +1,216 @@
+"""Mission protocol client against scripted fake vehicles: order, repeats, loss, refusals, download."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Coroutine
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from groundctl import mission
+from groundctl.errors import LinkTimeout, MissionRejected
+from groundctl.mission import MissionItem, items_equivalent, mission_differences, route_to_items
+from planner.grid import Frame
+from planner.route import Route, RouteStep
+from planner.types import WAIT, Cell
+from tests.groundctl.fakes import FakeVehicle, memory_link
+
+FAST = {"timeout_s": 0.2, "item_timeout_s": 0.05}
+"""Short protocol timeouts so the loss tests stay quick (the fakes answer at once)."""
+
+
+def run(coro: Coroutine[Any, Any, Any], timeout_s: float = 20.0) -> Any:
+    async def guarded() -> Any:
+        async with asyncio.timeout(timeout_s):
+            return await coro
+    return asyncio.run(guarded())
+
+
+def sample_route() -> Route:
+    cells = [Cell(1, 1, 2), Cell(2, 1, 2), Cell(2, 1, 2), Cell(3, 2, 3), Cell(4, 3, 3)]
+    steps = [RouteStep(10, cells[0], 20.0)]
+    for i, cell in enumerate(cells[1:], start=1):
+        action = WAIT if cell == cells[i - 1] else (cell[0] - cells[i - 1][0], cell[1] - cells[i - 1][1],
+                                                   cell[2] - cells[i - 1][2])
+        steps.append(RouteStep(10 + i, cell, 20.0 - i, action=action, burn=1.0))
+    return Route(tuple(steps))
+
+
+FRAME = Frame(origin_lat_deg=47.0, origin_lon_deg=8.0, origin_alt_m=400.0, cell_m=10.0, cell_up_m=5.0)
+
+
+async def connected(vehicle: FakeVehicle, **kwargs: Any) -> Any:
+    link = memory_link(vehicle, **kwargs)
+    await link.start(timer=False)
+    await link.wait_state("up", 1.0)
+    return link
+
+
+# --- route_to_items -------------------------------------------------------------------------------
+
+def test_route_to_items_layout() -> None:
+    route = sample_route()
+    items = route_to_items(route, FRAME, step_s=2.0)
+    assert [it.seq for it in items] == list(range(len(route.steps) + 2))
+    assert [it.command for it in items] == [M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF] + \
+        [M.MAV_CMD_NAV_WAYPOINT] * 4 + [M.MAV_CMD_NAV_LAND]
+    home = items[0]
+    lat0, lon0, _ = FRAME.cell_to_geo(Cell(1, 1, 2))
+    assert home.frame == M.MAV_FRAME_GLOBAL and home.z == 400.0
+    assert (home.x, home.y) == (round(lat0 * 1e7), round(lon0 * 1e7))
+    takeoff = items[1]
+    assert takeoff.frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    assert math.isclose(takeoff.z, 2.5 * 5.0)  # centre of z=2 above the ground under the start cell
+    assert [it.param1 for it in items[2:6]] == [0.0, 2.0, 0.0, 0.0]  # the wait holds one step
+    for item, step in zip(items[2:6], route.steps[1:], strict=True):
+        assert FRAME.geo_to_cell(item.lat_deg, item.lon_deg, item.z + 400.0) == step.cell
+    land = items[-1]
+    assert FRAME.geo_to_cell(land.lat_deg, land.lon_deg, 400.0)[:2] == (4, 3)
+
+
+def test_items_equivalent_tolerates_ardupilot_rewrites_only() -> None:
+    items = route_to_items(sample_route(), FRAME)
+    rewritten = [MissionItem(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, x=1, y=2, z=3.0)] + [
+        MissionItem(it.seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, it.command, it.param1, x=it.x + 1, y=it.y,
+                    z=it.z + 0.001) for it in items[1:]]
+    assert items_equivalent(items, rewritten)
+    moved = list(rewritten)
+    m3 = moved[3]
+    moved[3] = MissionItem(3, m3.frame, m3.command, x=m3.x + 500, y=m3.y, z=m3.z)
+    problems = mission_differences(items, moved)
+    assert len(problems) == 2 and problems[0].startswith("item 3: position")  # position and the lost hold
+    assert not items_equivalent(items, rewritten[:-1])
+
+
+# --- upload ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("knobs", [{}, {"reorder": True}, {"old_requests": True},
+                                   {"reorder": True, "old_requests": True}])
+def test_upload_answers_every_request_in_any_order(knobs: dict[str, bool]) -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle(**knobs)
+        link = await connected(vehicle)
+        items = route_to_items(sample_route(), FRAME)
+        await mission.upload(link, items)
+        assert [(m.seq, m.command) for m in vehicle.mission] == [(it.seq, it.command) for it in items]
+        sent = vehicle.of_type("MISSION_ITEM_INT")
+        assert len(sent) == len(items) + (1 if knobs.get("reorder") else 0)  # the repeated request answered
+        assert all(m.frame == it.frame and m.x == it.x for m, it in zip(vehicle.mission, items, strict=True))
+        await link.close()
+    run(body())
+
+
+def test_upload_survives_loss_and_download_compares() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle(reorder=True)
+        link = await connected(vehicle, loss=0.15, seed=3)
+        items = route_to_items(sample_route(), FRAME)
+        await mission.upload(link, items, **FAST)
+        got = await mission.download(link, **FAST)
+        assert got[1].frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT  # ArduPilot-style read-back
+        assert items_equivalent(items, got), mission_differences(items, got)
+        await link.close()
+    run(body())
+
+
+@pytest.mark.parametrize("code", [M.MAV_MISSION_NO_SPACE, M.MAV_MISSION_INVALID_SEQUENCE,
+                                  M.MAV_MISSION_UNSUPPORTED_FRAME, M.MAV_MISSION_DENIED])
+def test_upload_rejection_carries_the_result(code: int) -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle(reject_upload=code)
+        link = await connected(vehicle)
+        with pytest.raises(MissionRejected) as info:
+            await mission.upload(link, route_to_items(sample_route(), FRAME))
+        assert info.value.result == code and info.value.operation == "upload"
+        assert info.value.name == M.enums["MAV_MISSION_RESULT"][code].name
+        assert vehicle.mission == []  # the old (empty) mission kept
+        await link.close()
+    run(body())
+
+
+def test_upload_to_silent_vehicle_retries_then_times_out() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle()
+        link = await connected(vehicle)
+        lost: list[bytes] = []
+        link.transport.peer.drop = lambda data, direction: direction == "up" and (lost.append(data) or True)
+        with pytest.raises(LinkTimeout):
+            await mission.upload(link, route_to_items(sample_route(), FRAME), timeout_s=0.02, retries=5)
+        parser = M.MAVLink(None)
+        kinds = [m.get_type() for data in lost for m in parser.parse_buffer(data) or ()]
+        assert kinds.count("MISSION_COUNT") == 6  # the first COUNT plus five resends
+        await link.close()
+    run(body())
+
+
+def test_upload_to_many_vehicles_in_parallel() -> None:
+    async def body() -> None:
+        vehicles = [FakeVehicle(sysid=i + 1, reorder=i % 2 == 1) for i in range(20)]
+        links = [await connected(v) for v in vehicles]
+        items = route_to_items(sample_route(), FRAME)
+        await asyncio.gather(*(mission.upload(link, items) for link in links))
+        assert all(len(v.mission) == len(items) for v in vehicles)
+        downloads = await asyncio.gather(*(mission.download(link) for link in links))
+        assert all(items_equivalent(items, d) for d in downloads)
+        for link in links:
+            await link.close()
+    run(body())
+
+
+def test_empty_upload_and_clear() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle()
+        link = await connected(vehicle)
+        await mission.upload(link, route_to_items(sample_route(), FRAME))
+        await mission.clear(link)
+        assert vehicle.mission == []
+        assert await mission.download(link) == []
+        await mission.upload(link, [])
+        await link.close()
+    run(body())
+
+
+def test_upload_checks_its_input() -> None:
+    async def body() -> None:
+        link = await connected(FakeVehicle())
+        with pytest.raises(ValueError):
+            await mission.upload(link, [MissionItem(1, 0, 16)])
+        await link.close()
+    run(body())
+
+
+# --- set current ----------------------------------------------------------------------------------
+
+def test_set_current_by_command_confirmed_by_mission_current() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle()
+        link = await connected(vehicle)
+        assert await mission.set_current(link, 4) is True
+        assert vehicle.current_seq == 4
+        assert vehicle.of_type("MISSION_SET_CURRENT") == []
+        await link.close()
+    run(body())
+
+
+def test_set_current_falls_back_to_mission_set_current() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle(support_mission_cmd_current=False)
+        link = await connected(vehicle)
+        assert await mission.set_current(link, 3) is True
+        assert vehicle.current_seq == 3 and len(vehicle.of_type("MISSION_SET_CURRENT")) == 1
+        await link.close()
+    run(body())
+
+
+def test_set_current_refused_is_mission_rejected() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle(command_results={M.MAV_CMD_DO_SET_MISSION_CURRENT: M.MAV_RESULT_DENIED})
+        link = await connected(vehicle)
+        with pytest.raises(MissionRejected) as info:
+            await mission.set_current(link, 99)
+        assert info.value.operation == "set_current" and info.value.result == M.MAV_RESULT_DENIED
+        await link.close()
+    run(body())

@@ -1,0 +1,98 @@
+"""The app in a real terminal (tmux): it starts, draws the main screen, and quits cleanly on q.
+
+tmux is required: without it this test fails (install it with ``apt-get install -y tmux``).
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[3]
+COLUMNS, LINES = 160, 50
+
+
+class Tmux:
+    """One detached session on a private tmux server (its own socket), so nothing else is touched."""
+
+    def __init__(self, tmp_path: Path) -> None:
+        tmux = shutil.which("tmux")
+        if tmux is None:
+            pytest.fail("tmux is not installed: apt-get install -y tmux (the README's install step has it)")
+        self.tmux = tmux
+        self.socket = f"groundctl-test-{uuid.uuid4().hex[:8]}"
+        self.session = "app"
+        self.exit_file = tmp_path / "exit-code"
+
+    def _run(self, *args: str) -> str:
+        done = subprocess.run([self.tmux, "-L", self.socket, *args], capture_output=True, text=True, timeout=10,
+                              check=True)
+        return done.stdout
+
+    def start(self, command: list[str], env: dict[str, str]) -> None:
+        # A clean environment: the tmux server inherits ours, and a COLUMNS/LINES left there by pytest
+        # would make the app draw for the wrong terminal size. The shell records the app's exit status, then
+        # stays so the final screen can be read.
+        line = ("env -i " + " ".join(f"{k}={shlex.quote(v)}" for k, v in env.items()) + " " + shlex.join(command)
+                + f"; echo $? > {shlex.quote(str(self.exit_file))}; sleep 60")
+        self._run("-f", "/dev/null", "new-session", "-d", "-s", self.session, "-x", str(COLUMNS),
+                  "-y", str(LINES), "-c", str(REPO), line)
+
+    def screen(self) -> str:
+        return self._run("capture-pane", "-p", "-t", self.session)
+
+    def keys(self, *keys: str) -> None:
+        for key in keys:
+            # One key per call, with a pause: tmux would send "Escape q" as a single Alt+q.
+            self._run("send-keys", "-t", self.session, key)
+            time.sleep(0.3)
+
+    def wait(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out waiting for {what}; screen:\n{self.screen()}")
+            time.sleep(0.2)
+
+    def close(self) -> None:
+        subprocess.run([self.tmux, "-L", self.socket, "kill-server"], capture_output=True, timeout=10, check=False)
+
+
+@pytest.fixture
+def tmux(tmp_path: Path) -> Iterator[Tmux]:
+    session = Tmux(tmp_path)
+    yield session
+    session.close()
+
+
+def test_app_starts_draws_and_quits_in_a_real_terminal(tmux: Tmux) -> None:
+    env = {"TERM": "xterm-256color", "PYTHONPATH": str(REPO), "PATH": os.environ.get("PATH", ""),
+           "HOME": os.environ.get("HOME", "/tmp"), "LANG": "C.UTF-8"}
+    tmux.start([sys.executable, "-m", "tests.groundctl.tui.fake_app", "5", "1.0"], env)
+    tmux.wait(lambda: "links 5/5" in tmux.screen() and "d5" in tmux.screen(), 20, "the main screen")
+    screen = tmux.screen()
+    assert "slice z=" in screen and "Pause/Resume" in screen and "planned 5 drones" in screen
+    tmux.keys("q")
+    tmux.wait(lambda: "Quit groundctl?" in tmux.screen(), 10, "the quit dialog")
+    tmux.keys("Escape")
+    tmux.wait(lambda: "Quit groundctl?" not in tmux.screen(), 10, "the dialog to close")
+    tmux.keys("q")
+    tmux.wait(lambda: "Quit groundctl?" in tmux.screen(), 10, "the quit dialog again")
+    tmux.keys("k")
+    tmux.wait(tmux.exit_file.exists, 20, "the app to exit")
+    time.sleep(0.2)
+    # The fake counts a flight cut short as a failure (exit 1); what matters is a clean exit, no traceback,
+    # and the terminal given back (the alternate screen is gone).
+    assert tmux.exit_file.read_text().strip() == "1"
+    after = tmux.screen()
+    assert "Traceback" not in after
+    assert "slice z=" not in after
