@@ -7,8 +7,9 @@ replanner's new world back with ``adopt``.
 Decisions (docs/flight.md):
 - Announced events become changes at their known step (``step - notice_steps``); unannounced ones are never
   read from the mission file: only telemetry reveals them.
-- Wind: a WIND report at a drone's cell that differs from the believed wind there is learned for that cell,
-  for the rest of the believed epoch (until the next believed change); later epochs are kept as they were.
+- Wind: a WIND report at a drone's cell that differs from the believed wind there is learned for that cell
+  and assumed for its neighbours within WIND_INFER_RADIUS at the same altitude (measured cells win), for the
+  rest of the believed epoch (until the next believed change); later epochs are kept as they were.
 - Traffic: each ADS-B aircraft becomes a straight-line ``Traffic`` predicted ``traffic_horizon_steps``
   ahead, from its reported velocity (or, when the report has none, from consecutive reports); a new change
   is issued only when a report leaves the current prediction.
@@ -17,7 +18,6 @@ Decisions (docs/flight.md):
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -26,13 +26,20 @@ from typing import Any
 import numpy as np
 
 from groundctl.fleet_state import AirspaceView
-from planner.grid import Closure, Frame, World
+from planner.grid import Closure, World
 from planner.mission_model import Event, Mission, Traffic
 from planner.types import Cell, Wind
 from planner.wind import WindEpoch, WindSchedule
 
 OBSTACLE_TEXT = re.compile(r"Obstacle at (-?\d+),(-?\d+),(-?\d+)")
 """The emulator's STATUSTEXT when a vehicle refuses a move into a blocked cell and holds (docs/emulator.md)."""
+
+WIND_INFER_RADIUS = 0
+"""A WIND report that contradicts the belief may be assumed to hold this far around (Chebyshev, horizontally).
+0: only the measured cell. Measured: with 2, the planner exploits inferred tailwinds that are not there and
+drones deviate more, not less; the deviation check is the better teacher (docs/flight.md)."""
+WIND_INFER_RADIUS_UP = 0
+"""... and this far up and down (wind varies with altitude band)."""
 
 Change = Any
 """A planner.replan change (WindChange, ClosureChange, TrafficChange, GoalChange, StateChange, ReplanAll)."""
@@ -42,22 +49,6 @@ def _replan() -> Any:
     # Imported late so this module (and the pure tests of reports) load while the replanner is being written.
     import planner.replan as replan
     return replan
-
-
-def wind_from_report(frame: Frame, step_s: float, direction_deg: float, speed_m_s: float,
-                     speed_z_m_s: float = 0.0) -> Wind:
-    """Cells per step from a WIND message (direction the wind comes FROM, horizontal speed, vertical speed).
-
-    The emulator encodes (wx, wy, wz) cells per step as an air velocity of wx * cell_m / step_s east etc.;
-    rounding to the nearest whole cell per step undoes it and tolerates a real sensor's noise.
-    """
-    east_m_s = -speed_m_s * math.sin(math.radians(direction_deg))
-    north_m_s = -speed_m_s * math.cos(math.radians(direction_deg))
-
-    def cells(v_m_s: float, size_m: float) -> int:
-        return max(-1, min(1, round(v_m_s * step_s / size_m)))
-
-    return (cells(east_m_s, frame.cell_m), cells(north_m_s, frame.cell_m), cells(speed_z_m_s, frame.cell_up_m))
 
 
 def event_change(event: Event) -> Change | None:
@@ -169,6 +160,8 @@ class Airspace:
         self._pending: list[tuple[str, Change, str]] = []
         self._learned_wind: dict[int, dict[Cell, Wind]] = {}
         """Epoch start step (-1 before the first) -> cells learned from WIND reports for that epoch."""
+        self._inferred_wind: dict[int, dict[Cell, Wind]] = {}
+        """Cells near a measured one, assumed to share its wind (fields are spatially coherent)."""
         self._wind_news: list[tuple[Cell, Wind, Wind]] = []
         self._wind_step: int | None = None
         self.obstacles_reported: set[Cell] = set()
@@ -176,6 +169,17 @@ class Airspace:
         self._static = (frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.blocked)),
                         frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.alpha > 1.0)))  # type: ignore[operator]
         self._wind_view: tuple[int, int, LazyWindMap] | None = None
+
+    def preview(self, changes: list[Change]) -> World:
+        """The believed world with the wind and closure changes of ``changes`` applied (not adopted)."""
+        replan = _replan()
+        world = self.world
+        for change in changes:
+            if isinstance(change, replan.WindChange):
+                world = world.with_wind(world.wind.with_epoch(change.epoch))
+            elif isinstance(change, replan.ClosureChange):
+                world = world.with_closure(change.closure)
+        return world
 
     def adopt(self, world: World) -> None:
         """Take the replanner's world (all changes applied so far) as the new belief."""
@@ -211,6 +215,14 @@ class Airspace:
         if learned.get(cell) == value:
             return False
         learned[cell] = value
+        inferred = self._inferred_wind.setdefault(epoch_start, {})
+        r, rz = WIND_INFER_RADIUS, WIND_INFER_RADIUS_UP
+        for dx in range(-r, r + 1):
+            for dy in range(-r, r + 1):
+                for dz in range(-rz, rz + 1):
+                    near = Cell(cell[0] + dx, cell[1] + dy, cell[2] + dz)
+                    if self.world.in_bounds(near) and near not in learned:
+                        inferred[near] = value
         self._wind_news.append((cell, value, (int(believed[0]), int(believed[1]), int(believed[2]))))
         self._wind_step = step if self._wind_step is None else min(self._wind_step, step)
         return True
@@ -230,8 +242,9 @@ class Airspace:
         epoch_start = schedule.epochs[index].from_step if index >= 0 else -1
         field_now = (schedule.epochs[index].field.copy() if index >= 0
                      else np.zeros((*self.world.size, 3), dtype=np.int8))
-        for cell, value in self._learned_wind.get(epoch_start, {}).items():
-            field_now[cell] = value
+        for table in (self._inferred_wind.get(epoch_start, {}), self._learned_wind.get(epoch_start, {})):
+            for cell, value in table.items():  # measured cells override the inferred ones
+                field_now[cell] = value
         text = "; ".join(f"wind {w} at {tuple(c)}, believed {b}" for c, w, b in news[:3])
         if len(news) > 3:
             text += f" (+{len(news) - 3} more)"

@@ -75,20 +75,24 @@ async def wait_ready(link: VehicleLink, telemetry: VehicleTelemetry, timeout_s: 
                      home_request_period_s: float = 2.0) -> None:
     """Wait until the vehicle may arm by ArduPilot's rules (``telemetry.ready_to_arm``).
 
-    ``telemetry`` must be attached to ``link``. HOME_POSITION is asked for now and then while missing
-    (MAV_CMD_REQUEST_MESSAGE), since a vehicle may send it only on request.
+    ``telemetry`` must be attached to ``link``. HOME_POSITION is asked for (MAV_CMD_REQUEST_MESSAGE) while
+    it is missing: at once, every ``home_request_period_s``, and as soon as everything else is ready, so
+    a slow HOME_POSITION stream does not delay the launch.
 
     Raises:
         NotReady: not ready within ``timeout_s`` (a LinkTimeout; ``reasons`` says what is missing).
     """
     deadline = time.monotonic() + timeout_s
     next_home_request = time.monotonic()
+    asked_when_ready = False
     with link.subscribe(("SYS_STATUS", "EKF_STATUS_REPORT", "GPS_RAW_INT", "HOME_POSITION")) as updates:
         while not telemetry.ready_to_arm:
             now = time.monotonic()
             if now >= deadline:
                 raise NotReady(link.name, timeout_s, telemetry.not_ready_reasons())
-            if telemetry.home is None and now >= next_home_request:
+            only_home = telemetry.not_ready_reasons() == ["no HOME_POSITION"]
+            if telemetry.home is None and (now >= next_home_request or (only_home and not asked_when_ready)):
+                asked_when_ready = asked_when_ready or only_home
                 next_home_request = now + home_request_period_s
                 _request_home_soon(link)
             with contextlib.suppress(LinkTimeout):

@@ -22,13 +22,19 @@ from groundctl.fleet_state import EventRecord, FleetSnapshot
 from groundctl.missionclock import TelemetryClock, WallClock
 from groundctl.report import FlightReport, percentile, write_report
 from groundctl.tlog import TlogWriter
+from groundctl import vehicle_runtime as runtime
 from groundctl.vehicle_runtime import DroneRuntime, build_report, divergence_step, merge_route, seq_for_step
 from planner.mission_model import Mission
 from planner.route import Route
 from planner.types import Cell
 
 LAUNCH_MARGIN_S = 2.0
-"""T0 lies this much wall time (at least) after the uploads start: arming and AUTO must fit before it."""
+"""T0 lies this much wall time (at least) after the uploads: arming and AUTO must fit before it."""
+LAUNCH_MARGIN_PER_LOSS_S = 15.0
+"""Extra margin per unit of packet loss (20% loss: 3 s more), for the command retries."""
+LAUNCH_ATTEMPTS = 3
+REPLAN_ATTEMPTS = 3
+"""A replan that raises is retried this many times (the last time as ReplanAll) before its changes drop."""
 FINISH_GRACE_STEPS = 6
 """A lost drone is given up (its end unknown) this many steps after its plan says it lands."""
 
@@ -69,6 +75,9 @@ class FleetController:
         self.step = -1
         self.initial_planning_ms = 0.0
         self.replan_latency_ms: list[float] = []
+        self._replan_failures = 0
+        self._diverge: dict[int, int | None] = {}
+        self.upload_latency_ms: list[float] = []
         self.replans_by_reason: dict[str, int] = {}
         self.lag_ms: list[float] = []
         self.stale_steps = 0
@@ -150,7 +159,6 @@ class FleetController:
                 await self._connect()
                 await self._plan()
                 await self._launch()
-                await self._fly()
         except TimeoutError:
             timed_out = True
             self._message = f"flight timed out after {self.timeout_s:.0f} s wall time"
@@ -174,7 +182,9 @@ class FleetController:
         from planner.coordination import DroneTask, plan_fleet
 
         options = self.mission.options
-        tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in self.mission.drones]
+        # A vehicle that did not come up stays on the ground: it takes no airspace.
+        tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in self.mission.drones
+                 if not self.drones[d.id].ended]
         began = time.perf_counter()
         plan = await asyncio.to_thread(plan_fleet, self.world, tasks, horizon=options.horizon,
                                        objective=options.objective)
@@ -184,9 +194,13 @@ class FleetController:
         except ImportError:
             self._emit("error", None, "planner.replan is not available: flying the initial plan without replans")
         else:
+            # Incremental validation checks each replanned route against everybody else's reservations:
+            # equivalent to the full check when unaffected routes are unchanged, and far faster.
             self.replanner = replan.FleetReplanner(self.world, plan, horizon=options.horizon,
-                                                   objective=options.objective)
+                                                   objective=options.objective, validation="incremental")
         for drone in self.drones.values():
+            if drone.ended:
+                continue
             route = plan.routes.get(drone.id)
             independent = plan.independent.get(drone.id)
             drone.optimal = independent
@@ -206,26 +220,54 @@ class FleetController:
                    f"({plan.conflicts_resolved} conflicts resolved)")
 
     async def _launch(self) -> None:
-        flying = [d for d in self.drones.values() if d.route is not None]
-        uploads = [self._upload(d, d.route, initial=True) for d in flying]  # type: ignore[arg-type]
-        await asyncio.gather(*uploads)
-        margin = max(3, math.ceil(LAUNCH_MARGIN_S * self.rate / self.step_s)) if self.use_emulator else 0
+        """Upload every route, fix T0, then fly: the step loop runs while the vehicles take off."""
+        flying = [d for d in self.drones.values() if d.route is not None and not d.ended]
+        await asyncio.gather(*(self._prepare(d) for d in flying))
+        # Arming and AUTO are a few command round trips per vehicle; each lost datagram costs a 1 s retry.
+        margin_s = LAUNCH_MARGIN_S + LAUNCH_MARGIN_PER_LOSS_S * self.loss
         if isinstance(self.clock, TelemetryClock):
-            t0 = self.clock.emulator_step() + margin
+            t0 = self.clock.emulator_step() + max(3, math.ceil(margin_s * self.rate / self.step_s))
             await self._set_t0(t0)
             self.clock.set_t0(t0)
         else:
-            self.clock.start_at(self._clock() + LAUNCH_MARGIN_S + 2.0)
-        await asyncio.gather(*(self._takeoff(d) for d in flying if d.flying is not None))
-        self._emit("launch", None, f"launch at mission step 0 ({self.clock.step()} now)")
+            self.clock.start_at(self._clock() + margin_s + 2.0)
+        self._emit("launch", None, f"mission step 0 in {-self.clock.step()} steps")
+        loop = asyncio.get_running_loop()
+        fly = loop.create_task(self._fly())
+        try:
+            await asyncio.gather(*(self._takeoff(d) for d in flying if d.flying is not None))
+            await fly
+        finally:
+            if not fly.done():
+                fly.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await fly
+
+    async def _prepare(self, drone: DroneRuntime) -> None:
+        try:
+            await runtime.start_streams(self, drone)
+        except (LinkError, GroundctlError) as exc:
+            self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
+        await self._upload(drone, drone.route, initial=True)  # type: ignore[arg-type]
 
     async def _set_t0(self, t0: int) -> None:
-        for drone in self.drones.values():
+        """PARAM_SET SIM_T0 on every vehicle at once (it applies to the whole world; the first answer wins)."""
+        async def one(drone: DroneRuntime) -> bool:
             try:
                 await commands.param_set(drone.link, "SIM_T0", float(t0))
-                return
+                return True
             except (LinkError, GroundctlError):
-                continue
+                return False
+
+        pending = {asyncio.ensure_future(one(d)) for d in self.drones.values() if not d.ended}
+        try:
+            while pending:
+                done, pending = await asyncio.wait(pending, return_when=asyncio.FIRST_COMPLETED)
+                if any(task.result() for task in done):
+                    return
+        finally:
+            for task in pending:
+                task.cancel()
         raise GroundctlError("no vehicle accepted SIM_T0")
 
     async def _takeoff(self, drone: DroneRuntime) -> None:
@@ -233,22 +275,36 @@ class FleetController:
         assert route is not None
         alt_m = self.world.frame.cell_to_local_m(route.start.cell)[2]
         speed = self.world.frame.cell_m / self.step_s
-        try:
-            drone.state = "takeoff"
-            await bringup.launch(drone.link, drone.telemetry, alt_m)
-            if isinstance(self.clock, WallClock):
-                await asyncio.sleep(max(0.0, self.clock.wall_time_of_step(0) - self._clock()))
-            await bringup.start_auto(drone.link, speed)
-            drone.state = "flying"
-        except (LinkError, CommandFailed) as exc:
-            drone.state = "failed"
-            drone.ended = True
-            self._emit("failed", drone.id, f"launch failed: {exc}")
+        drone.state = "takeoff"
+        for attempt in range(1, LAUNCH_ATTEMPTS + 1):
+            try:
+                if drone.spec.endpoint is None:
+                    # The emulator takes off by item 1 when AUTO comes while armed on the ground: no hovering
+                    # in GUIDED (burning fuel the plan does not know of) between takeoff and AUTO.
+                    await runtime.set_mode(drone, "GUIDED")
+                    await runtime.arm(drone)
+                else:
+                    await bringup.launch(drone.link, drone.telemetry, alt_m)
+                    if isinstance(self.clock, WallClock):
+                        await asyncio.sleep(max(0.0, self.clock.wall_time_of_step(0) - self._clock()))
+                await runtime.set_mode(drone, "AUTO")
+                drone.state = "flying"
+                self._spawn(runtime.change_speed(drone, speed), f"{drone.id} speed")
+                if self.clock.step() > route.start.step:
+                    self._emit("launch", drone.id, f"in AUTO late, at step {self.clock.step()}")
+                return
+            except (LinkError, CommandFailed) as exc:
+                self._emit("error", drone.id, f"launch attempt {attempt} failed: {exc}")
+        drone.state = "failed"
+        drone.ended = True
+        drone.status = "failed"
+        self._emit("failed", drone.id, "could not be launched")
 
     async def _fly(self) -> None:
         worker = asyncio.get_running_loop().create_task(self._replan_worker())
         try:
-            last = self.clock.step() - 1
+            now = self.clock.step()
+            last = min(now, 0) - 1  # events known at step 0 count even if the loop starts late
             while not self._stop.is_set():
                 now = self.clock.step()
                 if now > last:
@@ -257,7 +313,7 @@ class FleetController:
                         self._on_step(step)
                     last = now
                     self._record_lag(now, began)
-                    if self._all_done(now):
+                    if now >= 0 and self._all_done(now):
                         break
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(self._stop.wait(), self._wall_step_s() / 4)
@@ -267,6 +323,19 @@ class FleetController:
                 await worker
         if self._land_all:
             await self._all(lambda d: commands.land(d.link))
+
+    def effective_lead(self) -> int:
+        """The lead used for replans: run.lead_steps, or more when replanning plus uploading has been slower.
+
+        A route may change only after the vehicle can have it: the lead must cover the replan and the
+        upload. The recent p90 of both (in steps, plus one for the step in progress) raises it when needed.
+        """
+        recent = self.replan_latency_ms[-20:]
+        uploads = self.upload_latency_ms[-20:]
+        if not recent and not uploads:
+            return self.lead
+        need_s = ((percentile(recent, 90) if recent else 0.0) + (percentile(uploads, 90) if uploads else 0.0)) / 1000.0
+        return max(self.lead, math.ceil(need_s / self._wall_step_s()) + 1)
 
     def _wall_step_s(self) -> float:
         return self.step_s / self.rate if isinstance(self.clock, TelemetryClock) else self.step_s
@@ -308,29 +377,58 @@ class FleetController:
             deviating = any(d.deviation is not None and not d.deviation_sent for d in self.drones.values())
             if not (self._changes or deviating) or self.paused or self.replanner is None:
                 continue
+            # A breath (a quarter step) so the battery reading of a deviating step and the other reports of
+            # this step join the same job.
+            await asyncio.sleep(min(0.05, self._wall_step_s() / 4))
             now = max(self.clock.step(), 0)
             batch, self._changes = self._changes, []
             changes = [c for _, c, _ in batch]
-            changes += [d.state_change(self, now) for d in self.drones.values() if d.deviation is not None]
+            # Deviating drones are predicted in the world as this job will leave it (a closure just
+            # reported is where the vehicle holds).
+            preview = self.airspace.preview(changes)
+            changes += [d.state_change(self, now, preview) for d in self.drones.values() if d.deviation is not None]
             changes = [c for c in changes if c is not None]
             began = time.perf_counter()
             try:
-                result = await asyncio.to_thread(self.replanner.apply, changes, now, self.lead)  # type: ignore[attr-defined]
-            except Exception as exc:  # a planner bug must not crash the flight: report it, fly the old plan
-                self._emit("error", None, f"replan failed: {type(exc).__name__}: {exc}")
+                result = await asyncio.to_thread(self.replanner.apply, changes, now,  # type: ignore[attr-defined]
+                                                 self.effective_lead())
+            except Exception as exc:  # a planner bug must not crash the flight: report it, try again
+                self._replan_failed(batch, exc)
                 continue
+            self._replan_failures = 0
             self.replan_latency_ms.append((time.perf_counter() - began) * 1000.0)
             self._apply_result(result, batch, now)
+
+    def _replan_failed(self, batch: list[tuple[str, object, str]], exc: Exception) -> None:
+        """Keep what was learnt for the next attempt (a step later, deviations re-predicted); give up after 3."""
+        self._replan_failures += 1
+        text = str(exc)[:200]
+        for drone in self.drones.values():
+            if drone.deviation is not None:
+                drone.deviation_sent = False
+        if self._replan_failures <= REPLAN_ATTEMPTS:
+            self._emit("error", None, f"replan failed ({type(exc).__name__}: {text}); retrying")
+            self._changes = batch + self._changes
+            if self._replan_failures == REPLAN_ATTEMPTS:  # last try: replan everybody from where they are
+                self._changes.append(("replan", _replan().ReplanAll(), "retry after a failed replan"))
+            loop = asyncio.get_running_loop()
+            loop.call_later(self._wall_step_s(), self._replan_wakeup.set)
+        else:
+            self._replan_failures = 0
+            self._emit("error", None, f"replan failed {REPLAN_ATTEMPTS + 1} times, changes dropped: {text}")
 
     def _apply_result(self, result: object, batch: list[tuple[str, object, str]], now: int) -> None:
         self.airspace.adopt(result.world)  # type: ignore[attr-defined]
         why = "; ".join(text for _, _, text in batch if text)[:160]
+        if not result.replanned and why:  # type: ignore[attr-defined]
+            self._emit("airspace", None, f"learnt, no route affected: {why}")
         for drone_id, reason in result.replanned.items():  # type: ignore[attr-defined]
             drone = self.drones.get(drone_id)
             new = result.plan.routes.get(drone_id)  # type: ignore[attr-defined]
             if drone is None or new is None or drone.ended:
                 continue
-            merged = merge_route(drone.route, drone.take_prefix(new.start.step), new)
+            prefix = drone.take_prefix(new.start.step)
+            merged = merge_route(drone.route, prefix, new)
             self.replans_by_reason[reason] = self.replans_by_reason.get(reason, 0) + 1
             drone.replans += 1
             goal = result.plan.goals.get(drone_id)  # type: ignore[attr-defined]
@@ -342,29 +440,49 @@ class FleetController:
                        reason=reason, from_step=new.start.step)
             if drone_id in result.parked:  # type: ignore[attr-defined]
                 self._emit("parked", drone_id, f"cannot reach its goal: sent to pad {tuple(merged.end.cell)}")
-            self._start_upload(drone, merged)
+            # After a deviation the old mission is flown along the predicted prefix: the new route only
+            # differs from what the vehicle does from the end of that prefix on.
+            self._diverge[id(merged)] = prefix[-1].step if prefix else None
+            self._start_upload(drone, merged, fresh=reason == "deviation")
         for drone_id, infeasible in result.failed.items():  # type: ignore[attr-defined]
             drone = self.drones.get(drone_id)
             if drone is not None and not drone.ended:
                 self._emit("failed", drone_id, f"no safe route ({infeasible.reason}): landing where it is")
                 self.land(drone_id)
 
-    def _start_upload(self, drone: DroneRuntime, route: Route) -> None:
+    def _start_upload(self, drone: DroneRuntime, route: Route, fresh: bool = False) -> None:
+        """Upload ``route`` now, or right after the upload in flight (a newer plan supersedes a queued one).
+
+        An upload in flight is not cancelled: under packet loss an upload takes seconds, and cancelling it
+        for every newer plan could starve the vehicle of any new mission at all. Only a replan after a
+        deviation (``fresh``) cancels it: the plan in flight starts from where the vehicle is not.
+        """
         drone.route = route
         if drone.upload is not None and not drone.upload.done():
-            drone.upload.cancel()  # a newer plan supersedes the one still on its way
-        drone.upload = asyncio.get_running_loop().create_task(self._upload(drone, route))
+            if not fresh:
+                drone.queued = route
+                return
+            drone.upload.cancel()  # it deviated: the plan in flight starts from where it is not
+        drone.queued = None
+        drone.upload = asyncio.get_running_loop().create_task(self._upload_then_next(drone, route))
+
+    async def _upload_then_next(self, drone: DroneRuntime, route: Route) -> None:
+        await self._upload(drone, route)
+        while drone.queued is not None and not drone.ended:
+            route, drone.queued = drone.queued, None
+            await self._upload(drone, route)
 
     async def _upload(self, drone: DroneRuntime, route: Route, initial: bool = False) -> None:
         items = mission_client.route_to_items(route, self.world.frame, step_s=self.step_s)
         previous = drone.flying
+        began = time.perf_counter()
         try:
             if initial:
                 drone.state = "uploading"
-            await mission_client.upload(drone.link, items)
+            await runtime.upload(drone, items)
             if not initial:
                 seq = seq_for_step(route, self.clock.step() + 1, len(items))
-                await mission_client.set_current(drone.link, seq)
+                await runtime.set_current(drone, seq)
         except asyncio.CancelledError:
             raise
         except (LinkError, MissionRejected) as exc:
@@ -373,18 +491,21 @@ class FleetController:
             if initial:
                 drone.state, drone.ended = "failed", True
             return
+        took_ms = (time.perf_counter() - began) * 1000.0
+        # The initial uploads count too: they measure the link (loss, latency) before the first replan.
+        self.upload_latency_ms.append(took_ms)
         drone.flying = route
         drone.unsent = None
         drone.deviation = None
         late = 0
         if previous is not None and not initial:
             landed_at = self.clock.step()
-            diverge = divergence_step(previous, route)
+            diverge = self._diverge.pop(id(route), None) or divergence_step(previous, route)
             if diverge is not None and landed_at >= diverge:
                 late = landed_at - diverge + 1
                 self.stale_steps += late
-        self._emit("upload", drone.id, f"{len(items)} items" + (f", {late} step(s) late" if late else ""),
-                   items=len(items), late_steps=late)
+        self._emit("upload", drone.id, f"{len(items)} items in {took_ms:.0f} ms"
+                   + (f", {late} step(s) late" if late else ""), items=len(items), late_steps=late, ms=round(took_ms))
 
     # --- helpers ---------------------------------------------------------------------------------------
 

@@ -6,6 +6,7 @@ import atexit
 import contextlib
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -22,6 +23,7 @@ from groundctl.link import VehicleLink
 
 HOST = "127.0.0.1"
 _running: set[EmulatorProcess] = set()
+_temp_dirs: set[str] = set()
 
 
 def _ports_free(base: int, count: int) -> bool:
@@ -80,10 +82,12 @@ class EmulatorProcess:
         self.rate = rate
         self.boot_s = boot_s
         self.extra_args = list(extra_args)
-        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self._tmp: str | None = None
         if workdir is None:
-            self._tmp = tempfile.TemporaryDirectory(prefix="groundctl-sitl-")
-            workdir = self._tmp.name
+            # mkdtemp, not TemporaryDirectory: the summary must outlive stop(), and an implicit cleanup
+            # would warn (warnings are errors in the tests). close() and atexit remove it.
+            self._tmp = workdir = tempfile.mkdtemp(prefix="groundctl-sitl-")
+            _temp_dirs.add(self._tmp)
         self.workdir = Path(workdir)
         self.summary_path = Path(summary_path) if summary_path else self.workdir / "sitl_sim_summary.json"
         self.python = python
@@ -259,7 +263,8 @@ class EmulatorProcess:
         """Stop and remove the temporary working directory (if we made one)."""
         self.stop()
         if self._tmp is not None:
-            self._tmp.cleanup()
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            _temp_dirs.discard(self._tmp)
             self._tmp = None
 
     def __enter__(self) -> EmulatorProcess:
@@ -290,3 +295,5 @@ def _stop_all() -> None:
     for emu in list(_running):
         with contextlib.suppress(Exception):
             emu.stop(sigint_timeout_s=2.0, sigterm_timeout_s=1.0)
+    for path in list(_temp_dirs):
+        shutil.rmtree(path, ignore_errors=True)

@@ -98,47 +98,13 @@ class Subscription:
         self.close()
 
 
-class Waiter:
-    """A pending wait, registered when created so a reply that races the request is not missed."""
-
-    def __init__(self, link: VehicleLink, match: MessageMatch) -> None:
-        self._link = link
-        self._match = _matcher(match)
-        self.future: asyncio.Future[Message] = asyncio.get_running_loop().create_future()
-        link._waiters.add(self)
-
-    def _offer(self, msg: Message) -> None:
-        if not self.future.done() and self._match(msg):
-            self.future.set_result(msg)
-
-    async def wait(self, timeout_s: float) -> Message:
-        """The first matching message after this waiter was created.
-
-        Raises:
-            LinkTimeout: nothing matched within ``timeout_s``.
-            LinkClosed: the link was closed meanwhile.
-        """
-        try:
-            async with asyncio.timeout(timeout_s):
-                return await asyncio.shield(self.future)
-        except TimeoutError:
-            raise LinkTimeout(f"{self._link.name}: no answer within {timeout_s:.2f} s") from None
-        finally:
-            self.cancel()
-
-    def cancel(self) -> None:
-        self._link._waiters.discard(self)
-        if not self.future.done():
-            self.future.cancel()
-
-
 class VehicleLink:
     """One MAVLink 2 connection to one vehicle.
 
     The link sends a GCS HEARTBEAT every ``heartbeat_period_s`` in every state but closed (for a udpout
     peer that is also how it learns our address again), marks the vehicle lost after ``lost_after_s`` of
     silence, reopens a broken transport with exponential backoff, and hands every message from the target
-    system to callbacks, subscriptions and waiters. Nothing here blocks the event loop; network errors
+    system to callbacks and subscriptions. Nothing here blocks the event loop; network errors
     change ``state`` and ``last_error`` instead of raising.
 
     Time for liveness comes from ``clock`` (monotonic seconds); ``poll(now)`` does all timed work and is
@@ -192,7 +158,6 @@ class VehicleLink:
         self._listeners: list[tuple[Callable[[Message], bool], Callable[[Message], None]]] = []
         self._state_listeners: list[Callable[[str, str], None]] = []
         self._subscriptions: set[Subscription] = set()
-        self._waiters: set[Waiter] = set()
         self._timer: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[None]] = set()
 
@@ -262,10 +227,6 @@ class VehicleLink:
             self._timer = None
         for task in list(self._tasks):
             task.cancel()
-        for waiter in list(self._waiters):
-            if not waiter.future.done():
-                waiter.future.set_exception(LinkClosed(f"{self.name}: closed"))
-        self._waiters.clear()
         for sub in list(self._subscriptions):
             sub.close()
 
@@ -366,8 +327,6 @@ class VehicleLink:
                 callback(msg)
         for sub in list(self._subscriptions):
             sub._offer(msg)
-        for waiter in list(self._waiters):
-            waiter._offer(msg)
 
     def _set_state(self, new: str) -> None:
         old, self.state = self.state, new
@@ -445,11 +404,14 @@ class VehicleLink:
         self._subscriptions.add(sub)
         return sub
 
-    def expect(self, match: MessageMatch) -> Waiter:
-        """Register a wait now (before sending the request it answers); ``await waiter.wait(timeout_s)``."""
+    def expect(self, match: MessageMatch) -> Subscription:
+        """Start collecting matching messages now, before sending the request they answer.
+
+        ``await sub.next(timeout_s)`` then takes them in order; close the subscription when done.
+        """
         if self.state == "closed":
             raise LinkClosed(f"{self.name}: closed")
-        return Waiter(self, match)
+        return self.subscribe(match, maxsize=100)
 
     async def wait_for(self, match: MessageMatch, timeout_s: float) -> Message:
         """The next matching message.
@@ -458,7 +420,8 @@ class VehicleLink:
             LinkTimeout: nothing matched within ``timeout_s``.
             LinkClosed: the link is or gets closed.
         """
-        return await self.expect(match).wait(timeout_s)
+        with self.expect(match) as sub:
+            return await sub.next(timeout_s)
 
     async def wait_state(self, state: str, timeout_s: float) -> None:
         """Return when the link is in ``state`` (e.g. ``up``), or raise LinkTimeout."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -9,7 +10,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl.commands import command_long, enum_name
-from groundctl.errors import CommandFailed, LinkTimeout, MissionRejected
+from groundctl.errors import CommandFailed, LinkError, LinkTimeout, MissionRejected
 from groundctl.link import Message, Subscription, VehicleLink
 from planner.grid import Frame
 from planner.route import Route
@@ -149,6 +150,23 @@ async def upload(link: VehicleLink, items: Sequence[MissionItem], mission_type: 
                 requested.add(msg.seq)
                 last = items[msg.seq].encode(link)
                 link.send(last)
+
+
+async def upload_many(uploads: Sequence[tuple[VehicleLink, Sequence[MissionItem]]],
+                      mission_type: int = MISSION) -> list[Exception | None]:
+    """Upload to many vehicles at once (one coroutine per link; a slow or failing link delays no other).
+
+    Returns:
+        Per upload, in order: None when accepted, else the exception (MissionRejected, LinkError).
+    """
+    async def one(link: VehicleLink, items: Sequence[MissionItem]) -> Exception | None:
+        try:
+            await upload(link, items, mission_type)
+        except (MissionRejected, LinkError) as exc:
+            return exc
+        return None
+
+    return list(await asyncio.gather(*(one(link, items) for link, items in uploads)))
 
 
 async def download(link: VehicleLink, mission_type: int = MISSION, *, timeout_s: float = HANDSHAKE_TIMEOUT_S,

@@ -102,25 +102,22 @@ def compare(drone: str, route: Route, step: int, cell: Cell | None, fuel: float 
             fuel_tolerance: float = FUEL_TOLERANCE) -> Deviation | None:
     """Compare an observation at mission ``step`` with the route the vehicle is flying.
 
-    A position differing from the planned cell is a deviation. Fuel is compared with the plan at ``step``
-    and at ``step - 1`` (BATTERY_STATUS carries no time stamp, so it may describe the previous step): only
-    a difference larger than the tolerance from both counts.
+    A position differing from the planned cell is a deviation; so is fuel differing from the planned fuel
+    at that step by more than the tolerance. Either observation may be missing (None): BATTERY_STATUS
+    carries no time stamp, so the caller passes fuel only when it can pin the reading to ``step``.
 
     Returns:
-        The deviation, or None when the observation agrees (or there is nothing to compare: before the
-        route's start, after its end, or a position not snapped).
+        The deviation (position first), or None when the observation agrees or there is nothing to compare
+        (before the route's start, after its end, nothing observed).
     """
     planned = route_step_at(route, step)
-    if planned is None or cell is None:
+    if planned is None:
         return None
-    if tuple(cell) != tuple(planned.cell):
+    if cell is not None and tuple(cell) != tuple(planned.cell):
         return Deviation(drone, step, "position", Cell(*cell), planned.cell, fuel, planned.fuel)
-    if fuel is None:
-        return None
-    previous = route_step_at(route, step - 1)
-    candidates = [planned.fuel] + ([previous.fuel] if previous is not None else [])
-    if all(abs(fuel - value) > fuel_tolerance for value in candidates):
-        return Deviation(drone, step, "fuel", Cell(*cell), planned.cell, fuel, planned.fuel)
+    if fuel is not None and abs(fuel - planned.fuel) > fuel_tolerance:
+        return Deviation(drone, step, "fuel", Cell(*(cell if cell is not None else planned.cell)), planned.cell,
+                         fuel, planned.fuel)
     return None
 
 
@@ -138,18 +135,22 @@ class DroneTrack:
 
     def record(self, step: int, cell: Cell | None, fuel: float | None) -> bool:
         """Record an observation; returns True when the fuel went up (a refuel) since the previous one."""
-        refuelled = False
         if cell is not None:
             self.cells[step] = cell
             self.last_cell = cell
-        if fuel is not None:
-            if self.last_fuel is not None and fuel > self.last_fuel + 1e-6:
-                refuelled = True
-                self.refuels += 1
-            self.fuel[step] = fuel
-            self.last_fuel = fuel
         if self.last_step is None or step > self.last_step:
             self.last_step = step
+        if fuel is None:
+            return False
+        self.fuel[step] = fuel
+        return self.note_fuel(fuel)
+
+    def note_fuel(self, fuel: float) -> bool:
+        """A fuel reading that cannot be pinned to a step; True when it went up (a refuel)."""
+        refuelled = self.last_fuel is not None and fuel > self.last_fuel + 1e-6
+        if refuelled:
+            self.refuels += 1
+        self.last_fuel = fuel
         return refuelled
 
 

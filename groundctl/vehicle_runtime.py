@@ -14,16 +14,19 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl import bringup
+from groundctl import bringup, commands
+from groundctl import mission as mission_client
 from groundctl.airspace import _replan
 from groundctl.emulator import EmulatorProcess
-from groundctl.errors import GroundctlError, LinkError
+from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
+from groundctl.mission import MissionItem
 from groundctl.missionclock import TelemetryClock
 from groundctl.report import DroneOutcome, FlightReport, flown_fuel, referee_counts
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack, compare, predict_flight, route_step_at, snap_position
+from planner.grid import World
 from planner.mission_model import DroneSpec
 from planner.route import Route, RouteStep
 from planner.types import WAIT, Cell
@@ -35,8 +38,52 @@ HOVER_BURN = 1.0
 """A vehicle holding off a pad burns this much per step times alpha (the emulator's documented rule)."""
 READY_TIMEOUT_S = 60.0
 UP_TIMEOUT_S = 15.0
+STREAM_ATTEMPTS = 4
+"""Stream requests are retried (each already resends 3 times): 20% loss must not fail a bring-up."""
 ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
 TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
+
+
+# --- MAVLink operations with timeouts fitted to the endpoint ------------------------------------------------
+
+LOOPBACK_TIMEOUTS = {"timeout_s": 0.4, "item_timeout_s": 0.1, "retries": 15}
+"""Mission protocol timeouts towards the bundled emulator (loopback, sub-millisecond round trips): a lost
+datagram costs 0.1 s instead of the spec's 0.25 s (1.5 s for COUNT and ACK), with the same total patience.
+Real endpoints get the spec's defaults (groundctl.mission)."""
+LOOPBACK_COMMAND = {"timeout_s": 0.3, "retries": 10}
+"""COMMAND_LONG retry timing towards the emulator (real endpoints: 1 s, 3 retries)."""
+
+
+async def set_mode(drone: DroneRuntime, mode: str) -> None:
+    if not drone.fast:
+        await commands.set_mode(drone.link, mode)
+        return
+    await commands.command_long(drone.link, mavlink2.MAV_CMD_DO_SET_MODE,
+                                (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, commands.COPTER_MODES[mode]),
+                                **LOOPBACK_COMMAND)  # type: ignore[arg-type]
+
+
+async def arm(drone: DroneRuntime) -> None:
+    if not drone.fast:
+        await commands.arm(drone.link)
+        return
+    await commands.command_long(drone.link, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0),
+                                **LOOPBACK_COMMAND)  # type: ignore[arg-type]
+
+
+async def upload(drone: DroneRuntime, items: list[MissionItem]) -> None:
+    await mission_client.upload(drone.link, items, **(LOOPBACK_TIMEOUTS if drone.fast else {}))  # type: ignore[arg-type]
+
+
+async def set_current(drone: DroneRuntime, seq: int) -> None:
+    timing = {"timeout_s": LOOPBACK_TIMEOUTS["timeout_s"], "retries": LOOPBACK_TIMEOUTS["retries"]}
+    await mission_client.set_current(drone.link, seq, **(timing if drone.fast else {}))  # type: ignore[arg-type]
+
+
+async def change_speed(drone: DroneRuntime, speed_m_s: float) -> None:
+    """Best effort: the emulator flies one cell per step whatever it is told; a real copter needs it."""
+    with contextlib.suppress(LinkError, GroundctlError):
+        await commands.change_speed(drone.link, speed_m_s)
 
 
 def merge_route(full: Route | None, prefix: list[RouteStep] | None, new: Route) -> Route:
@@ -89,6 +136,8 @@ class DroneRuntime:
     unsent: Route | None = None
     """A plan whose upload failed (sent again when the link is back)."""
     upload: asyncio.Task[None] | None = None
+    queued: Route | None = None
+    """A newer plan waiting for the upload in flight to finish."""
     state: str = "connecting"
     replans: int = 0
     parked: bool = False
@@ -110,6 +159,11 @@ class DroneRuntime:
     def id(self) -> str:
         return self.spec.id
 
+    @property
+    def fast(self) -> bool:
+        """Flown on the bundled emulator over loopback (shorter protocol timeouts)."""
+        return self.spec.endpoint is None
+
     # --- telemetry -------------------------------------------------------------------------------------
 
     def on_message(self, ctl: FleetController, msg: Message) -> None:
@@ -122,10 +176,7 @@ class DroneRuntime:
         if kind == "GLOBAL_POSITION_INT":
             self._on_position(ctl, clock.step_of(msg.time_boot_ms))
         elif kind == "BATTERY_STATUS":
-            fuel = self.telemetry.fuel(ctl.world.fuel.capacity)
-            if fuel is not None and self.track.last_step is not None:
-                if self.track.record(self.track.last_step, None, fuel) and self.state == "flying":
-                    ctl._emit("refuel", self.id, f"fuel up to {fuel:.1f} at {tuple(self.track.last_cell or ())}")
+            self._on_battery(ctl, clock.step())
         elif kind == "WIND":
             self._on_wind(ctl, clock.step())
         elif kind == "ADSB_VEHICLE":
@@ -142,29 +193,48 @@ class DroneRuntime:
         if not airborne:
             return
         snap = snap_position(ctl.world.frame, t.lat_deg, t.lon_deg, t.alt_m)
-        fuel = t.fuel(ctl.world.fuel.capacity)
         self.track.record(step, snap.cell, None)
+        self._check(ctl, step, snap.cell, None)
+
+    def _on_battery(self, ctl: FleetController, now_step: int) -> None:
+        fuel = self.telemetry.fuel(ctl.world.fuel.capacity)
+        if fuel is None:
+            return
+        step = self.track.last_step
+        # BATTERY_STATUS has no stamp: it describes the step of the position just before it, but only if the
+        # clock agrees (no step boundary, no lost position in between); otherwise it is not judged.
+        if step is not None and step == now_step:
+            refuelled = self.track.record(step, None, fuel)
+            self._check(ctl, step, None, fuel)
+        else:
+            refuelled = self.track.note_fuel(fuel)
+        if refuelled and self.state == "flying":
+            ctl._emit("refuel", self.id, f"fuel up to {fuel:.1f} at {tuple(self.track.last_cell or ())}")
+
+    def _check(self, ctl: FleetController, step: int, cell: Cell | None, fuel: float | None) -> None:
         route = self.flying
         if route is None or self.state != "flying" or self.deviation is not None or ctl.paused:
             return
-        if step >= route.end.step:
+        t = self.telemetry
+        if (step >= route.end.step or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING
+                or (t.mission_seq is not None and t.mission_seq >= len(route.steps) + 1)):
             return  # landing: it leaves the airspace at its last route step, its position drops to the ground
-        deviation = compare(self.id, route, step, snap.cell, fuel)
+        deviation = compare(self.id, route, step, cell, fuel)
         if deviation is None:
             return
-        planned = route_step_at(route, step)
-        self.deviation = RouteStep(step, deviation.observed_cell,
-                                   fuel if fuel is not None else (planned.fuel if planned else 0.0))
+        self.deviation = RouteStep(step, deviation.observed_cell, deviation.observed_fuel
+                                   if deviation.observed_fuel is not None else deviation.planned_fuel)
         self.deviation_sent = False
-        self.deviation_seq = t.mission_seq
+        self.deviation_seq = self.telemetry.mission_seq
         ctl._emit("deviation", self.id, deviation.describe(), what=deviation.kind,
                   observed=deviation.observed_cell, planned=deviation.planned_cell)
         ctl._replan_wakeup.set()
 
     def _on_wind(self, ctl: FleetController, step: int) -> None:
         cell = self.track.cells.get(step)
-        if cell is None or self.state != "flying":
-            return  # a report we cannot pin to a cell at this very step is not learnt from
+        route = self.flying
+        if cell is None or self.state != "flying" or route is None or not route.start.step <= step < route.end.step:
+            return  # a report we cannot pin to a cell at this very step (or taken on the ground) is not learnt
         frame = ctl.world.frame
         wind = self.telemetry.wind_cells(frame.cell_m, frame.cell_up_m, ctl.step_s)
         if wind is not None:
@@ -220,8 +290,12 @@ class DroneRuntime:
         self.landed_step = max(self.track.cells) if self.track.cells else step  # its last step airborne
         self.ended = True
         cell = self.track.last_cell
+        if t.lat_deg is not None and t.lon_deg is not None and t.alt_m is not None:
+            cell = ctl.world.frame.geo_to_cell(t.lat_deg, t.lon_deg, t.alt_m)  # where it touched down
         route = self.flying or self.route
-        at_end = cell is not None and route is not None and (cell[0], cell[1]) == tuple(route.end.cell[:2])
+        land_seq = len(route.steps) + 1 if route is not None else None  # home, takeoff .. waypoints, LAND
+        at_end = route is not None and ((cell is not None and (cell[0], cell[1]) == tuple(route.end.cell[:2]))
+                                        or (t.mission_seq is not None and t.mission_seq == land_seq))
         if at_end and route is not None and tuple(route.end.cell) == tuple(self.goal) and not self.parked:
             self.state, self.status = "landed", "arrived"
             ctl._emit("arrival", self.id, f"landed at its goal {tuple(self.goal)}")
@@ -232,17 +306,20 @@ class DroneRuntime:
             self.state, self.status = "landed", "landed"
             ctl._emit("arrival", self.id, f"landed away from its goal, at {tuple(cell or ())}")
 
-    def state_change(self, ctl: FleetController, now: int) -> Any:
+    def state_change(self, ctl: FleetController, now: int, world: World | None = None) -> Any:
         """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""
         if self.deviation is None or self.deviation_sent or self.flying is None:
             return None
         self.deviation_sent = True
         observed = self.deviation
+        fuel = self.track.fuel.get(observed.step)
+        if fuel is not None:  # the battery reading of that step came after the position
+            observed = RouteStep(observed.step, observed.cell, fuel)
         route = self.flying
         seq = self.deviation_seq if self.deviation_seq is not None else observed.step - route.start.step + 2
         waypoints = [(s.cell, s.action == WAIT) for s in route.steps[max(0, seq - 1):]]
-        until = max(now + ctl.lead, observed.step)
-        world = ctl.airspace.world
+        until = max(now + ctl.effective_lead(), observed.step)
+        world = world if world is not None else ctl.airspace.world
         predicted, _ = predict_flight(world, observed, waypoints, until)
         prefix = [observed, *predicted]
         while prefix[-1].step < until:  # blocked or out of waypoints: it holds there, burning
@@ -310,26 +387,42 @@ async def open_links(ctl: FleetController) -> None:
         raise GroundctlError("no vehicle came up: " + ", ".join(failed))
 
 
+async def _request(drone: DroneRuntime, rate_hz: float, messages: tuple[int, ...]) -> None:
+    for attempt in range(STREAM_ATTEMPTS):
+        try:
+            await bringup.request_streams(drone.link, rate_hz, messages)
+            return
+        except LinkTimeout:
+            if attempt + 1 == STREAM_ATTEMPTS:
+                raise
+
+
 async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
-    steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
     try:
         await drone.link.start()
         await drone.link.wait_state("up", UP_TIMEOUT_S)
-        # Position and battery at twice the step rate: every step is seen at least once, with a stamp.
-        await bringup.request_streams(drone.link, max(2.0, 2.0 * steps_hz),
-                                      (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS,
-                                       mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
-        await bringup.request_streams(drone.link, max(1.0, steps_hz),
-                                      (mavlink2.MAVLINK_MSG_ID_WIND, mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE))
-        await bringup.request_streams(drone.link, 2.0,
-                                      (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                       mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
+        # Only what readiness needs for now: the flight streams start at launch, so that planning (a worker
+        # thread) does not compete with 100 vehicles' telemetry for the interpreter.
+        await _request(drone, 2.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                    mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
         await bringup.wait_ready(drone.link, drone.telemetry, READY_TIMEOUT_S)
         drone.state = "ready"
         ctl._emit("info", drone.id, f"ready on {drone.link.name}")
     except (LinkError, GroundctlError) as exc:
         drone.state, drone.ended, drone.status = "failed", True, "failed"
         ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
+
+
+async def start_streams(ctl: FleetController, drone: DroneRuntime) -> None:
+    """The flight telemetry: position and battery at twice the step rate (every step seen, stamped)."""
+    steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
+    await _request(drone, max(2.0, 2.0 * steps_hz), (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                                    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS,
+                                                    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
+    await _request(drone, max(1.0, steps_hz), (mavlink2.MAVLINK_MSG_ID_WIND,
+                                              mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE))
+    await _request(drone, 1.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
 
 
 async def close_links(ctl: FleetController) -> dict[str, object] | None:
@@ -371,8 +464,8 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
     for drone in ctl.drones.values():
         status = drone.status or ("lost" if drone.state == "lost" else "flying" if not drone.ended else drone.state)
         truth = referee_vehicles.get(drone.id, {})
-        if status in ("lost", "flying") and truth.get("state") == "arrived":
-            status = "arrived"  # the link died but the referee saw it land at its goal
+        if truth.get("state") == "arrived" and status != "arrived":
+            status = "arrived"  # e.g. the link died, but the referee saw it land at its goal
         route = drone.flying or drone.route
         start = drone.spec.start_step
         end = truth.get("step") if status == "arrived" and truth.get("step") is not None else drone.landed_step

@@ -71,7 +71,7 @@ def _summary(label: str, times_ms: list[float], expansions: list[int] | None, ex
             f"{exp}{extra}")
 
 
-def single(queries: int = 100, seed: int = 7) -> int:
+def single(queries: int = 100, seed: int = 7, full_queries: int = 10) -> int:
     """The single-drone benchmark (see docs/search.md); returns a process exit code."""
     import networkx as nx
 
@@ -134,15 +134,15 @@ def single(queries: int = 100, seed: int = 7) -> int:
     full_ms: list[float] = []
     full_exp: list[int] = []
     verdicts: dict[str, int] = {}
-    for start, goal in pairs:
+    for start, goal in pairs[:full_queries]:
         elapsed, result = _timed(lambda s=start, g=goal: plan_route(full, RouteQuery(s, g, horizon=200)))
         full_ms.append(elapsed)
         full_exp.append(result.expansions)  # type: ignore[attr-defined]
         info = result.infeasible  # type: ignore[attr-defined]
         verdict = "ok" if info is None else info.reason
         verdicts[verdict] = verdicts.get(verdict, 0) + 1
-    print("full model: 6 wind epochs of 5 steps, fuel 20, refuel 10, 150 stations, horizon 200 "
-          "(cold outcome cache: lazily filled, included)")
+    print(f"full model, first {full_queries} queries: 6 wind epochs of 5 steps, fuel 20, refuel 10, 150 stations, "
+          "horizon 200 (cold outcome cache: lazily filled, included)")
     print(_summary("planner.astar (full)", full_ms, full_exp, f"  verdicts {verdicts}"))
     if mismatches:
         print(f"FAIL: optimal costs differ on queries {mismatches}", file=sys.stderr)

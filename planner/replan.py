@@ -351,6 +351,14 @@ class FleetReplanner:
                     table.add_route(drone, merged, parked=True)
                     parked[drone] = newly_parked[drone] = merged.end.cell
                     infeasible.pop(drone, None)
+                elif self._still_good(world, drone, now_step, job.reason):
+                    # A new goal or an operator's replan that cannot be served: fly on as before.
+                    merged = plan.routes[drone]
+                    goals[drone] = plan.goals[drone]
+                    table.add_route(drone, merged, parked=drone in parked)
+                    why = result.infeasible or Infeasible("blocked-by-traffic")
+                    failed[drone] = Infeasible(why.reason, f"replanning at step {start.step}: {why.detail}; "
+                                               "kept its previous route")
                 else:
                     why = result.infeasible or Infeasible("blocked-by-traffic")
                     failed[drone] = infeasible[drone] = Infeasible(
@@ -368,6 +376,19 @@ class FleetReplanner:
                              independent=plan.independent, elapsed_ms=plan.elapsed_ms, restarts=plan.restarts,
                              tasks=tasks)
         return ReplanResult(new_plan, world, replanned, newly_parked, failed, 0.0)
+
+    def _still_good(self, world: World, drone: str, now_step: int, reason: str) -> bool:
+        """May ``drone`` keep its previous route (legal in ``world``, clear of everyone held now)?"""
+        route = self.plan.routes.get(drone)
+        if reason not in ("goal", "replan") or route is None:
+            return False
+        tail = route_tail(route, now_step, drone in self.plan.parked)
+        if tail is None:
+            return False
+        goal = None if drone in self.plan.parked else self.plan.goals.get(drone)
+        return not validate_route(world, tail, start=tail.start.cell, goal=goal, start_step=tail.start.step,
+                                  start_fuel=tail.start.fuel, reservations=self._table) and \
+            self._table.first_conflict(tail, parked=drone in self.plan.parked) is None
 
     def _push(self, world: World, task: DroneTask, routes: dict[str, Route], jobs: dict[str, _Job],
               rank: dict[str, int], now_step: int) -> tuple[Route | None, list[str]]:

@@ -8,4 +8,9 @@ import os
 # emulator also imports the v20 dialect explicitly, so this only keeps mavutil users in-process consistent.
 os.environ.setdefault("MAVLINK20", "1")
 
-__all__: list[str] = []
+from sitl_sim.engine import SimOptions, Simulation  # noqa: E402
+from sitl_sim.faults import FaultModel  # noqa: E402
+from sitl_sim.referee import Referee, read_summary  # noqa: E402
+from sitl_sim.udp import UdpServer  # noqa: E402
+
+__all__ = ["FaultModel", "Referee", "SimOptions", "Simulation", "UdpServer", "read_summary"]

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from types import FrameType
 
+from planner.mission_model import Mission
 from sitl_sim.engine import SimOptions, Simulation
 from sitl_sim.faults import FaultModel
 from sitl_sim.udp import UdpServer
@@ -47,14 +48,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--latency-ms", type=float, default=0.0, help="delay per datagram, each way")
     p.add_argument("--seed", type=int, default=0, help="seed of the loss generator")
     p.add_argument("--signing-key", type=parse_key, default=None, help="MAVLink 2 signing key (64 hex)")
-    p.add_argument("--kill", type=parse_kill, action="append", default=[], metavar="ID@STEP",
-                   help="drone ID stops answering from mission step STEP (repeatable)")
+    p.add_argument(
+        "--kill",
+        type=parse_kill,
+        action="append",
+        default=[],
+        metavar="ID@STEP",
+        help="drone ID stops answering from mission step STEP (repeatable)",
+    )
     p.add_argument("--log", type=Path, default=None, help="JSON-lines incident and event log")
-    p.add_argument("--summary", type=Path, default=None,
-                   help="referee summary JSON (default sitl_sim_summary.json here, or beside --log)")
+    p.add_argument(
+        "--summary",
+        type=Path,
+        default=None,
+        help="referee summary JSON (default sitl_sim_summary.json here, or beside --log)",
+    )
     p.add_argument("--boot-s", type=float, default=1.0, help="wall seconds until ready to arm")
-    p.add_argument("--stream-defaults", action="store_true",
-                   help="stream telemetry at 4 Hz without being asked")
+    p.add_argument(
+        "--stream-defaults", action="store_true", help="stream telemetry at 4 Hz without being asked"
+    )
     p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
     return p
 
@@ -63,8 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     """Console script ``sitl-sim``; returns the exit code (2 for bad input)."""
     args = build_parser().parse_args(argv)
     from planner.errors import MissionError
+
     try:
-        from planner.mission import load_mission  # type: ignore[import-not-found]
+        from planner.mission import load_mission
     except ImportError:
         print("sitl-sim: planner.mission (the mission loader) is not available", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -83,21 +96,29 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
 
 
-def serve(mission: object, args: argparse.Namespace) -> int:
+def serve(mission: Mission, args: argparse.Namespace) -> int:
     kills = dict(args.kill)
-    known = {d.id for d in mission.drones}  # type: ignore[attr-defined]
+    known = {d.id for d in mission.drones}
     for drone in kills:
         if drone not in known:
             raise ValueError(f"--kill: no drone {drone!r} in the mission")
     if args.rate is not None and args.rate <= 0:
         raise ValueError("--rate must be > 0")
-    summary = args.summary or ((args.log.parent / "sitl_sim_summary.json") if args.log
-                               else Path("sitl_sim_summary.json"))
+    summary = args.summary or (
+        (args.log.parent / "sitl_sim_summary.json") if args.log else Path("sitl_sim_summary.json")
+    )
     log = open(args.log, "a") if args.log else None  # noqa: SIM115 - closed in the finally below
     try:
-        options = SimOptions(rate=args.rate, boot_s=args.boot_s, stream_defaults=args.stream_defaults,
-                             signing_key=args.signing_key, kills=kills, summary_path=summary, log=log)
-        sim = Simulation(mission, options, time.monotonic())  # type: ignore[arg-type]
+        options = SimOptions(
+            rate=args.rate,
+            boot_s=args.boot_s,
+            stream_defaults=args.stream_defaults,
+            signing_key=args.signing_key,
+            kills=kills,
+            summary_path=summary,
+            log=log,
+        )
+        sim = Simulation(mission, options, time.monotonic())
         faults = FaultModel(args.loss, args.latency_ms / 1000.0, args.seed)
         try:
             server = UdpServer(sim, args.base_port, faults)
@@ -110,8 +131,11 @@ def serve(mission: object, args: argparse.Namespace) -> int:
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
         n = len(sim.vehicles)
-        print(f"sitl-sim: {n} vehicles on 127.0.0.1:{server.ports[0]}-{server.ports[-1]} (sysid 1-{n}), "
-              f"{sim.rate:g} steps/s, step {sim.step_s:g} s, summary {summary}", flush=True)
+        print(
+            f"sitl-sim: {n} vehicles on 127.0.0.1:{server.ports[0]}-{server.ports[-1]} (sysid 1-{n}), "
+            f"{sim.rate:g} steps/s, step {sim.step_s:g} s, summary {summary}",
+            flush=True,
+        )
         try:
             server.run(duration_s=args.duration)
         finally:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from planner.cost import Outcome, outcome
 from planner.grid import World
 from planner.types import MOVES, Cell, Move
@@ -19,12 +21,21 @@ class Choice:
     """When holding: the cell that stopped the move (the obstacle the vehicle reports)."""
 
 
-def _clip(value: int, size: int) -> int:
-    return 0 if value < 0 else (size - 1 if value >= size else value)
+def neighbourhood(
+    field: np.ndarray | None, cell: Cell
+) -> tuple[list[list[list[list[int]]]] | None, int, int, int]:
+    """The wind of the 3x3x3 cells around ``cell`` as nested lists, and the index offset of its corner.
+
+    One small slice per vehicle and step is far cheaper than indexing numpy 26 times (or converting a
+    whole 30^3 field to lists at every wind change).
+    """
+    if field is None:
+        return None, 0, 0, 0
+    x0, y0, z0 = max(cell[0] - 1, 0), max(cell[1] - 1, 0), max(cell[2] - 1, 0)
+    return field[x0 : cell[0] + 2, y0 : cell[1] + 2, z0 : cell[2] + 2].tolist(), x0, y0, z0
 
 
-def choose_move(world: World, wind: list[list[list[list[int]]]] | None, cell: Cell, target: Cell,
-                step: int) -> Choice:
+def choose_move(world: World, field: np.ndarray | None, cell: Cell, target: Cell, step: int) -> Choice:
     """Pick the move whose wind-displaced landing is ``target`` (or nearest to it) under the true world.
 
     The vehicle measures the true local wind, so it ranks every move by where the wind really puts it:
@@ -35,7 +46,7 @@ def choose_move(world: World, wind: list[list[list[list[int]]]] | None, cell: Ce
 
     Args:
         world: the true world (planner physics).
-        wind: the field in force at ``step`` as nested lists (``TrueWorld.wind_lists``), None if calm.
+        field: the wind field in force at ``step`` (``TrueWorld.wind_field``), None if calm.
         cell: where the vehicle is at ``step``.
         target: the waypoint cell.
         step: the mission step (the transition goes to step + 1).
@@ -45,35 +56,42 @@ def choose_move(world: World, wind: list[list[list[list[int]]]] | None, cell: Ce
     """
     nx, ny, nz = world.size
     tx, ty, tz = target
-    ranked: list[tuple[int, int, float, int, Move, Cell]] = []
+    cx, cy, cz = cell
+    wind, ox, oy, oz = neighbourhood(field, cell)
+    best: tuple[int, int] | None = None
+    group: list[tuple[float, int, Move]] = []
     for order, move in enumerate(MOVES):
-        ix, iy, iz = cell[0] + move[0], cell[1] + move[1], cell[2] + move[2]
-        if not (0 <= ix < nx and 0 <= iy < ny and 0 <= iz < nz):
+        ix, iy, iz = cx + move[0], cy + move[1], cz + move[2]
+        if ix < 0 or iy < 0 or iz < 0 or ix >= nx or iy >= ny or iz >= nz:
             continue
         if wind is None:
-            lx, ly, lz = ix, iy, iz
-            dot = 0
+            lx, ly, lz, dot = ix, iy, iz, 0
         else:
-            wx, wy, wz = wind[ix][iy][iz]
-            lx, ly, lz = _clip(ix + wx, nx), _clip(iy + wy, ny), _clip(iz + wz, nz)
+            wx, wy, wz = wind[ix - ox][iy - oy][iz - oz]
+            lx, ly, lz = ix + wx, iy + wy, iz + wz
+            lx = 0 if lx < 0 else (nx - 1 if lx >= nx else lx)
+            ly = 0 if ly < 0 else (ny - 1 if ly >= ny else ly)
+            lz = 0 if lz < 0 else (nz - 1 if lz >= nz else lz)
             dot = move[0] * wx + move[1] * wy + move[2] * wz
         dx, dy, dz = abs(lx - tx), abs(ly - ty), abs(lz - tz)
+        key = (max(dx, dy, dz), dx * dx + dy * dy + dz * dz)
+        if best is not None and key > best:
+            continue
         # Burn without turbulence: alpha of the landing cell scales every candidate of one landing alike.
         rough_burn = 1.0 + (1.0 if move[2] else 0.0) + (1.0 if dot < 0 else (-0.5 if dot > 0 else 0.0))
-        ranked.append((max(dx, dy, dz), dx * dx + dy * dy + dz * dz, rough_burn, order, move,
-                       Cell(ix, iy, iz)))
-    if not ranked:
+        if best is None or key < best:
+            best, group = key, []
+        group.append((rough_burn, order, move))
+    if best is None:
         return Choice(None, cell)
-    ranked.sort()
-    best_key = ranked[0][:2]
+    group.sort()
     first_block: Cell | None = None
     legal: list[Outcome] = []
-    for cheb, eucl, _burn, _order, move, intended in ranked:
-        if (cheb, eucl) != best_key:
-            break
+    for _burn, _order, move in group:
         result = outcome(world, cell, move, step)
         if isinstance(result, str):
             if first_block is None:
+                intended = Cell(cx + move[0], cy + move[1], cz + move[2])
                 first_block = intended if result == "blocked" else _landing_of(world, intended, step)
             continue
         legal.append(result)
@@ -87,4 +105,8 @@ def choose_move(world: World, wind: list[list[list[list[int]]]] | None, cell: Ce
 def _landing_of(world: World, intended: Cell, step: int) -> Cell:
     wx, wy, wz = world.wind_at(intended, step)
     nx, ny, nz = world.size
-    return Cell(_clip(intended[0] + wx, nx), _clip(intended[1] + wy, ny), _clip(intended[2] + wz, nz))
+    return Cell(
+        min(max(intended[0] + wx, 0), nx - 1),
+        min(max(intended[1] + wy, 0), ny - 1),
+        min(max(intended[2] + wz, 0), nz - 1),
+    )

@@ -18,6 +18,9 @@ from sitl_sim.world_truth import TrueWorld, event_summary
 DISARM_DELAY_S = 10.0
 """ArduCopter's DISARM_DELAY: armed on the ground this long (sim time) without taking off: disarm."""
 
+POSITIONS_REFRESH_S = 1.0
+"""When only cells and fuel changed, the summary is rewritten at most this often (wall clock)."""
+
 
 @dataclass
 class SimOptions:
@@ -54,15 +57,27 @@ class Simulation:
         self.links: list[VehicleLink] = []
         for index, drone in enumerate(mission.drones):
             start = Cell(*drone.start)
-            v = Vehicle(index=index, drone=drone, capacity=world.fuel.capacity, fuel=world.fuel.capacity,
-                        cell=start, home_cell=start, step_s=self.step_s)
+            v = Vehicle(
+                index=index,
+                drone=drone,
+                capacity=world.fuel.capacity,
+                fuel=world.fuel.capacity,
+                cell=start,
+                home_cell=start,
+                step_s=self.step_s,
+            )
             self.vehicles.append(v)
-            self.links.append(VehicleLink(self, v, signing_key=options.signing_key,
-                                          stream_defaults=options.stream_defaults, now=now))
-            self.referee.vehicles[drone.id] = VehicleRecord(drone.id, v.sysid, start, v.fuel,
-                                                            goal=Cell(*drone.goal))
+            self.links.append(
+                VehicleLink(
+                    self, v, signing_key=options.signing_key, stream_defaults=options.stream_defaults, now=now
+                )
+            )
+            self.referee.vehicles[drone.id] = VehicleRecord(
+                drone.id, v.sysid, start, v.fuel, goal=Cell(*drone.goal)
+            )
         self._rejected_seen = 0
         self.arrived: set[str] = set()
+        self._written_at = now
 
     # --- clock -----------------------------------------------------------------------------------------
 
@@ -136,19 +151,32 @@ class Simulation:
                         self.referee.record(Incident(m, "arrival", (v.drone.id,), note.cell), "arrivals")
                     else:
                         self.arrived.discard(v.drone.id)
-                        self.referee.record(Incident(m, "landed_elsewhere", (v.drone.id,), note.cell,
-                                                     f"goal {goal[0]},{goal[1]},{goal[2]}"), "landed_elsewhere")
+                        self.referee.record(
+                            Incident(
+                                m,
+                                "landed_elsewhere",
+                                (v.drone.id,),
+                                note.cell,
+                                f"goal {goal[0]},{goal[1]},{goal[2]}",
+                            ),
+                            "landed_elsewhere",
+                        )
+        crashed_now: set[str] = set()
         for v in self.vehicles:
             if v.airborne and not world.is_open(v.cell, ws):
                 self.referee.record(Incident(m, "obstacle_crash", (v.drone.id,), v.cell), "obstacle_crashes")
                 v.crash("obstacle")
-        airborne = [Airborne(v.drone.id, v.cell, before[i]) for i, v in enumerate(self.vehicles) if v.airborne]
+                crashed_now.add(v.drone.id)
+        airborne = [
+            Airborne(v.drone.id, v.cell, before[i]) for i, v in enumerate(self.vehicles) if v.airborne
+        ]
         traffic = self.truth.traffic_at(ws) if m is not None else []
         crashes = self.referee.check_step(m, airborne, [(t.traffic.ident, t.cell) for t in traffic])
         by_id = {v.drone.id: v for v in self.vehicles}
         for drone_id, kind in crashes:
             if not by_id[drone_id].crashed:
                 by_id[drone_id].crash(kind)
+                crashed_now.add(drone_id)
         for index, v in enumerate(self.vehicles):
             self._update_record(v, m, ws)
             link = self.links[index]
@@ -156,7 +184,7 @@ class Simulation:
                 continue
             for note in notes[index]:
                 link.notice(note, now)
-            if v.crashed and v.crash_kind != "fuel_out" and any(c[0] == v.drone.id for c in crashes):
+            if v.drone.id in crashed_now:
                 link.text(f"Crash: {v.crash_kind}", mavlink.MAV_SEVERITY_CRITICAL)
             if traffic and link.has_client:
                 for t in traffic:
@@ -166,8 +194,9 @@ class Simulation:
             self.referee.counts["rejected_messages"] = rejected
             self._rejected_seen = rejected
             self.referee.dirty = True
-        if self.referee.dirty:
+        if self.referee.dirty or (self.referee.moved and now - self._written_at >= POSITIONS_REFRESH_S):
             self.write_summary(final=False)
+            self._written_at = now
 
     def _auto_disarm(self) -> None:
         limit = math.ceil(DISARM_DELAY_S / self.step_s)
@@ -202,21 +231,43 @@ class Simulation:
         east, north = vx * frame.cell_m / self.step_s, vy * frame.cell_m / self.step_s
         up = vz * frame.cell_up_m / self.step_s
         heading = (math.degrees(math.atan2(east, north)) % 360.0) if (east or north) else 0.0
-        flags = (mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE
-                 | mavlink.ADSB_FLAGS_VALID_HEADING | mavlink.ADSB_FLAGS_VALID_VELOCITY
-                 | mavlink.ADSB_FLAGS_VALID_CALLSIGN)
+        flags = (
+            mavlink.ADSB_FLAGS_VALID_COORDS
+            | mavlink.ADSB_FLAGS_VALID_ALTITUDE
+            | mavlink.ADSB_FLAGS_VALID_HEADING
+            | mavlink.ADSB_FLAGS_VALID_VELOCITY
+            | mavlink.ADSB_FLAGS_VALID_CALLSIGN
+        )
         return mavlink.MAVLink_adsb_vehicle_message(
-            traffic.icao, round(lat * 1e7), round(lon * 1e7), mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-            round(alt * 1000), round(heading * 100) % 36000, round(math.hypot(east, north) * 100),
-            round(up * 100), traffic.ident.encode()[:8], mavlink.ADSB_EMITTER_TYPE_LIGHT, 1, flags, 0)
+            traffic.icao,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+            round(alt * 1000),
+            round(heading * 100) % 36000,
+            round(math.hypot(east, north) * 100),
+            round(up * 100),
+            traffic.ident.encode()[:8],
+            mavlink.ADSB_EMITTER_TYPE_LIGHT,
+            1,
+            flags,
+            0,
+        )
 
     # --- summary ---------------------------------------------------------------------------------------
 
     def summary_extra(self, final: bool) -> dict[str, Any]:
-        return {"final": final, "sim_step": self.sim_step, "t0": self.t0, "mission_step": self.mission_step(),
-                "step_s": self.step_s, "rate": self.rate,
-                "rejected_by_vehicle": {v.drone.id: link.rejected for v, link in zip(self.vehicles, self.links,
-                                                                                      strict=True)}}
+        return {
+            "final": final,
+            "sim_step": self.sim_step,
+            "t0": self.t0,
+            "mission_step": self.mission_step(),
+            "step_s": self.step_s,
+            "rate": self.rate,
+            "rejected_by_vehicle": {
+                v.drone.id: link.rejected for v, link in zip(self.vehicles, self.links, strict=True)
+            },
+        }
 
     def write_summary(self, *, final: bool) -> None:
         self.referee.write_summary(self.options.summary_path, self.summary_extra(final))

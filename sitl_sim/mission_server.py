@@ -14,8 +14,11 @@ from typing import Any
 from sitl_sim.items import SUPPORTED_FRAMES, MissionItem
 from sitl_sim.mav import NAV_COMMANDS, mavlink
 
-MISSION_TYPES = (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE,
-                 mavlink.MAV_MISSION_TYPE_RALLY)
+MISSION_TYPES = (
+    mavlink.MAV_MISSION_TYPE_MISSION,
+    mavlink.MAV_MISSION_TYPE_FENCE,
+    mavlink.MAV_MISSION_TYPE_RALLY,
+)
 MAX_ITEMS = 1000
 """More than any route of the default horizon needs; a larger count is refused with MAV_MISSION_NO_SPACE."""
 
@@ -74,8 +77,11 @@ class MissionServer:
         if kind == "MISSION_REQUEST_LIST":
             if mission_type not in MISSION_TYPES:
                 return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
-            return [mavlink.MAVLink_mission_count_message(partner[0], partner[1], len(self.items(mission_type)),
-                                                          mission_type)]
+            return [
+                mavlink.MAVLink_mission_count_message(
+                    partner[0], partner[1], len(self.items(mission_type)), mission_type
+                )
+            ]
         if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             return self._send_item(int(msg.seq), mission_type, partner, legacy=kind == "MISSION_REQUEST")
         if kind == "MISSION_CLEAR_ALL":
@@ -132,8 +138,11 @@ class MissionServer:
         if seq != up.expected:
             return [self._request(up, now)]  # out of sequence (a duplicate or a skip): ask again
         item = MissionItem.from_message(msg)
-        if item.command in NAV_COMMANDS and item.frame not in SUPPORTED_FRAMES and not (
-                mission_type == 0 and seq == 0):
+        if (
+            item.command in NAV_COMMANDS
+            and item.frame not in SUPPORTED_FRAMES
+            and not (mission_type == 0 and seq == 0)
+        ):
             self.upload = None
             return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED_FRAME, mission_type)]
         up.items.append(item)
@@ -162,8 +171,9 @@ class MissionServer:
 
     def _request(self, up: _Upload, now: float) -> Any:
         up.requested_at = now
-        return mavlink.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], up.expected,
-                                                           up.mission_type)
+        return mavlink.MAVLink_mission_request_int_message(
+            up.partner[0], up.partner[1], up.expected, up.mission_type
+        )
 
     # --- download --------------------------------------------------------------------------------------
 
@@ -176,13 +186,44 @@ class MissionServer:
             item = self.home()
         current = 1 if (mission_type == 0 and seq == self.current()) else 0
         if legacy:
-            return [mavlink.MAVLink_mission_item_message(
-                partner[0], partner[1], seq, item.frame, item.command, current, item.autocontinue,
-                item.param1, item.param2, item.param3, item.param4, item.x / 1e7, item.y / 1e7, item.z,
-                mission_type)]
-        return [mavlink.MAVLink_mission_item_int_message(
-            partner[0], partner[1], seq, item.frame, item.command, current, item.autocontinue,
-            item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z, mission_type)]
+            return [
+                mavlink.MAVLink_mission_item_message(
+                    partner[0],
+                    partner[1],
+                    seq,
+                    item.frame,
+                    item.command,
+                    current,
+                    item.autocontinue,
+                    item.param1,
+                    item.param2,
+                    item.param3,
+                    item.param4,
+                    item.x / 1e7,
+                    item.y / 1e7,
+                    item.z,
+                    mission_type,
+                )
+            ]
+        return [
+            mavlink.MAVLink_mission_item_int_message(
+                partner[0],
+                partner[1],
+                seq,
+                item.frame,
+                item.command,
+                current,
+                item.autocontinue,
+                item.param1,
+                item.param2,
+                item.param3,
+                item.param4,
+                item.x,
+                item.y,
+                item.z,
+                mission_type,
+            )
+        ]
 
     @staticmethod
     def _ack(partner: tuple[int, int], result: int, mission_type: int) -> Any:

@@ -48,8 +48,9 @@ class ParamTable:
 
     def value_message(self, param: Param) -> Any:
         index = self.params.index(param)
-        return mavlink.MAVLink_param_value_message(param.name.encode(), float(param.get()), param.ptype,
-                                                   len(self.params), index)
+        return mavlink.MAVLink_param_value_message(
+            param.name.encode(), float(param.get()), param.ptype, len(self.params), index
+        )
 
     def handle(self, msg: Any) -> list[Any]:
         """Answer one parameter message with the PARAM_VALUE messages to send."""
@@ -84,8 +85,14 @@ def _name(raw: Any) -> str:
     return str(raw).rstrip("\x00")
 
 
-def vehicle_params(sysid: int, capacity_mah: float, step_s: float, rate: float,
-                   t0_get: Callable[[], float], t0_set: Callable[[float], None]) -> ParamTable:
+def vehicle_params(
+    sysid: int,
+    capacity_mah: float,
+    step_s: float,
+    rate: float,
+    t0_get: Callable[[], float],
+    t0_set: Callable[[float], None],
+) -> ParamTable:
     """The parameter table of one vehicle.
 
     Args:
@@ -96,20 +103,22 @@ def vehicle_params(sysid: int, capacity_mah: float, step_s: float, rate: float,
         t0_get: reads the launch step T0 (-1 when unset).
         t0_set: sets it (world-wide).
     """
-    return ParamTable([
-        Param("SYSID_THISMAV", sysid, INT16, read_only=True),
-        Param("SYSID_MYGCS", 255, INT16),
-        Param("FRAME_CLASS", 1, INT8, read_only=True),
-        Param("FRAME_TYPE", 1, INT8, read_only=True),
-        Param("ARMING_CHECK", 1, INT32),
-        Param("DISARM_DELAY", 10, INT8, read_only=True),
-        Param("WPNAV_SPEED", 1000, REAL32),
-        Param("RTL_ALT", 1500, INT32),
-        Param("FENCE_ENABLE", 0, INT8, read_only=True),
-        Param("BATT_MONITOR", 4, INT8, read_only=True),
-        Param("BATT_CAPACITY", capacity_mah, INT32, read_only=True),
-        Param("MIS_RESTART", 1, INT8, read_only=True),
-        Param("SIM_STEP_S", step_s, REAL32, read_only=True),
-        Param("SIM_RATE", rate, REAL32, read_only=True),
-        Param("SIM_T0", -1.0, REAL32, getter=t0_get, setter=t0_set),
-    ])
+    return ParamTable(
+        [
+            Param("SYSID_THISMAV", sysid, INT16, read_only=True),
+            Param("SYSID_MYGCS", 255, INT16),
+            Param("FRAME_CLASS", 1, INT8, read_only=True),
+            Param("FRAME_TYPE", 1, INT8, read_only=True),
+            Param("ARMING_CHECK", 1, INT32),
+            Param("DISARM_DELAY", 10, INT8, read_only=True),
+            Param("WPNAV_SPEED", 1000, REAL32),
+            Param("RTL_ALT", 1500, INT32),
+            Param("FENCE_ENABLE", 0, INT8, read_only=True),
+            Param("BATT_MONITOR", 4, INT8, read_only=True),
+            Param("BATT_CAPACITY", capacity_mah, INT32, read_only=True),
+            Param("MIS_RESTART", 1, INT8, read_only=True),
+            Param("SIM_STEP_S", step_s, REAL32, read_only=True),
+            Param("SIM_RATE", rate, REAL32, read_only=True),
+            Param("SIM_T0", -1.0, REAL32, getter=t0_get, setter=t0_set),
+        ]
+    )

@@ -6,7 +6,7 @@ import time
 from typing import Any, Protocol
 
 from sitl_sim.items import home_item, item_cell
-from sitl_sim.mav import (ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink)
+from sitl_sim.mav import ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink
 from sitl_sim.mission_server import MissionServer
 from sitl_sim.params import vehicle_params
 from sitl_sim.streams import STREAMABLE, StreamSchedule
@@ -14,10 +14,10 @@ from sitl_sim.telemetry import MAH_PER_FUEL, SimView, Telemetry
 from sitl_sim.vehicle import SEVERITY_INFO, Notice, Vehicle
 
 S = mavlink
-ACCEPTED = S.MAV_RESULT_ACCEPTED
-FAILED = S.MAV_RESULT_FAILED
-UNSUPPORTED = S.MAV_RESULT_UNSUPPORTED
-TEMPORARILY_REJECTED = S.MAV_RESULT_TEMPORARILY_REJECTED
+ACCEPTED: int = int(S.MAV_RESULT_ACCEPTED)
+FAILED: int = int(S.MAV_RESULT_FAILED)
+UNSUPPORTED: int = int(S.MAV_RESULT_UNSUPPORTED)
+TEMPORARILY_REJECTED: int = int(S.MAV_RESULT_TEMPORARILY_REJECTED)
 MAVLINK_EPOCH_UNIX_S = 1420070400
 """Signing timestamps count 10 us units from 2015-01-01 (MAVLink 2 signing spec)."""
 FTP_NAK = 129
@@ -37,6 +37,8 @@ class SimHost(SimView, Protocol):
 
     def entered_auto(self) -> None: ...
 
+    def vehicle_crashed(self, v: Vehicle, kind: str) -> None: ...
+
 
 class _Sink:
     """pymavlink writes packed messages here; the socket loop drains ``out``."""
@@ -51,8 +53,15 @@ class _Sink:
 class VehicleLink:
     """The MAVLink side of one vehicle (sysid = index + 1, compid 1)."""
 
-    def __init__(self, sim: SimHost, vehicle: Vehicle, *, signing_key: bytes | None = None,
-                 stream_defaults: bool = False, now: float = 0.0) -> None:
+    def __init__(
+        self,
+        sim: SimHost,
+        vehicle: Vehicle,
+        *,
+        signing_key: bytes | None = None,
+        stream_defaults: bool = False,
+        now: float = 0.0,
+    ) -> None:
         self.sim = sim
         self.v = vehicle
         self.sink = _Sink()
@@ -70,13 +79,18 @@ class VehicleLink:
             self.streams.start_defaults(now)
         self.telemetry = Telemetry(sim, vehicle)
         world = sim.truth.world
-        self.params = vehicle_params(vehicle.sysid, vehicle.capacity * MAH_PER_FUEL, sim.step_s, sim.rate,
-                                     sim.get_t0, sim.set_t0)
-        self.missions = MissionServer(home=lambda: home_item(world.frame, vehicle.home_cell),
-                                      on_commit=self._mission_committed, on_set_current=self._set_current,
-                                      current=lambda: vehicle.current)
+        self.params = vehicle_params(
+            vehicle.sysid, vehicle.capacity * MAH_PER_FUEL, sim.step_s, sim.rate, sim.get_t0, sim.set_t0
+        )
+        self.missions = MissionServer(
+            home=lambda: home_item(world.frame, vehicle.home_cell),
+            on_commit=self._mission_committed,
+            on_set_current=self._set_current,
+            current=lambda: vehicle.current,
+        )
         self.home_sent = False
         self.received = 0
+        self._after_ack: list[Any] = []
 
     @property
     def rejected(self) -> int:
@@ -119,11 +133,20 @@ class VehicleLink:
         if target is not None and target not in (0, self.v.sysid):
             return
         if kind == "COMMAND_LONG":
-            self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
-                                msg.param7], now, msg.confirmation)
+            self._command(
+                msg,
+                [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7],
+                now,
+                msg.confirmation,
+            )
         elif kind == "COMMAND_INT":
-            self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z], now, 0,
-                          frame=msg.frame)
+            self._command(
+                msg,
+                [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z],
+                now,
+                0,
+                frame=msg.frame,
+            )
         elif kind == "SET_MODE":
             ok = bool(msg.base_mode & S.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) and self.set_mode(msg.custom_mode)
             self._ack(msg, S.MAVLINK_MSG_ID_SET_MODE, ACCEPTED if ok else FAILED)
@@ -145,15 +168,21 @@ class VehicleLink:
     # --- commands --------------------------------------------------------------------------------------
 
     def _ack(self, msg: Any, command: int, result: int) -> None:
-        self.send(S.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
-                                                msg.get_srcComponent()))
+        self.send(
+            S.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        )
 
     def _command(self, msg: Any, p: list[float], now: float, confirmation: int, frame: int = 0) -> None:
         cmd = int(msg.command)
         result = self.run_command(cmd, p, now, frame=frame, is_int=msg.get_type() == "COMMAND_INT")
         self._ack(msg, cmd, result)
+        after, self._after_ack = self._after_ack, []
+        for reply in after:
+            self.send(reply)
 
-    def run_command(self, cmd: int, p: list[float], now: float, *, frame: int = 0, is_int: bool = False) -> int:
+    def run_command(
+        self, cmd: int, p: list[float], now: float, *, frame: int = 0, is_int: bool = False
+    ) -> int:
         """Execute a COMMAND_LONG/COMMAND_INT; returns the MAV_RESULT (every command gets an ACK)."""
         v = self.v
         if cmd == S.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -187,8 +216,9 @@ class VehicleLink:
             if name is None:
                 return UNSUPPORTED
             interval_us = p[1]
-            self.streams.set_interval(name, None if interval_us < 0 else
-                                      (0.25 if interval_us == 0 else interval_us / 1e6), now)
+            self.streams.set_interval(
+                name, None if interval_us < 0 else (0.25 if interval_us == 0 else interval_us / 1e6), now
+            )
             return ACCEPTED
         if cmd == S.MAV_CMD_REQUEST_MESSAGE:
             return self._send_named(STREAMABLE.get(int(p[0])), now)
@@ -208,8 +238,9 @@ class VehicleLink:
         msg = self.telemetry.build(name, now)
         if msg is None:
             return TEMPORARILY_REJECTED if name == "HOME_POSITION" else UNSUPPORTED
-        # ArduPilot answers REQUEST_MESSAGE with the ACK first; the order does not matter over UDP anyway.
-        self.send(msg)
+        # The ACK goes first, as from ArduPilot: a client waiting for it (pymavlink's recv_match drops
+        # what does not match) then still sees the message it asked for.
+        self._after_ack.append(msg)
         return ACCEPTED
 
     def _arm(self, arm: bool, force: bool, now: float) -> int:
@@ -311,8 +342,9 @@ class VehicleLink:
         reply[4] = 1  # size of the data: one error code
         reply[5] = payload[3]  # the opcode refused
         reply[12] = FTP_ERR_FAIL
-        self.send(S.MAVLink_file_transfer_protocol_message(0, msg.get_srcSystem(), msg.get_srcComponent(),
-                                                           reply))
+        self.send(
+            S.MAVLink_file_transfer_protocol_message(0, msg.get_srcSystem(), msg.get_srcComponent(), reply)
+        )
 
     # --- mission hooks ---------------------------------------------------------------------------------
 
@@ -333,7 +365,7 @@ class VehicleLink:
             return
         if not self.home_sent and self.sim.ready(now):
             self.home_sent = True
-            self._send_named("HOME_POSITION", now)
+            self.send(self.telemetry.build("HOME_POSITION", now))
         for name in self.streams.take_due(now):
             msg = self.telemetry.build(name, now)
             if msg is not None:

@@ -15,8 +15,18 @@ from typing import Any, TextIO
 
 from planner.types import Cell
 
-COUNT_KEYS = ("vertex_collisions", "swap_collisions", "near_misses", "obstacle_crashes", "traffic_conflicts",
-              "traffic_collisions", "fuel_outs", "arrivals", "landed_elsewhere", "rejected_messages")
+COUNT_KEYS = (
+    "vertex_collisions",
+    "swap_collisions",
+    "near_misses",
+    "obstacle_crashes",
+    "traffic_conflicts",
+    "traffic_collisions",
+    "fuel_outs",
+    "arrivals",
+    "landed_elsewhere",
+    "rejected_messages",
+)
 """The counters of the summary's ``counts`` object (``collisions`` is vertex + swap + traffic)."""
 
 
@@ -31,8 +41,13 @@ class Incident:
     detail: str = ""
 
     def as_json(self) -> dict[str, Any]:
-        return {"step": self.step, "kind": self.kind, "vehicles": list(self.vehicles),
-                "cell": None if self.cell is None else list(self.cell), "detail": self.detail}
+        return {
+            "step": self.step,
+            "kind": self.kind,
+            "vehicles": list(self.vehicles),
+            "cell": None if self.cell is None else list(self.cell),
+            "detail": self.detail,
+        }
 
 
 @dataclass
@@ -70,6 +85,9 @@ class Referee:
     vehicles: dict[str, VehicleRecord] = field(default_factory=dict)
     log: TextIO | None = None
     dirty: bool = True
+    """An incident, a state change or a count changed: the summary is rewritten after this step."""
+    moved: bool = False
+    """Only cells and fuel changed since the last write."""
 
     def record(self, incident: Incident, count_key: str | None = None) -> None:
         """Log an incident (and bump a counter)."""
@@ -87,8 +105,9 @@ class Referee:
             self.log.write(json.dumps({"type": "event", "step": step, "detail": text}) + "\n")
             self.log.flush()
 
-    def check_step(self, step: int | None, airborne: list[Airborne],
-                   traffic: list[tuple[str, Cell]]) -> list[tuple[str, str]]:
+    def check_step(
+        self, step: int | None, airborne: list[Airborne], traffic: list[tuple[str, Cell]]
+    ) -> list[tuple[str, str]]:
         """Check one step after all vehicles moved.
 
         Args:
@@ -113,8 +132,9 @@ class Referee:
                 continue
             other = previous.get(a.cell)
             if other is not None and other.cell == a.previous and a.drone_id < other.drone_id:
-                self.record(Incident(step, "swap_collision", (a.drone_id, other.drone_id), a.cell),
-                            "swap_collisions")
+                self.record(
+                    Incident(step, "swap_collision", (a.drone_id, other.drone_id), a.cell), "swap_collisions"
+                )
                 crashes.extend(((a.drone_id, "collision"), (other.drone_id, "collision")))
         for a in airborne:
             x, y, z = a.cell
@@ -123,27 +143,38 @@ class Referee:
                     for dz in (-1, 0, 1):
                         if dx == dy == dz == 0:
                             continue
-                        for other_id in by_cell.get(Cell(x + dx, y + dy, z + dz), ()):
+                        for other_id in by_cell.get((x + dx, y + dy, z + dz), ()):  # type: ignore[call-overload]
                             if a.drone_id < other_id:
-                                self.record(Incident(step, "near_miss", (a.drone_id, other_id), a.cell),
-                                            "near_misses")
+                                self.record(
+                                    Incident(step, "near_miss", (a.drone_id, other_id), a.cell), "near_misses"
+                                )
         for ident, tcell in traffic:
             for a in airborne:
                 d = max(abs(a.cell[0] - tcell[0]), abs(a.cell[1] - tcell[1]), abs(a.cell[2] - tcell[2]))
                 if d == 0:
-                    self.record(Incident(step, "traffic_collision", (a.drone_id,), a.cell, ident),
-                                "traffic_collisions")
+                    self.record(
+                        Incident(step, "traffic_collision", (a.drone_id,), a.cell, ident),
+                        "traffic_collisions",
+                    )
                     crashes.append((a.drone_id, "traffic"))
                 elif d == 1:
-                    self.record(Incident(step, "traffic_conflict", (a.drone_id,), a.cell, ident),
-                                "traffic_conflicts")
+                    self.record(
+                        Incident(step, "traffic_conflict", (a.drone_id,), a.cell, ident), "traffic_conflicts"
+                    )
         return crashes
 
-    def update_vehicle(self, drone_id: str, cell: Cell, fuel: float, state: str | None = None,
-                       step: int | None = None, goal: Cell | None = None) -> None:
+    def update_vehicle(
+        self,
+        drone_id: str,
+        cell: Cell,
+        fuel: float,
+        state: str | None = None,
+        step: int | None = None,
+        goal: Cell | None = None,
+    ) -> None:
         rec = self.vehicles[drone_id]
         if rec.cell != cell or rec.fuel != fuel:
-            self.dirty = True
+            self.moved = True  # positions alone are refreshed at most once a wall second (engine)
         rec.cell, rec.fuel = cell, fuel
         if goal is not None and goal != rec.goal:
             rec.goal = goal
@@ -154,15 +185,22 @@ class Referee:
 
     def summary(self, extra: dict[str, Any]) -> dict[str, Any]:
         counts = dict(self.counts)
-        counts["collisions"] = (counts["vertex_collisions"] + counts["swap_collisions"]
-                                + counts["traffic_collisions"])
+        counts["collisions"] = (
+            counts["vertex_collisions"] + counts["swap_collisions"] + counts["traffic_collisions"]
+        )
         return {
             "mission": self.mission_name,
             **extra,
             "counts": counts,
             "vehicles": {
-                r.drone_id: {"sysid": r.sysid, "cell": list(r.cell), "fuel": r.fuel, "state": r.state,
-                             "goal": None if r.goal is None else list(r.goal), "step": r.step}
+                r.drone_id: {
+                    "sysid": r.sysid,
+                    "cell": list(r.cell),
+                    "fuel": r.fuel,
+                    "state": r.state,
+                    "goal": None if r.goal is None else list(r.goal),
+                    "step": r.step,
+                }
                 for r in self.vehicles.values()
             },
             "incidents": [i.as_json() for i in self.incidents],
@@ -172,6 +210,7 @@ class Referee:
         """Write the summary atomically (temp file in the same directory, then rename)."""
         write_json_atomic(path, self.summary(extra))
         self.dirty = False
+        self.moved = False
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
@@ -179,8 +218,9 @@ def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
+        text = json.dumps(data, separators=(",", ":"))  # the C encoder: indent= would use the slow one
         with os.fdopen(fd, "w") as handle:
-            json.dump(data, handle, indent=1)
+            handle.write(text)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

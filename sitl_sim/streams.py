@@ -7,8 +7,12 @@ from dataclasses import dataclass, field
 from sitl_sim.mav import mavlink
 
 STREAM_GROUPS: dict[int, tuple[str, ...]] = {
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT",
-                                              "EXTENDED_SYS_STATE"),
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (
+        "SYS_STATUS",
+        "GPS_RAW_INT",
+        "MISSION_CURRENT",
+        "EXTENDED_SYS_STATE",
+    ),
     mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
     mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
@@ -66,8 +70,11 @@ class StreamSchedule:
 
     def request_stream(self, stream_id: int, rate_hz: float, start: bool, now: float) -> None:
         """REQUEST_DATA_STREAM: start (at ``rate_hz``) or stop one group, or all with MAV_DATA_STREAM_ALL."""
-        groups = STREAM_GROUPS.values() if stream_id == mavlink.MAV_DATA_STREAM_ALL else \
-            [STREAM_GROUPS.get(stream_id, ())]
+        groups = (
+            STREAM_GROUPS.values()
+            if stream_id == mavlink.MAV_DATA_STREAM_ALL
+            else [STREAM_GROUPS.get(stream_id, ())]
+        )
         interval = 1.0 / rate_hz if (start and rate_hz > 0) else None
         for names in groups:
             for name in names:

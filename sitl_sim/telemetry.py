@@ -13,15 +13,30 @@ from sitl_sim.vehicle import Vehicle
 from sitl_sim.world_truth import TrueWorld
 
 S = mavlink
-SENSORS_PRESENT = (S.MAV_SYS_STATUS_SENSOR_3D_GYRO | S.MAV_SYS_STATUS_SENSOR_3D_ACCEL | S.MAV_SYS_STATUS_SENSOR_3D_MAG
-                   | S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | S.MAV_SYS_STATUS_SENSOR_GPS
-                   | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | S.MAV_SYS_STATUS_AHRS | S.MAV_SYS_STATUS_SENSOR_BATTERY
-                   | S.MAV_SYS_STATUS_PREARM_CHECK)
+SENSORS_PRESENT = (
+    S.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | S.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | S.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | S.MAV_SYS_STATUS_SENSOR_GPS
+    | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | S.MAV_SYS_STATUS_AHRS
+    | S.MAV_SYS_STATUS_SENSOR_BATTERY
+    | S.MAV_SYS_STATUS_PREARM_CHECK
+)
 """Sensors reported present and enabled. GEOFENCE is absent (FENCE_ENABLE 0): present, enabled and healthy
 bits agree, so MAVProxy reports no fence breach."""
 NOT_READY_UNHEALTHY = S.MAV_SYS_STATUS_SENSOR_GPS | S.MAV_SYS_STATUS_AHRS | S.MAV_SYS_STATUS_PREARM_CHECK
-EKF_READY = (S.EKF_ATTITUDE | S.EKF_VELOCITY_HORIZ | S.EKF_VELOCITY_VERT | S.EKF_POS_HORIZ_REL
-             | S.EKF_POS_HORIZ_ABS | S.EKF_POS_VERT_ABS | S.EKF_PRED_POS_HORIZ_REL | S.EKF_PRED_POS_HORIZ_ABS)
+EKF_READY = (
+    S.EKF_ATTITUDE
+    | S.EKF_VELOCITY_HORIZ
+    | S.EKF_VELOCITY_VERT
+    | S.EKF_POS_HORIZ_REL
+    | S.EKF_POS_HORIZ_ABS
+    | S.EKF_POS_VERT_ABS
+    | S.EKF_PRED_POS_HORIZ_REL
+    | S.EKF_PRED_POS_HORIZ_ABS
+)
 EKF_BOOTING = S.EKF_ATTITUDE | S.EKF_CONST_POS_MODE
 VOLTAGE_MV = 12600
 MAH_PER_FUEL = 100.0
@@ -78,13 +93,17 @@ class Telemetry:
         """(north, east, down) of the last step's displacement."""
         dx, dy, dz = self.v.last_move
         step_s = self.v.step_s
-        return dy * self.frame.cell_m / step_s, dx * self.frame.cell_m / step_s, -dz * self.frame.cell_up_m / step_s
+        return (
+            dy * self.frame.cell_m / step_s,
+            dx * self.frame.cell_m / step_s,
+            -dz * self.frame.cell_up_m / step_s,
+        )
 
     def system_status(self) -> int:
         v = self.v
         if v.crashed:
-            return S.MAV_STATE_EMERGENCY
-        return S.MAV_STATE_ACTIVE if v.armed else S.MAV_STATE_STANDBY
+            return int(S.MAV_STATE_EMERGENCY)
+        return int(S.MAV_STATE_ACTIVE if v.armed else S.MAV_STATE_STANDBY)
 
     # --- messages --------------------------------------------------------------------------------------
 
@@ -95,30 +114,54 @@ class Telemetry:
             base |= S.MAV_MODE_FLAG_GUIDED_ENABLED | S.MAV_MODE_FLAG_AUTO_ENABLED
         if v.armed:
             base |= S.MAV_MODE_FLAG_SAFETY_ARMED
-        return S.MAVLink_heartbeat_message(S.MAV_TYPE_QUADROTOR, S.MAV_AUTOPILOT_ARDUPILOTMEGA, base, v.mode,
-                                           self.system_status(), 3)
+        return S.MAVLink_heartbeat_message(
+            S.MAV_TYPE_QUADROTOR, S.MAV_AUTOPILOT_ARDUPILOTMEGA, base, v.mode, self.system_status(), 3
+        )
 
     def battery_remaining(self) -> int:
         return max(0, min(100, round(100 * self.v.fuel / self.v.capacity)))
 
     def _sys_status(self, now: float) -> Any:
         health = SENSORS_PRESENT if self.sim.ready(now) else SENSORS_PRESENT & ~NOT_READY_UNHEALTHY
-        return S.MAVLink_sys_status_message(SENSORS_PRESENT, SENSORS_PRESENT, health, 100, VOLTAGE_MV, -1,
-                                            self.battery_remaining(), 0, 0, 0, 0, 0, 0)
+        return S.MAVLink_sys_status_message(
+            SENSORS_PRESENT,
+            SENSORS_PRESENT,
+            health,
+            100,
+            VOLTAGE_MV,
+            -1,
+            self.battery_remaining(),
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
 
     def _system_time(self, now: float) -> Any:
         return S.MAVLink_system_time_message(0, self.sim.time_boot_ms(now))
 
     def _gps_raw_int(self, now: float) -> Any:
         if not self.sim.ready(now):
-            return S.MAVLink_gps_raw_int_message(self.sim.time_boot_ms(now) * 1000, S.GPS_FIX_TYPE_NO_FIX,
-                                                 0, 0, 0, 65535, 65535, 0, 65535, 0)
+            return S.MAVLink_gps_raw_int_message(
+                self.sim.time_boot_ms(now) * 1000, S.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, 65535, 65535, 0, 65535, 0
+            )
         lat, lon, alt = self.position()
         n, e, _ = self.velocity_m_s()
         speed = math.hypot(n, e)
-        return S.MAVLink_gps_raw_int_message(self.sim.time_boot_ms(now) * 1000, S.GPS_FIX_TYPE_3D_FIX, lat, lon,
-                                             alt, 70, 110, round(speed * 100), round(self.v.heading_deg * 100),
-                                             12)
+        return S.MAVLink_gps_raw_int_message(
+            self.sim.time_boot_ms(now) * 1000,
+            S.GPS_FIX_TYPE_3D_FIX,
+            lat,
+            lon,
+            alt,
+            70,
+            110,
+            round(speed * 100),
+            round(self.v.heading_deg * 100),
+            12,
+        )
 
     def _global_position_int(self, now: float) -> Any:
         t = self.sim.time_boot_ms(now)
@@ -126,9 +169,17 @@ class Telemetry:
             return S.MAVLink_global_position_int_message(t, 0, 0, 0, 0, 0, 0, 0, 65535)
         lat, lon, alt = self.position()
         n, e, d = self.velocity_m_s()
-        return S.MAVLink_global_position_int_message(t, lat, lon, alt, alt - self.home_geo[2], round(n * 100),
-                                                     round(e * 100), round(d * 100),
-                                                     round(self.v.heading_deg * 100) % 36000)
+        return S.MAVLink_global_position_int_message(
+            t,
+            lat,
+            lon,
+            alt,
+            alt - self.home_geo[2],
+            round(n * 100),
+            round(e * 100),
+            round(d * 100),
+            round(self.v.heading_deg * 100) % 36000,
+        )
 
     def _local_position_ned(self, now: float) -> Any:
         v = self.v
@@ -138,8 +189,9 @@ class Telemetry:
             east, north, _ = self.frame.cell_to_local_m(v.cell)
             up = 0.0
         n, e, d = self.velocity_m_s()
-        return S.MAVLink_local_position_ned_message(self.sim.time_boot_ms(now), north - self.home_local[1],
-                                                    east - self.home_local[0], -up, n, e, d)
+        return S.MAVLink_local_position_ned_message(
+            self.sim.time_boot_ms(now), north - self.home_local[1], east - self.home_local[0], -up, n, e, d
+        )
 
     def _attitude(self, now: float) -> Any:
         yaw = math.radians(self.v.heading_deg)
@@ -151,8 +203,9 @@ class Telemetry:
         n, e, d = self.velocity_m_s()
         _, _, alt = self.position()
         speed = math.hypot(n, e)
-        return S.MAVLink_vfr_hud_message(speed, speed, round(self.v.heading_deg) % 360,
-                                         50 if self.v.airborne else 0, alt / 1000.0, -d)
+        return S.MAVLink_vfr_hud_message(
+            speed, speed, round(self.v.heading_deg) % 360, 50 if self.v.airborne else 0, alt / 1000.0, -d
+        )
 
     def _mission_current(self, now: float) -> Any:
         v = self.v
@@ -167,15 +220,28 @@ class Telemetry:
         v = self.v
         voltages = [VOLTAGE_MV] + [65535] * 9
         consumed = round((v.capacity - v.fuel) * MAH_PER_FUEL)
-        return S.MAVLink_battery_status_message(0, S.MAV_BATTERY_FUNCTION_ALL, S.MAV_BATTERY_TYPE_LIPO, 32767,
-                                                voltages, -1, consumed, -1, self.battery_remaining())
+        return S.MAVLink_battery_status_message(
+            0,
+            S.MAV_BATTERY_FUNCTION_ALL,
+            S.MAV_BATTERY_TYPE_LIPO,
+            32767,
+            voltages,
+            -1,
+            consumed,
+            -1,
+            self.battery_remaining(),
+        )
 
     def wind_m_s(self) -> tuple[float, float, float]:
         """The true wind at the vehicle's cell now, as air velocity (east, north, up) in m/s."""
         truth = self.sim.truth
         wx, wy, wz = truth.world.wind_at(self.v.cell, self.sim.world_step())
         step_s = self.v.step_s
-        return wx * self.frame.cell_m / step_s, wy * self.frame.cell_m / step_s, wz * self.frame.cell_up_m / step_s
+        return (
+            wx * self.frame.cell_m / step_s,
+            wy * self.frame.cell_m / step_s,
+            wz * self.frame.cell_up_m / step_s,
+        )
 
     def _wind(self, now: float) -> Any:
         east, north, up = self.wind_m_s()
@@ -192,13 +258,22 @@ class Telemetry:
         if not self.sim.ready(now):
             return None
         lat, lon, alt = self.home_geo
-        return S.MAVLink_home_position_message(lat, lon, alt, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+        return S.MAVLink_home_position_message(
+            lat, lon, alt, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
+        )
 
     def _autopilot_version(self, now: float) -> Any:
-        caps = (S.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | S.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | S.MAV_PROTOCOL_CAPABILITY_MISSION_INT | S.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | S.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT | S.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | S.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | S.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+        caps = (
+            S.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+            | S.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+            | S.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | S.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | S.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+            | S.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | S.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+            | S.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+        )
         version = (4 << 24) | (5 << 16) | (6 << 8) | 255  # reports itself as ArduCopter 4.5.6 official
-        return S.MAVLink_autopilot_version_message(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
-                                                   self.v.sysid)
+        return S.MAVLink_autopilot_version_message(
+            caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.v.sysid
+        )

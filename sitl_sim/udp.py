@@ -1,4 +1,4 @@
-"""The socket loop: one UDP socket per vehicle on 127.0.0.1, one thread, selectors, a drift-free step clock."""
+"""The socket loop: one UDP socket per vehicle on 127.0.0.1, one thread, selectors, a drift-free clock."""
 
 from __future__ import annotations
 
@@ -17,8 +17,14 @@ SERVICE_S = 0.01
 class UdpServer:
     """Serves every vehicle of ``sim`` on ``host``:(base_port + index) until ``stop()`` or ``should_stop``."""
 
-    def __init__(self, sim: Simulation, base_port: int, faults: FaultModel | None = None,
-                 host: str = "127.0.0.1", clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        sim: Simulation,
+        base_port: int,
+        faults: FaultModel | None = None,
+        host: str = "127.0.0.1",
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.sim = sim
         self.faults = faults or FaultModel()
         self.clock = clock

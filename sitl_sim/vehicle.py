@@ -136,8 +136,9 @@ class Vehicle:
         if self.mode == AUTO:
             self._auto(truth, step, sim_step, notes)
         elif self.mode == RTL:
-            self._go_and_land(truth, step, sim_step, Cell(self.home_cell[0], self.home_cell[1], self.cell[2]),
-                              notes)
+            self._go_and_land(
+                truth, step, sim_step, Cell(self.home_cell[0], self.home_cell[1], self.cell[2]), notes
+            )
         elif self.mode == LAND:
             notes.append(self.land_now(sim_step))
         elif self.mode == GUIDED and self.guided_target is not None and self.guided_target != self.cell:
@@ -159,8 +160,9 @@ class Vehicle:
                 self._advance(notes, report=item.command == mavlink.MAV_CMD_NAV_TAKEOFF)
                 continue
             if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                self._go_and_land(truth, step, sim_step,
-                                  Cell(self.home_cell[0], self.home_cell[1], self.cell[2]), notes)
+                self._go_and_land(
+                    truth, step, sim_step, Cell(self.home_cell[0], self.home_cell[1], self.cell[2]), notes
+                )
                 return
             target = item_cell(item, world.frame, world.frame.origin_alt_m, self.cell)
             if item.command == mavlink.MAV_CMD_NAV_LAND:
@@ -210,8 +212,11 @@ class Vehicle:
     def _mark_reached(self, item: MissionItem, world: World, notes: list[Notice]) -> None:
         self.reached = True
         step_s = self.step_s
-        hold_s = item.param1 if item.command in (mavlink.MAV_CMD_NAV_WAYPOINT,
-                                                 mavlink.MAV_CMD_NAV_LOITER_TIME) else 0.0
+        hold_s = (
+            item.param1
+            if item.command in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME)
+            else 0.0
+        )
         self.hold_left = max(0, round(hold_s / step_s)) if hold_s > 0 else 0
         if item.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
             self.hold_left = 1
@@ -227,8 +232,9 @@ class Vehicle:
         self.hold_left = 0
         notes.append(Notice("current", seq=self.current))
 
-    def _go_and_land(self, truth: TrueWorld, step: int, sim_step: int, column: Cell,
-                     notes: list[Notice]) -> None:
+    def _go_and_land(
+        self, truth: TrueWorld, step: int, sim_step: int, column: Cell, notes: list[Notice]
+    ) -> None:
         if (self.cell[0], self.cell[1]) == (column[0], column[1]):
             notes.append(self.land_now(sim_step))
             return
@@ -236,11 +242,17 @@ class Vehicle:
 
     def _move_toward(self, truth: TrueWorld, step: int, target: Cell, notes: list[Notice]) -> None:
         world = truth.world
-        choice = choose_move(world, truth.wind_lists(step), self.cell, target, step)
+        choice = choose_move(world, truth.wind_field(step), self.cell, target, step)
         if choice.outcome is None:
             b = choice.blocked_cell or self.cell
-            notes.append(Notice("text", text=f"Obstacle at {b[0]},{b[1]},{b[2]}: holding",
-                                severity=SEVERITY_WARNING, cell=b))
+            notes.append(
+                Notice(
+                    "text",
+                    text=f"Obstacle at {b[0]},{b[1]},{b[2]}: holding",
+                    severity=SEVERITY_WARNING,
+                    cell=b,
+                )
+            )
             self._hold(world, step, notes)
             return
         left = fuel_after(world, self.fuel, choice.outcome)

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from planner.grid import Closure, World
 from planner.mission_model import DroneSpec, Event, Mission, Traffic
 from planner.types import Cell
@@ -47,7 +49,9 @@ class TrueWorld:
         world = mission.world
         for event in sorted(mission.events, key=lambda e: e.step):
             if event.kind == "storm" and event.cells:
-                world = world.with_closure(Closure(event.step, event.to_step, frozenset(event.cells), "storm"))
+                world = world.with_closure(
+                    Closure(event.step, event.to_step, frozenset(event.cells), "storm")
+                )
             elif event.kind == "obstacle" and event.cells:
                 world = world.with_closure(Closure(event.step, None, frozenset(event.cells), "obstacle"))
             elif event.kind == "wind" and event.wind is not None:
@@ -56,13 +60,13 @@ class TrueWorld:
         self.world: World = world
         self.mission = mission
         self.events: tuple[Event, ...] = tuple(sorted(mission.events, key=lambda e: e.step))
-        self.traffic: tuple[Traffic, ...] = tuple(e.traffic for e in self.events
-                                                  if e.kind == "traffic" and e.traffic is not None)
+        self.traffic: tuple[Traffic, ...] = tuple(
+            e.traffic for e in self.events if e.kind == "traffic" and e.traffic is not None
+        )
         self._goal_events: dict[str, list[Event]] = {}
         for event in self.events:
             if event.kind == "goal" and event.drone is not None and event.goal is not None:
                 self._goal_events.setdefault(event.drone, []).append(event)
-        self._wind_lists: dict[int, list[list[list[list[int]]]]] = {}
 
     def goal_of(self, drone: DroneSpec, step: int) -> Cell:
         """The drone's goal in force at mission ``step`` (goal events reassign it)."""
@@ -87,13 +91,7 @@ class TrueWorld:
             return [e for e in self.events if e.announced and e.known_step == step]
         return [e for e in self.events if e.step == step]
 
-    def wind_lists(self, step: int) -> list[list[list[list[int]]]] | None:
-        """The wind field in force at ``step`` as nested lists (fast to index), None when calm."""
+    def wind_field(self, step: int) -> np.ndarray | None:
+        """The wind field (X, Y, Z, 3) in force at ``step``, None when calm."""
         index = self.world.wind.epoch_index(step)
-        if index < 0:
-            return None
-        cached = self._wind_lists.get(index)
-        if cached is None:
-            cached = self.world.wind.epochs[index].field.tolist()
-            self._wind_lists[index] = cached
-        return cached
+        return None if index < 0 else self.world.wind.epochs[index].field

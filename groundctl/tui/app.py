@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
@@ -23,6 +24,9 @@ log = logging.getLogger(__name__)
 
 REFRESH_HZ = 10.0
 """Widgets are redrawn at most this often, however fast telemetry arrives (the newest snapshot wins)."""
+QUIET_POLL_S = 1.0
+"""When the controller has published nothing for this long (bring-up, planning, a pause), the app asks it
+for a snapshot itself, so the screen shows drones connecting, planning and uploading."""
 
 
 class FleetEngine(OperatorCommands, Protocol):
@@ -72,6 +76,7 @@ class GroundctlApp(App[int]):
         self._latest: FleetSnapshot | None = None
         self._shown: FleetSnapshot | None = None
         self._pending: list[EventRecord] = []
+        self._news_s = time.monotonic()
         self.report: object | None = None
         """What ``engine.run()`` returned, once it has."""
         self.flight_done = False
@@ -105,6 +110,7 @@ class GroundctlApp(App[int]):
     def _on_snapshot(self, snapshot: FleetSnapshot) -> None:
         # Called on this loop by the controller, possibly many times per frame: only remember the newest.
         self._latest = snapshot
+        self._news_s = time.monotonic()
 
     def _on_event(self, event: EventRecord) -> None:
         self._pending.append(event)
@@ -113,10 +119,13 @@ class GroundctlApp(App[int]):
         """Take a fresh snapshot now (after an operator command, so its effect shows in the next frame even
         if the controller publishes nothing new, e.g. while paused)."""
         self._latest = self.engine.snapshot()
+        self._news_s = time.monotonic()
 
     def flush(self) -> None:
         """Push what arrived since the last frame to the screen (the refresh timer calls it)."""
         screen = self.main
+        if not self.flight_done and time.monotonic() - self._news_s > QUIET_POLL_S:
+            self.poll_engine()
         if self._pending:
             events, self._pending = tuple(self._pending), []
             screen.post_message(EventsArrived(events))

@@ -10,8 +10,8 @@ from groundctl.fleet_state import EventRecord, FleetSnapshot
 
 
 @dataclass
-class SnapshotArrived(Message):
-    """A newer picture of the fleet: posted by the app at most at its refresh rate."""
+class SnapshotArrived(Message, bubble=False):
+    """A newer picture of the fleet: posted by the app to the main screen at most at its refresh rate."""
 
     snapshot: FleetSnapshot
 
@@ -22,7 +22,7 @@ class SnapshotArrived(Message):
 
 
 @dataclass
-class EventsArrived(Message):
+class EventsArrived(Message, bubble=False):
     """Event-log lines received since the last refresh (never coalesced: every event is shown)."""
 
     events: tuple[EventRecord, ...]

@@ -40,6 +40,8 @@ class FakeVehicle:
     params: dict[str, float] = field(default_factory=lambda: {"SIM_T0": -1.0, "WPNAV_SPEED": 1000.0})
     read_only: set[str] = field(default_factory=set)
     corrupt_download: bool = False
+    old_items: bool = False
+    """Answer download requests with the float MISSION_ITEM, as old autopilots do."""
     send_home: bool = True
     """False: HOME_POSITION only on request (MAV_CMD_REQUEST_MESSAGE), as some autopilots do."""
     home: tuple[int, int, float] = (473977000, 85456000, 0.0)
@@ -59,6 +61,7 @@ class FakeVehicle:
         self._incoming: list[Any] | None = None
         self._incoming_count = 0
         self._order: list[int] = []
+        self._type = 0
 
     # --- wire -------------------------------------------------------------------------------------------
 
@@ -113,6 +116,7 @@ class FakeVehicle:
         if kind == "HEARTBEAT":
             self.heartbeat()
         elif kind == "MISSION_COUNT":
+            self._type = msg.mission_type
             self._incoming = [None] * msg.count
             self._incoming_count = msg.count
             if msg.count == 0:
@@ -124,25 +128,26 @@ class FakeVehicle:
             if self.reorder and msg.count > 2:
                 # ask for the last item first and the first item twice: the client must follow the seq
                 self._order = [msg.count - 1, 0, 0] + list(range(1, msg.count - 1))
-            self._request(self._order[0])
+            self._request(self._order[0], self._type)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and self._incoming is not None:
             self._incoming[msg.seq] = msg
             while self._order and self._incoming[self._order[0]] is not None:
                 self._order.pop(0)
                 if self.reorder and self._order and self._order[0] == msg.seq:
-                    self._request(self._order[0])  # repeated request for an item already received
+                    self._request(self._order[0], self._type)  # repeated request for an item already received
                     return
             if self._order:
-                self._request(self._order[0])
+                self._request(self._order[0], self._type)
                 return
             if self.reject_upload is not None:
                 self._incoming = None
                 self._ack(self.reject_upload)
                 return
             self.mission, self._incoming = list(self._incoming), None
-            self._ack(M.MAV_MISSION_ACCEPTED)
+            self._ack(M.MAV_MISSION_ACCEPTED, self._type)
         elif kind == "MISSION_REQUEST_LIST":
-            self.send(self.mav.mission_count_encode(255, 190, len(self.mission), msg.mission_type))
+            count = len(self.mission) if msg.mission_type == self._type else 0
+            self.send(self.mav.mission_count_encode(255, 190, count, msg.mission_type))
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             if msg.seq >= len(self.mission):
                 self._ack(M.MAV_MISSION_INVALID_SEQUENCE)
@@ -152,10 +157,15 @@ class FakeVehicle:
             if self.ardupilot_rewrites:
                 if frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
                     frame = M.MAV_FRAME_GLOBAL_RELATIVE_ALT
-                if msg.seq == 0:
+                if msg.seq == 0 and msg.mission_type == M.MAV_MISSION_TYPE_MISSION:
                     x, y, z = self.home
             if self.corrupt_download and msg.seq > 0:
                 z += 10.0
+            if self.old_items:
+                self.send(self.mav.mission_item_encode(255, 190, it.seq, frame, it.command, it.current,
+                                                       it.autocontinue, it.param1, it.param2, it.param3,
+                                                       it.param4, x / 1e7, y / 1e7, z, it.mission_type))
+                return
             self.send(self.mav.mission_item_int_encode(255, 190, it.seq, frame, it.command, it.current,
                                                        it.autocontinue, it.param1, it.param2, it.param3,
                                                        it.param4, x, y, z, it.mission_type))

@@ -224,7 +224,10 @@ def test_signed_link_talks_to_a_signing_emulator_and_unsigned_is_ignored(five: P
             await unsigned.wait_state("up", 3.0)  # we hear its signed messages, it ignores ours
             with pytest.raises(LinkTimeout):
                 await commands.param_get(unsigned, "SIM_T0", retries=1, timeout_s=0.3)
-            await asyncio.sleep(0.3)
+            for _ in range(60):  # the vehicle's 1 Hz heartbeats reach it, signed with the other key
+                if wrong.bad_bytes:
+                    break
+                await asyncio.sleep(0.05)
             assert wrong.state == "connecting" and wrong.rx_messages == 0 and wrong.bad_bytes > 0
             for link in (signed, unsigned, wrong):
                 await link.close()

@@ -149,9 +149,9 @@ def test_wait_for_returns_match_and_times_out_with_typed_error() -> None:
         vehicle = FakeVehicle()
         link = memory_link(vehicle)
         await link.start(timer=False)
-        waiter = link.expect("HEARTBEAT")
-        await settle()
-        assert (await waiter.wait(1.0)).type == M.MAV_TYPE_QUADROTOR
+        with link.expect("HEARTBEAT") as replies:
+            await settle()
+            assert (await replies.next(1.0)).type == M.MAV_TYPE_QUADROTOR
         with pytest.raises(LinkTimeout):
             await link.wait_for(lambda m: m.get_type() == "ATTITUDE", timeout_s=0.05)
         await link.close()
@@ -355,3 +355,30 @@ def test_hundred_udp_links_on_one_loop() -> None:
         for s in servers:
             s.close()
     run(body(), timeout_s=20.0)
+
+
+def test_serial_link_over_a_pty() -> None:
+    import os
+    import tty
+
+    async def body() -> None:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        vehicle = FakeVehicle(sysid=5)
+        vehicle.out = lambda data: os.write(master, data)
+        loop = asyncio.get_running_loop()
+        loop.add_reader(master, lambda: vehicle.feed(os.read(master, 4096)))
+        link = VehicleLink(f"serial:{os.ttyname(slave)}:115200")
+        try:
+            await link.start()
+            await link.wait_state("up", timeout_s=2.0)
+            assert link.target_system == 5
+            with link.subscribe("STATUSTEXT") as texts:
+                vehicle.send(vehicle.mav.statustext_encode(6, b"over serial"))
+                assert (await texts.next(1.0)).text == "over serial"
+        finally:
+            await link.close()
+            loop.remove_reader(master)
+            os.close(master)
+            os.close(slave)
+    run(body())

@@ -151,12 +151,49 @@ def test_upload_to_many_vehicles_in_parallel() -> None:
         vehicles = [FakeVehicle(sysid=i + 1, reorder=i % 2 == 1) for i in range(20)]
         links = [await connected(v) for v in vehicles]
         items = route_to_items(sample_route(), FRAME)
-        await asyncio.gather(*(mission.upload(link, items) for link in links))
+        vehicles[3].reject_upload = M.MAV_MISSION_NO_SPACE
+        results = await mission.upload_many([(link, items) for link in links])
+        assert [i for i, r in enumerate(results) if r is not None] == [3]
+        assert isinstance(results[3], MissionRejected)
+        vehicles[3].reject_upload = None
+        await mission.upload(links[3], items)
         assert all(len(v.mission) == len(items) for v in vehicles)
         downloads = await asyncio.gather(*(mission.download(link) for link in links))
         assert all(items_equivalent(items, d) for d in downloads)
         for link in links:
             await link.close()
+    run(body())
+
+
+def test_download_accepts_old_float_mission_items() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle(old_items=True)
+        link = await connected(vehicle)
+        items = route_to_items(sample_route(), FRAME)
+        await mission.upload(link, items)
+        got = await mission.download(link)
+        # float32 degrees lose ~1e-7 deg: within the comparison's tolerance of a few units
+        assert not mission_differences(items, got, pos_tol_e7=50)
+        assert all(it.command == g.command for it, g in zip(items, got, strict=True))
+        await link.close()
+    run(body())
+
+
+def test_fence_upload_keeps_its_mission_type() -> None:
+    async def body() -> None:
+        vehicle = FakeVehicle()
+        link = await connected(vehicle)
+        vertex = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+        fence = [MissionItem(i, M.MAV_FRAME_GLOBAL, vertex, 4.0, x=470000000 + i * 1000, y=80000000,
+                             mission_type=mission.FENCE) for i in range(4)]
+        await mission.upload(link, fence, mission.FENCE)
+        assert all(m.mission_type == mission.FENCE for m in vehicle.mission)
+        assert all(r.mission_type == mission.FENCE for r in vehicle.of_type("MISSION_COUNT"))
+        got = await mission.download(link, mission.FENCE)
+        assert [g.x for g in got] == [f.x for f in fence]
+        with pytest.raises(ValueError):
+            await mission.upload(link, fence, mission.MISSION)
+        await link.close()
     run(body())
 
 

@@ -65,7 +65,7 @@ def test_on_plan_observation_is_no_deviation() -> None:
         assert compare("d1", route, entry.step, entry.cell, entry.fuel) is None
     assert compare("d1", route, -3, Cell(0, 0, 0), 20.0) is None  # before its start: on the ground
     assert compare("d1", route, 9, Cell(5, 5, 0), 1.0) is None  # after its end: landed
-    assert compare("d1", route, 1, None, 3.0) is None  # not snapped: not judged
+    assert compare("d1", route, 1, None, None) is None  # nothing observed (not snapped, no fuel)
 
 
 def test_position_deviation_is_reported() -> None:
@@ -78,15 +78,17 @@ def test_position_deviation_is_reported() -> None:
     assert "(2, 1, 1)" in deviation.describe()
 
 
-def test_fuel_deviation_beyond_tolerance_of_this_and_previous_step() -> None:
+def test_fuel_deviation_beyond_tolerance() -> None:
     world = empty_world((6, 6, 4))
     route = straight_route(world, Cell(0, 0, 1), [(1, 0, 0), (1, 0, 0), (1, 0, 0)])
     assert route.steps[2].fuel == 18.0
     assert compare("d1", route, 2, Cell(2, 0, 1), 18.2) is None  # within 0.25
-    assert compare("d1", route, 2, Cell(2, 0, 1), 19.0) is None  # the previous step's fuel: stale battery
-    deviation = compare("d1", route, 2, Cell(2, 0, 1), 17.5)
+    assert compare("d1", route, 2, None, 18.2) is None
+    deviation = compare("d1", route, 2, None, 17.5)
     assert deviation is not None and deviation.kind == "fuel"
     assert deviation.observed_fuel == 17.5 and deviation.planned_fuel == 18.0
+    assert deviation.observed_cell == Cell(2, 0, 1)  # no position given: the planned cell stands
+    assert "17.50" in deviation.describe()
 
 
 def test_track_counts_refuels_and_keeps_history() -> None:
@@ -95,9 +97,13 @@ def test_track_counts_refuels_and_keeps_history() -> None:
     assert not track.record(1, Cell(1, 0, 1), 19.0)
     assert track.record(2, Cell(2, 0, 1), 20.0)
     assert not track.record(2, None, 20.0)
-    assert track.refuels == 1
+    assert not track.note_fuel(18.0)
+    assert track.note_fuel(19.0)
+    assert track.refuels == 2
+    assert track.last_fuel == 19.0
+    track.note_fuel(20.0)
     assert track.cells == {0: Cell(0, 0, 1), 1: Cell(1, 0, 1), 2: Cell(2, 0, 1)}
-    assert track.last_step == 2 and track.last_fuel == 20.0
+    assert track.last_step == 2 and track.fuel[2] == 20.0
 
 
 def test_autopilot_compensates_for_wind() -> None:

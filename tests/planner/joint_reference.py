@@ -1,6 +1,6 @@
 """Exhaustive joint search for tiny fleets: the optimal collision-free sum of costs, or proof there is none.
 
-Dijkstra over the joint state (step, per drone: cell, fuel, landed?) with every combination of the drones'
+A* (consistent, exact per-drone cost-to-go summed) over the joint state (step, per drone: cell, fuel, landed?) with every combination of the drones'
 actions, using only planner.cost.transition for the physics and the collision rules of docs/fleet.md: a
 drone occupies its cell from its start step to its arrival step inclusive, then it is gone; no two present
 drones share a cell, none swap, and with separation 1 none are within Chebyshev distance 1. The cost is the
@@ -13,7 +13,7 @@ from __future__ import annotations
 from heapq import heappop, heappush
 from itertools import product
 
-from planner.cost import transition
+from planner.cost import Outcome, fuel_after, outcome
 from planner.grid import World
 from planner.types import MOVES, WAIT, Action, Cell
 
@@ -23,17 +23,79 @@ Drone = tuple[Cell, float, bool]
 _ACTIONS: tuple[Action, ...] = (*MOVES, WAIT)
 
 
-def _options(world: World, drone: Drone, goal: Cell, step: int) -> list[tuple[Drone, float]]:
+class _Physics:
+    """planner.cost with the outcomes memoised per (cell, phase pair): the same physics, asked once."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self._rows: dict[tuple[Cell, int, int], list[Outcome]] = {}
+
+    def moves(self, cell: Cell, fuel: float, step: int) -> list[tuple[Cell, float, float]]:
+        """(landing, fuel after, burn) of every legal action from (cell, fuel) at ``step``."""
+        world = self.world
+        key = (cell, world.phase(step), world.phase(step + 1))
+        row = self._rows.get(key)
+        if row is None:
+            row = [r for r in (outcome(world, cell, a, step) for a in _ACTIONS) if not isinstance(r, str)]
+            self._rows[key] = row
+        found = []
+        for result in row:
+            left = fuel_after(world, fuel, result)
+            if left is not None:
+                found.append((result.landing, left, result.burn))
+        return found
+
+
+Single = dict[tuple[Cell, float, int], tuple[float, float]]
+"""One drone's live states (cell, fuel, step) -> its exact optimal cost-to-go alone (the pair)."""
+
+
+def single_table(physics: _Physics, start: Cell, goal: Cell, horizon: int, objective: str) -> Single:
+    """Every state the drone can reach from its start from which it can still land by ``horizon``.
+
+    The states are time-indexed, so they form a DAG: one forward sweep finds them, one backward sweep gives
+    each its optimal cost-to-go alone. Summed over the drones that is a consistent heuristic for the joint
+    search (each term obeys Bellman's inequality; lexicographic order is compatible with addition), and
+    dropping dead states (no way to the goal in time) loses no joint solution.
+    """
+    capacity = physics.world.fuel.capacity
+    layers: list[dict[tuple[Cell, float], list[tuple[tuple[Cell, float], float]]]] = [{(start, capacity): []}]
+    for step in range(horizon):
+        nxt: dict[tuple[Cell, float], list[tuple[tuple[Cell, float], float]]] = {}
+        for (cell, fuel), edges in layers[step].items():
+            if cell == goal:
+                continue
+            for landing, left, burned in physics.moves(cell, fuel, step):
+                key = (landing, left)
+                edges.append((key, burned))
+                nxt.setdefault(key, [])
+        layers.append(nxt)
+    table: Single = {}
+    for step in range(horizon, -1, -1):
+        for (cell, fuel), edges in layers[step].items():
+            if cell == goal:
+                table[(cell, fuel, step)] = (0.0, 0.0)
+                continue
+            best: tuple[float, float] | None = None
+            for key, burned in edges:
+                after = table.get((key[0], key[1], step + 1))
+                if after is None:
+                    continue
+                pair = (burned, 1.0) if objective == "fuel" else (1.0, burned)
+                total = (round(pair[0] + after[0], 6), round(pair[1] + after[1], 6))
+                if best is None or total < best:
+                    best = total
+            if best is not None:
+                table[(cell, fuel, step)] = best
+    return table
+
+
+def _options(physics: _Physics, drone: Drone, goal: Cell, step: int, alive: Single) -> list[tuple[Drone, float]]:
     cell, fuel, landed = drone
     if landed:
         return [(drone, 0.0)]
-    found = []
-    for action in _ACTIONS:
-        moved = transition(world, cell, fuel, step, action)
-        if isinstance(moved, str):
-            continue
-        found.append(((moved.cell, moved.fuel, moved.cell == goal), moved.outcome.burn))
-    return found
+    return [((landing, left, landing == goal), burned) for landing, left, burned in physics.moves(cell, fuel, step)
+            if (landing, left, step + 1) in alive]
 
 
 def _clash(world: World, before: tuple[Drone, ...], after: tuple[Drone, ...]) -> bool:
@@ -65,14 +127,26 @@ def joint_optimum(world: World, starts: list[Cell], goals: list[Cell], horizon: 
     Returns:
         The optimal (primary, secondary) sum, or None when no joint solution exists.
     """
-    first = tuple((s, world.fuel.capacity, s == g) for s, g in zip(starts, goals, strict=True))
+    physics = _Physics(world)
+    tables = [single_table(physics, s, g, horizon, objective) for s, g in zip(starts, goals, strict=True)]
+    capacity = world.fuel.capacity
+    if any((s, capacity, 0) not in t for s, t in zip(starts, tables, strict=True)):
+        return None  # some drone cannot make it even alone
+
+    def estimate(state: tuple[Drone, ...], step: int) -> tuple[float, float]:
+        parts = [(0.0, 0.0) if d[2] else t[(d[0], d[1], step)] for d, t in zip(state, tables, strict=True)]
+        return (sum(p[0] for p in parts), sum(p[1] for p in parts))
+
+    first = tuple((s, capacity, s == g) for s, g in zip(starts, goals, strict=True))
     if _clash(world, tuple((c, f, False) for c, f, _ in first), first):
         return None
-    heap: list[tuple[tuple[float, float], int, int, tuple[Drone, ...]]] = [((0.0, 0.0), 0, 0, first)]
+    h0 = estimate(first, 0)
+    heap: list[tuple[tuple[float, float], tuple[float, float], int, int, tuple[Drone, ...]]] = [
+        ((round(h0[0], 6), round(h0[1], 6)), (0.0, 0.0), 0, 0, first)]
     seen: set[tuple[int, tuple[Drone, ...]]] = set()
     counter = 1
     while heap:
-        cost, step, _, state = heappop(heap)
+        _, cost, step, _, state = heappop(heap)
         if (step, state) in seen:
             continue
         seen.add((step, state))
@@ -83,17 +157,17 @@ def joint_optimum(world: World, starts: list[Cell], goals: list[Cell], horizon: 
         if step >= horizon:
             continue
         flying = sum(1 for d in state if not d[2])
-        choices = [_options(world, d, g, step) for d, g in zip(state, goals, strict=True)]
+        choices = [_options(physics, d, g, step, t) for d, g, t in zip(state, goals, tables, strict=True)]
         for combo in product(*choices):
             after = tuple(d for d, _ in combo)
-            if _clash(world, state, after):
+            if (step + 1, after) in seen or _clash(world, state, after):
                 continue
             burned = sum(b for _, b in combo)
             if objective == "fuel":
                 new = (round(cost[0] + burned, 6), cost[1] + flying)
             else:
                 new = (cost[0] + flying, round(cost[1] + burned, 6))
-            if (step + 1, after) not in seen:
-                heappush(heap, (new, step + 1, counter, after))
-                counter += 1
+            h = estimate(after, step + 1)
+            heappush(heap, ((round(new[0] + h[0], 6), round(new[1] + h[1], 6)), new, step + 1, counter, after))
+            counter += 1
     return None

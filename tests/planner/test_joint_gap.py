@@ -77,7 +77,7 @@ def gap_figures(seeds: range, drones: int) -> dict[str, float]:
             "compared": both}
 
 
-@pytest.mark.parametrize(("drones", "seeds"), [(2, range(0, 40)), (3, range(100, 115))])
+@pytest.mark.parametrize(("drones", "seeds"), [(2, range(0, 80)), (3, range(1000, 1060))])
 def test_prioritized_vs_joint_optimum(drones: int, seeds: range) -> None:
     figures = gap_figures(seeds, drones)
     print(f"\njoint gap, {drones} drones: {figures}")
@@ -116,13 +116,15 @@ def guaranteed_case(seed: int, drones: int) -> tuple[World, list[DroneTask], int
     return world, tasks, total
 
 
-@pytest.mark.parametrize("seed", range(12))
-def test_guaranteed_class_is_always_placed(seed: int) -> None:
-    found = guaranteed_case(seed, 3)
-    if found is None:
-        found = guaranteed_case(seed + 1000, 3)
-    assert found is not None, "the generator should give a guaranteed case for this seed"
-    world, tasks, horizon = found
-    plan = plan_fleet(world, tasks, horizon=horizon, objective="steps", park_blocked=False)
-    assert not plan.infeasible and not plan.parked, (plan.infeasible, plan.parked)
-    assert set(plan.routes) == {t.id for t in tasks}
+@pytest.mark.parametrize("drones", [3, 4])
+def test_guaranteed_class_is_always_placed(drones: int) -> None:
+    cases = [c for c in (guaranteed_case(seed, drones) for seed in range(60)) if c is not None]
+    assert len(cases) >= 12, "the generator should give enough cases of the class"
+    repaired = 0
+    for world, tasks, horizon in cases:
+        plan = plan_fleet(world, tasks, horizon=horizon, objective="steps", park_blocked=False)
+        assert not plan.infeasible and not plan.parked, (plan.infeasible, plan.parked)
+        assert set(plan.routes) == {t.id for t in tasks}
+        repaired += plan.conflicts_resolved > 0
+    print(f"\nguaranteed class, {drones} drones: {len(cases)} cases, {repaired} needed conflict repairs")
+    assert repaired > 0, "the class should include cases where the drones really get in each other's way"

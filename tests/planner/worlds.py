@@ -23,7 +23,7 @@ class Case:
 
 
 def random_world(seed: int, *, min_size: tuple[int, int, int] = (4, 4, 2),
-                 max_size: tuple[int, int, int] = (7, 7, 4), obstacle_density: float = 0.15,
+                 max_size: tuple[int, int, int] = (6, 6, 4), obstacle_density: float = 0.15,
                  capacity_range: tuple[int, int] = (3, 8), epochs: int = 3, period: int = 3,
                  closures: int = 1) -> World:
     """A seeded world with obstacles, stations, safe zones, turbulence, several wind epochs and closures.

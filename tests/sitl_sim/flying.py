@@ -22,16 +22,25 @@ def make_sim(mission: Mission, tmp_path: Path) -> Simulation:
 def load_route(sim: Simulation, index: int, cells: list[Cell], waits: set[int] | None = None) -> None:
     """Install the documented mission for a route (cells after each action) on vehicle ``index``."""
     v = sim.vehicles[index]
-    msgs = route_items(v.sysid, sim.truth.world.frame, Cell(*v.drone.start), cells, cells[-1] if cells
-                       else Cell(*v.drone.start), waits=waits, step_s=sim.step_s)
+    msgs = route_items(
+        v.sysid,
+        sim.truth.world.frame,
+        Cell(*v.drone.start),
+        cells,
+        cells[-1] if cells else Cell(*v.drone.start),
+        waits=waits,
+        step_s=sim.step_s,
+    )
     sim.links[index].missions._commit(0, [MissionItem.from_message(m) for m in msgs])
 
 
 def launch(sim: Simulation, index: int) -> None:
     link = sim.links[index]
     assert link.set_mode(GUIDED)
-    assert link.run_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0], NOW) == \
-        mavlink.MAV_RESULT_ACCEPTED
+    assert (
+        link.run_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0], NOW)
+        == mavlink.MAV_RESULT_ACCEPTED
+    )
     assert link.set_mode(AUTO)
 
 

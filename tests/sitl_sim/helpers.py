@@ -22,6 +22,8 @@ from sitl_sim.mav import mavlink
 from sitl_sim.udp import UdpServer
 
 GCS_SYSID = 255
+OPEN_CLIENTS: list[Client] = []
+"""Every Client not yet closed (conftest closes them after each test, pass or fail)."""
 
 
 def free_port_block(n: int) -> int:
@@ -52,10 +54,17 @@ def small_world(size: tuple[int, int, int] = (8, 8, 4), **kwargs: Any) -> World:
     return empty_world(size, **kwargs)
 
 
-def make_mission(drones: list[DroneSpec], world: World | None = None, events: tuple[Event, ...] = (),
-                 step_s: float = 1.0, rate: float = 20.0, name: str = "test") -> Mission:
-    return Mission("<test>", name, world or small_world(), tuple(drones), events,
-                   RunOptions(step_s=step_s, rate=rate))
+def make_mission(
+    drones: list[DroneSpec],
+    world: World | None = None,
+    events: tuple[Event, ...] = (),
+    step_s: float = 1.0,
+    rate: float = 20.0,
+    name: str = "test",
+) -> Mission:
+    return Mission(
+        "<test>", name, world or small_world(), tuple(drones), events, RunOptions(step_s=step_s, rate=rate)
+    )
 
 
 @dataclass
@@ -69,15 +78,30 @@ class Running:
 
 
 @contextmanager
-def running_emulator(mission: Mission, tmp_path: Path, *, rate: float = 20.0, boot_s: float = 0.3,
-                     loss: float = 0.0, latency_ms: float = 0.0, signing_key: bytes | None = None,
-                     kills: dict[str, int] | None = None, stream_defaults: bool = False,
-                     seed: int = 1) -> Iterator[Running]:
+def running_emulator(
+    mission: Mission,
+    tmp_path: Path,
+    *,
+    rate: float = 20.0,
+    boot_s: float = 0.3,
+    loss: float = 0.0,
+    latency_ms: float = 0.0,
+    signing_key: bytes | None = None,
+    kills: dict[str, int] | None = None,
+    stream_defaults: bool = False,
+    seed: int = 1,
+) -> Iterator[Running]:
     """The emulator serving ``mission`` in a thread, always stopped and closed at the end."""
     base = free_port_block(len(mission.drones))
     summary = tmp_path / "summary.json"
-    options = SimOptions(rate=rate, boot_s=boot_s, stream_defaults=stream_defaults, signing_key=signing_key,
-                         kills=kills or {}, summary_path=summary)
+    options = SimOptions(
+        rate=rate,
+        boot_s=boot_s,
+        stream_defaults=stream_defaults,
+        signing_key=signing_key,
+        kills=kills or {},
+        summary_path=summary,
+    )
     sim = Simulation(mission, options, time.monotonic())
     server = UdpServer(sim, base, FaultModel(loss, latency_ms / 1000.0, seed))
     stop = threading.Event()
@@ -97,6 +121,7 @@ class Client:
 
     def __init__(self, port: int, *, signing_key: bytes | None = None, sysid: int = GCS_SYSID) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        OPEN_CLIENTS.append(self)
         self.sock.connect(("127.0.0.1", port))
         self.sock.settimeout(0.05)
         self.mav = mavlink.MAVLink(self, srcSystem=sysid, srcComponent=190)
@@ -120,8 +145,9 @@ class Client:
         self.mav.send(msg)
 
     def heartbeat(self) -> None:
-        self.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                    0, 3))
+        self.send(
+            mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+        )
 
     def _pump(self) -> None:
         try:
@@ -133,8 +159,9 @@ class Client:
             if msg.get_type() != "BAD_DATA":
                 self.pending.append(msg)
 
-    def recv(self, kinds: str | tuple[str, ...], timeout: float = 2.0,
-             cond: Callable[[Any], bool] | None = None) -> Any | None:
+    def recv(
+        self, kinds: str | tuple[str, ...], timeout: float = 2.0, cond: Callable[[Any], bool] | None = None
+    ) -> Any | None:
         """The next message of one of ``kinds`` (matching ``cond``), or None after ``timeout``."""
         if isinstance(kinds, str):
             kinds = (kinds,)
@@ -149,8 +176,9 @@ class Client:
                 return None
             self._pump()
 
-    def command(self, sysid: int, cmd: int, *params: float, timeout: float = 1.0,
-                retries: int = 5) -> Any | None:
+    def command(
+        self, sysid: int, cmd: int, *params: float, timeout: float = 1.0, retries: int = 5
+    ) -> Any | None:
         """COMMAND_LONG with retries until its COMMAND_ACK; the ACK or None."""
         p = list(params) + [0.0] * (7 - len(params))
         for attempt in range(retries):
@@ -161,7 +189,9 @@ class Client:
         return None
 
     def set_mode(self, sysid: int, mode: int) -> Any | None:
-        return self.command(sysid, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+        return self.command(
+            sysid, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode
+        )
 
     def drain(self) -> None:
         """Forget everything received so far, including datagrams still in the socket buffer."""
@@ -177,6 +207,8 @@ class Client:
 
     def close(self) -> None:
         self.sock.close()
+        if self in OPEN_CLIENTS:
+            OPEN_CLIENTS.remove(self)
 
     def __enter__(self) -> Client:
         return self
@@ -185,8 +217,9 @@ class Client:
         self.close()
 
 
-def upload_mission(client: Client, sysid: int, items: list[Any], timeout: float = 20.0,
-                   mission_type: int = 0) -> int | None:
+def upload_mission(
+    client: Client, sysid: int, items: list[Any], timeout: float = 20.0, mission_type: int = 0
+) -> int | None:
     """Upload MISSION_ITEM_INT messages as a ground station would (retrying on its side); the ACK type.
 
     On silence it repeats what it sent last (the count, or the last item, so a lost ACK is sent again).
@@ -231,8 +264,15 @@ def download_mission(client: Client, sysid: int, timeout: float = 20.0) -> list[
     return items if len(items) == count else None
 
 
-def route_items(sysid: int, frame: Any, start: Cell, cells: list[Cell], goal: Cell,
-                waits: set[int] | None = None, step_s: float = 1.0) -> list[Any]:
+def route_items(
+    sysid: int,
+    frame: Any,
+    start: Cell,
+    cells: list[Cell],
+    goal: Cell,
+    waits: set[int] | None = None,
+    step_s: float = 1.0,
+) -> list[Any]:
     """The documented upload: home, NAV_TAKEOFF to the start cell, one waypoint per route step, NAV_LAND."""
     waits = waits or set()
     items: list[Any] = []
@@ -240,9 +280,25 @@ def route_items(sysid: int, frame: Any, start: Cell, cells: list[Cell], goal: Ce
     def add(command: int, cell: Cell, hold: float = 0.0, rel_alt: float | None = None) -> None:
         lat, lon, alt = frame.cell_to_geo(cell)
         z = (alt - frame.origin_alt_m) if rel_alt is None else rel_alt
-        items.append(mavlink.MAVLink_mission_item_int_message(
-            sysid, 1, len(items), mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, hold, 0, 0, 0,
-            round(lat * 1e7), round(lon * 1e7), z, 0))
+        items.append(
+            mavlink.MAVLink_mission_item_int_message(
+                sysid,
+                1,
+                len(items),
+                mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                command,
+                0,
+                1,
+                hold,
+                0,
+                0,
+                0,
+                round(lat * 1e7),
+                round(lon * 1e7),
+                z,
+                0,
+            )
+        )
 
     add(mavlink.MAV_CMD_NAV_WAYPOINT, start, rel_alt=0.0)
     add(mavlink.MAV_CMD_NAV_TAKEOFF, start)
@@ -256,8 +312,9 @@ def wait_ready(client: Client, sysid: int, timeout: float = 5.0) -> bool:
     """Poll SYS_STATUS (requested) until the prearm-check health bit is set."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        client.command(sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_SYS_STATUS, timeout=0.3,
-                       retries=1)
+        client.command(
+            sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_SYS_STATUS, timeout=0.3, retries=1
+        )
         msg = client.recv("SYS_STATUS", 0.3)
         if msg is not None and msg.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK:
             return True
@@ -277,9 +334,11 @@ def fly(client: Client, sysid: int, items: list[Any]) -> None:
 
     assert upload_mission(client, sysid, items) == mavlink.MAV_MISSION_ACCEPTED
     assert wait_ready(client, sysid)
-    for cmd in (lambda: client.set_mode(sysid, GUIDED),
-                lambda: client.command(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1),
-                lambda: client.set_mode(sysid, AUTO)):
+    for cmd in (
+        lambda: client.set_mode(sysid, GUIDED),
+        lambda: client.command(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1),
+        lambda: client.set_mode(sysid, AUTO),
+    ):
         ack = cmd()
         assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from planner.cost import outcome
 from planner.grid import empty_world
+from planner.mission_model import DroneSpec
 from planner.types import Cell
 from planner.wind import WindEpoch, WindSchedule, uniform_field
 from sitl_sim.autopilot import choose_move
 from sitl_sim.world_truth import TrueWorld
 from tests.sitl_sim.helpers import blocked_world, make_mission
-from planner.mission_model import DroneSpec
 
 SIZE = (6, 6, 3)
 
@@ -20,7 +20,7 @@ def truth_of(world):
 
 def test_calm_moves_straight_to_the_neighbour():
     t = truth_of(empty_world(SIZE))
-    choice = choose_move(t.world, t.wind_lists(0), Cell(2, 2, 1), Cell(3, 2, 1), 0)
+    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(3, 2, 1), 0)
     assert choice.outcome is not None and choice.outcome.landing == Cell(3, 2, 1)
     assert choice.outcome.action == (1, 0, 0)
 
@@ -28,7 +28,7 @@ def test_calm_moves_straight_to_the_neighbour():
 def test_compensates_a_crosswind_to_land_exactly():
     wind = WindSchedule(SIZE, (WindEpoch(0, uniform_field(SIZE, (0, 1, 0))),))
     t = truth_of(empty_world(SIZE, wind=wind))
-    choice = choose_move(t.world, t.wind_lists(0), Cell(2, 2, 1), Cell(3, 2, 1), 0)
+    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(3, 2, 1), 0)
     assert choice.outcome is not None
     assert choice.outcome.landing == Cell(3, 2, 1)
     # it must head south-east so the northerly drift puts it on the waypoint
@@ -39,7 +39,7 @@ def test_compensates_a_crosswind_to_land_exactly():
 def test_tailwind_two_cells_uses_the_cheapest_move():
     wind = WindSchedule(SIZE, (WindEpoch(0, uniform_field(SIZE, (1, 0, 0))),))
     t = truth_of(empty_world(SIZE, wind=wind))
-    choice = choose_move(t.world, t.wind_lists(0), Cell(1, 2, 1), Cell(3, 2, 1), 0)
+    choice = choose_move(t.world, t.wind_field(0), Cell(1, 2, 1), Cell(3, 2, 1), 0)
     assert choice.outcome is not None and choice.outcome.landing == Cell(3, 2, 1)
     assert choice.outcome.action == (1, 0, 0) and choice.outcome.burn == 0.5
 
@@ -47,13 +47,13 @@ def test_tailwind_two_cells_uses_the_cheapest_move():
 def test_wind_that_cannot_be_beaten_gets_as_near_as_possible():
     wind = WindSchedule(SIZE, (WindEpoch(0, uniform_field(SIZE, (-1, 0, 0))),))
     t = truth_of(empty_world(SIZE, wind=wind))
-    choice = choose_move(t.world, t.wind_lists(0), Cell(2, 2, 1), Cell(4, 2, 1), 0)
+    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(4, 2, 1), 0)
     assert choice.outcome is not None
     assert choice.outcome.landing == Cell(2, 2, 1)  # a headwind cancels the move: best it can do
 
 
 def test_holds_and_names_the_obstacle():
     t = truth_of(blocked_world(SIZE, [Cell(3, 2, 1)]))
-    choice = choose_move(t.world, t.wind_lists(0), Cell(2, 2, 1), Cell(4, 2, 1), 0)
+    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(4, 2, 1), 0)
     assert choice.outcome is None
     assert choice.blocked_cell == Cell(3, 2, 1)

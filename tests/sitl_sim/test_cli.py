@@ -27,8 +27,14 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def emulator(args: list[str], cwd: Path) -> subprocess.Popen[str]:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, "-m", "sitl_sim", *args], cwd=cwd, env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    return subprocess.Popen(
+        [sys.executable, "-m", "sitl_sim", *args],
+        cwd=cwd,
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
 
 
 def finish(proc: subprocess.Popen[str], timeout: float = 20.0) -> tuple[int, str, str]:
@@ -48,12 +54,15 @@ def stop(proc: subprocess.Popen[str]) -> tuple[int, str, str]:
     return proc.returncode, out, err
 
 
-@pytest.mark.parametrize("args, expected", [
-    (["no-such-file.yaml"], "no-such-file.yaml"),
-    ([str(TWO), "--kill", "zz@3"], "no drone 'zz'"),
-    ([str(TWO), "--signing-key", "abcd"], "32 bytes"),
-    ([str(TWO), "--kill", "a"], "ID@STEP"),
-])
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["no-such-file.yaml"], "no-such-file.yaml"),
+        ([str(TWO), "--kill", "zz@3"], "no drone 'zz'"),
+        ([str(TWO), "--signing-key", "abcd"], "32 bytes"),
+        ([str(TWO), "--kill", "a"], "ID@STEP"),
+    ],
+)
 def test_bad_input_exits_2_with_one_line(tmp_path, args, expected):
     code, _out, err = finish(emulator(args, tmp_path))
     assert code == 2
@@ -114,9 +123,19 @@ def test_mavproxy_lists_parameters_and_downloads_the_mission(tmp_path):
 
         script = Path(MAVProxy.__file__).parent / "mavproxy.py"
         mavproxy = subprocess.Popen(
-            [sys.executable, "-u", str(script), f"--master=udpout:127.0.0.1:{base}",
-             "--default-modules=param,wp,mode,cmdlong"],
-            cwd=workdir, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            [
+                sys.executable,
+                "-u",
+                str(script),
+                f"--master=udpout:127.0.0.1:{base}",
+                "--default-modules=param,wp,mode,cmdlong",
+            ],
+            cwd=workdir,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=_reader, args=(mavproxy.stdout, lines), daemon=True).start()
         seen: list[str] = []
@@ -154,3 +173,63 @@ def test_mavproxy_lists_parameters_and_downloads_the_mission(tmp_path):
             mavproxy.communicate(timeout=10)
         stop(proc)
     assert wait_for(lambda: (tmp_path / "sitl_sim_summary.json").exists(), 2.0)
+
+
+@pytest.mark.sitl
+@pytest.mark.slow
+def test_fly_one_example_flies_vehicle_1_of_fleet5(tmp_path):
+    base = free_port_block(5)
+    summary = tmp_path / "summary.json"
+    proc = emulator(
+        [
+            str(ROOT / "missions" / "fleet5.yaml"),
+            "--base-port",
+            str(base),
+            "--rate",
+            "50",
+            "--boot-s",
+            "0.2",
+            "--summary",
+            str(summary),
+        ],
+        tmp_path,
+    )
+    try:
+        assert proc.stdout is not None and "5 vehicles on" in proc.stdout.readline()
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        example = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "sitl_sim.examples.fly_one",
+                str(ROOT / "missions" / "fleet5.yaml"),
+                "--port",
+                str(base),
+                "--summary",
+                str(summary),
+            ],
+            cwd=tmp_path,
+            env=env,
+            text=True,
+            capture_output=True,
+            timeout=120,
+        )
+    finally:
+        stop(proc)
+    assert example.returncode == 0, example.stdout + example.stderr
+    assert "flying in AUTO" in example.stdout and "landed" in example.stdout
+    final = read_summary(summary)
+    assert final["final"] is True
+    assert final["vehicles"]["d1"]["state"] == "arrived" and final["counts"]["arrivals"] == 1
+    assert final["counts"]["collisions"] == 0
+
+
+def test_sitl_sim_never_imports_groundctl():
+    code = (
+        "import sys; sys.modules['groundctl'] = None\n"
+        "import sitl_sim.__main__, sitl_sim.bench, sitl_sim.udp, sitl_sim.examples.fly_one\n"
+        "assert not any(name.startswith('groundctl') for name in sys.modules if sys.modules[name] is not None)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr

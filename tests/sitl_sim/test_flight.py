@@ -8,7 +8,7 @@ from planner.mission_model import DroneSpec, Event, Traffic
 from planner.types import Cell
 from planner.wind import WindEpoch, uniform_field
 from sitl_sim.referee import read_summary
-from tests.sitl_sim.flying import NOW, launch, load_route, make_sim, run_steps
+from tests.sitl_sim.flying import launch, load_route, make_sim, run_steps
 from tests.sitl_sim.helpers import blocked_world, make_mission
 
 SIZE = (8, 8, 4)
@@ -52,8 +52,9 @@ def test_holds_before_its_start_step_without_burning(tmp_path):
 def test_wind_change_pushes_the_vehicle_off_its_route(tmp_path):
     # A calm plan; from step 1 a true north wind the vehicle cannot fully cancel at the grid's north edge.
     wind = WindEpoch(1, uniform_field(SIZE, (0, 1, 0)))
-    mission = make_mission([DroneSpec("a", Cell(1, 6, 1), Cell(5, 6, 1))],
-                           events=(Event("wind", 1, announced=False, wind=wind),))
+    mission = make_mission(
+        [DroneSpec("a", Cell(1, 6, 1), Cell(5, 6, 1))], events=(Event("wind", 1, announced=False, wind=wind),)
+    )
     sim = make_sim(mission, tmp_path)
     load_route(sim, 0, [Cell(2, 7, 1), Cell(3, 7, 1), Cell(4, 7, 1), Cell(5, 7, 1)])
     launch(sim, 0)
@@ -61,9 +62,13 @@ def test_wind_change_pushes_the_vehicle_off_its_route(tmp_path):
     assert trace[0][0] == Cell(2, 7, 1)  # step 0 calm: on the route
     # step 1: the wind blows north, at the edge it clips; the vehicle compensates to land on (3, 7, 1)
     assert trace[1][0] == Cell(3, 7, 1)
-    sim2 = make_sim(make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(5, 1, 1))],
-                                 events=(Event("wind", 1, announced=False,
-                                               wind=WindEpoch(1, uniform_field(SIZE, (-1, 0, 0)))),)), tmp_path)
+    sim2 = make_sim(
+        make_mission(
+            [DroneSpec("a", Cell(1, 1, 1), Cell(5, 1, 1))],
+            events=(Event("wind", 1, announced=False, wind=WindEpoch(1, uniform_field(SIZE, (-1, 0, 0)))),),
+        ),
+        tmp_path,
+    )
     load_route(sim2, 0, [Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1)])
     launch(sim2, 0)
     trace = run_steps(sim2, 3)
@@ -87,9 +92,13 @@ def test_obstacle_on_the_route_holds_and_reports(tmp_path):
 
 
 def test_staged_vertex_collision_and_near_miss_are_counted(tmp_path):
-    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(5, 1, 1)),
-                            DroneSpec("b", Cell(5, 1, 1), Cell(1, 1, 1)),
-                            DroneSpec("c", Cell(3, 3, 1), Cell(3, 2, 1))])
+    mission = make_mission(
+        [
+            DroneSpec("a", Cell(1, 1, 1), Cell(5, 1, 1)),
+            DroneSpec("b", Cell(5, 1, 1), Cell(1, 1, 1)),
+            DroneSpec("c", Cell(3, 3, 1), Cell(3, 2, 1)),
+        ]
+    )
     sim = make_sim(mission, tmp_path)
     load_route(sim, 0, [Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1)])
     load_route(sim, 1, [Cell(4, 1, 1), Cell(3, 1, 1), Cell(2, 1, 1)])
@@ -109,8 +118,9 @@ def test_staged_vertex_collision_and_near_miss_are_counted(tmp_path):
 
 
 def test_swap_collision_is_counted(tmp_path):
-    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(3, 1, 1)),
-                            DroneSpec("b", Cell(2, 1, 1), Cell(1, 1, 1))])
+    mission = make_mission(
+        [DroneSpec("a", Cell(1, 1, 1), Cell(3, 1, 1)), DroneSpec("b", Cell(2, 1, 1), Cell(1, 1, 1))]
+    )
     sim = make_sim(mission, tmp_path)
     load_route(sim, 0, [Cell(2, 1, 1), Cell(3, 1, 1)])
     load_route(sim, 1, [Cell(1, 1, 1), Cell(0, 1, 1)])
@@ -149,8 +159,9 @@ def test_storm_closing_over_a_vehicle_crashes_it(tmp_path):
 
 def test_traffic_conflict_and_collision(tmp_path):
     plane = Traffic("N1", 0xABC, Cell(6, 1, 1), (-1, 0, 0), from_step=0, to_step=10)
-    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(1, 1, 1))],
-                           events=(Event("traffic", 0, traffic=plane),))
+    mission = make_mission(
+        [DroneSpec("a", Cell(1, 1, 1), Cell(1, 1, 1))], events=(Event("traffic", 0, traffic=plane),)
+    )
     sim = make_sim(mission, tmp_path)
     load_route(sim, 0, [Cell(1, 1, 1)] * 8, waits=set(range(1, 9)))
     launch(sim, 0)
@@ -172,3 +183,27 @@ def test_goal_event_changes_what_counts_as_arrival(tmp_path):
     summary = read_summary(tmp_path / "summary.json")
     assert summary["counts"]["landed_elsewhere"] == 1 and summary["counts"]["arrivals"] == 0
     assert summary["vehicles"]["a"]["goal"] == [2, 1, 1]
+
+
+def test_log_has_events_and_incidents_as_json_lines(tmp_path):
+    import io
+    import json
+
+    storm = Event("storm", 1, announced=False, cells=frozenset({Cell(6, 6, 2)}), to_step=3)
+    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(2, 1, 1))], events=(storm,))
+    sim = make_sim(mission, tmp_path)
+    log = io.StringIO()
+    sim.referee.log = log
+    load_route(sim, 0, [Cell(2, 1, 1)])
+    launch(sim, 0)
+    run_steps(sim, 2)
+    records = [json.loads(line) for line in log.getvalue().splitlines()]
+    assert {
+        "type": "incident",
+        "step": 1,
+        "kind": "arrival",
+        "vehicles": ["a"],
+        "cell": [2, 1, 1],
+        "detail": "",
+    } in records
+    assert {"type": "event", "step": 1, "detail": "applied: storm step 1-3 1 cells"} in records

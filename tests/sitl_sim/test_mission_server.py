@@ -18,8 +18,12 @@ class Recorder:
         self.current = 0
 
     def server(self) -> MissionServer:
-        return MissionServer(home=lambda: HOME, on_commit=lambda t, items: self.commits.append((t, items)),
-                             on_set_current=self._set, current=lambda: self.current)
+        return MissionServer(
+            home=lambda: HOME,
+            on_commit=lambda t, items: self.commits.append((t, items)),
+            on_set_current=self._set,
+            current=lambda: self.current,
+        )
 
     def _set(self, seq: int) -> None:
         self.current = seq
@@ -35,10 +39,18 @@ def count(n: int, mission_type: int = 0) -> Any:
     return msg(mavlink.MAVLink_mission_count_message(1, 1, n, mission_type))
 
 
-def item(seq: int, lat: int = 473978000, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-         mission_type: int = 0, command: int = mavlink.MAV_CMD_NAV_WAYPOINT) -> Any:
-    return msg(mavlink.MAVLink_mission_item_int_message(1, 1, seq, frame, command, 0, 1, 0, 0, 0, 0, lat,
-                                                        85457000, 7.5, mission_type))
+def item(
+    seq: int,
+    lat: int = 473978000,
+    frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    mission_type: int = 0,
+    command: int = mavlink.MAV_CMD_NAV_WAYPOINT,
+) -> Any:
+    return msg(
+        mavlink.MAVLink_mission_item_int_message(
+            1, 1, seq, frame, command, 0, 1, 0, 0, 0, 0, lat, 85457000, 7.5, mission_type
+        )
+    )
 
 
 def only(replies: list[Any]) -> Any:
@@ -126,11 +138,16 @@ def test_fence_and_rally_are_separate_lists():
     srv = Recorder().server()
     fence = mavlink.MAV_MISSION_TYPE_FENCE
     srv.handle(count(1, fence), 0.0)
-    ack = only(srv.handle(item(0, mission_type=fence, command=mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION), 0.0))
+    ack = only(
+        srv.handle(item(0, mission_type=fence, command=mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION), 0.0)
+    )
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED and ack.mission_type == fence
     assert len(srv.items(fence)) == 1 and srv.items(0) == [HOME]
-    c = only(srv.handle(msg(mavlink.MAVLink_mission_request_list_message(1, 1, mavlink.MAV_MISSION_TYPE_RALLY)),
-                        0.0))
+    c = only(
+        srv.handle(
+            msg(mavlink.MAVLink_mission_request_list_message(1, 1, mavlink.MAV_MISSION_TYPE_RALLY)), 0.0
+        )
+    )
     assert c.count == 0
 
 

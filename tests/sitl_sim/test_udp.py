@@ -13,8 +13,17 @@ from planner.types import Cell
 from planner.wind import WindEpoch, uniform_field
 from sitl_sim.mav import AUTO, GUIDED, mavlink
 from sitl_sim.referee import read_summary
-from tests.sitl_sim.helpers import (Client, download_mission, fly, make_mission, route_items, running_emulator,
-                                    upload_mission, wait_for, wait_ready)
+from tests.sitl_sim.helpers import (
+    Client,
+    download_mission,
+    fly,
+    make_mission,
+    route_items,
+    running_emulator,
+    upload_mission,
+    wait_for,
+    wait_ready,
+)
 
 pytestmark = pytest.mark.sitl
 SIZE = (8, 8, 4)
@@ -55,8 +64,11 @@ def test_arming_refused_before_ready_accepted_after(tmp_path):
         assert ack is not None and ack.result == mavlink.MAV_RESULT_FAILED
         text = client.recv("STATUSTEXT", 1.0, cond=lambda m: m.text.startswith("PreArm"))
         assert text is not None
-        for msg_id in (mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
-                       mavlink.MAVLINK_MSG_ID_SYS_STATUS):
+        for msg_id in (
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+            mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+        ):
             client.command(1, mavlink.MAV_CMD_REQUEST_MESSAGE, msg_id)
         assert client.recv("GPS_RAW_INT", 1.0).fix_type < 3
         ekf = client.recv("EKF_STATUS_REPORT", 1.0)
@@ -75,8 +87,10 @@ def test_arming_refused_before_ready_accepted_after(tmp_path):
         hb = client.recv("HEARTBEAT", 2.0, cond=lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         assert hb is not None and hb.system_status == mavlink.MAV_STATE_ACTIVE
         # not taking off: ArduCopter's 10 s auto-disarm, in sim time (0.5 wall s at 20 steps/s)
-        assert client.recv("HEARTBEAT", 3.0,
-                           cond=lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) is not None
+        assert (
+            client.recv("HEARTBEAT", 3.0, cond=lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            is not None
+        )
         assert client.command(1, 31000, 0).result == mavlink.MAV_RESULT_UNSUPPORTED
         client.close()
 
@@ -97,21 +111,30 @@ def test_wind_change_pushes_the_vehicle_off_its_route(tmp_path):
         client.drain()
         wind = client.recv("WIND", 2.0)
         assert wind is not None, "no WIND"
-        assert abs(wind.direction - 90.0) < 1e-3, (wind.to_dict(), run.sim.world_step(), run.sim.vehicles[0])  # from the east
+        assert abs(wind.direction - 90.0) < 1e-3, (
+            wind.to_dict(),
+            run.sim.world_step(),
+            run.sim.vehicles[0],
+        )  # from the east
         assert abs(wind.speed - 10.0) < 1e-3  # one 10 m cell per 1 s step
         client.close()
 
 
 def test_staged_collision_is_counted_by_the_referee(tmp_path):
-    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(5, 1, 1)),
-                            DroneSpec("b", Cell(5, 1, 1), Cell(1, 1, 1))])
+    mission = make_mission(
+        [DroneSpec("a", Cell(1, 1, 1), Cell(5, 1, 1)), DroneSpec("b", Cell(5, 1, 1), Cell(1, 1, 1))]
+    )
     with running_emulator(mission, tmp_path) as run:
         a, b = Client(run.base_port), Client(run.base_port + 1)
         a.heartbeat()
         b.heartbeat()
         frame = mission.world.frame
-        items_a = route_items(1, frame, Cell(1, 1, 1), [Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1)], Cell(4, 1, 1))
-        items_b = route_items(2, frame, Cell(5, 1, 1), [Cell(4, 1, 1), Cell(3, 1, 1), Cell(2, 1, 1)], Cell(2, 1, 1))
+        items_a = route_items(
+            1, frame, Cell(1, 1, 1), [Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1)], Cell(4, 1, 1)
+        )
+        items_b = route_items(
+            2, frame, Cell(5, 1, 1), [Cell(4, 1, 1), Cell(3, 1, 1), Cell(2, 1, 1)], Cell(2, 1, 1)
+        )
         assert upload_mission(a, 1, items_a) == 0 and upload_mission(b, 2, items_b) == 0
         # start both at one known step: T0 in the future, so packet timing cannot shift one of them
         assert wait_ready(a, 1) and wait_ready(b, 2)
@@ -152,7 +175,9 @@ def test_signing_rejects_unsigned_and_wrongly_signed_commands(tmp_path):
         unsigned = Client(run.base_port)
         unsigned.heartbeat()
         assert unsigned.recv("HEARTBEAT", 2.0) is not None
-        assert unsigned.raw and all(d[0] == 0xFD and d[2] & mavlink.MAVLINK_IFLAG_SIGNED for d in unsigned.raw)
+        assert unsigned.raw and all(
+            d[0] == 0xFD and d[2] & mavlink.MAVLINK_IFLAG_SIGNED for d in unsigned.raw
+        )
         assert unsigned.command(1, mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED, timeout=0.3, retries=2) is None
         unsigned.close()
         wrong = Client(run.base_port, signing_key=bytes(32))
@@ -173,11 +198,78 @@ def test_summary_is_valid_json_while_running(tmp_path):
     with running_emulator(mission, tmp_path) as run:
         client = Client(run.base_port)
         client.heartbeat()
-        fly(client, 1, route_items(1, mission.world.frame, Cell(1, 1, 1), [Cell(2, 1, 1), Cell(3, 1, 1)],
-                                   Cell(3, 1, 1)))
+        fly(
+            client,
+            1,
+            route_items(1, mission.world.frame, Cell(1, 1, 1), [Cell(2, 1, 1), Cell(3, 1, 1)], Cell(3, 1, 1)),
+        )
         deadline = time.monotonic() + 2.0
         while time.monotonic() < deadline:
             if run.summary_path.exists():
                 json.loads(run.summary_path.read_text())  # never half-written
         assert summary_of(run)["counts"]["arrivals"] == 1
         client.close()
+
+
+def types_for(client: Client, seconds: float) -> list[str]:
+    client.drain()
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        client._pump()
+    got = [m.get_type() for m in client.pending]
+    client.pending.clear()
+    return got
+
+
+def test_only_heartbeat_until_streams_are_asked_for(tmp_path):
+    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(3, 1, 1))])
+    with running_emulator(mission, tmp_path) as run, Client(run.base_port) as client:
+        client.heartbeat()
+        assert client.recv("HEARTBEAT", 2.0) is not None
+        assert set(types_for(client, 1.2)) <= {"HEARTBEAT", "HOME_POSITION"}
+        client.send(
+            mavlink.MAVLink_request_data_stream_message(1, 1, mavlink.MAV_DATA_STREAM_POSITION, 10, 1)
+        )
+        got = types_for(client, 1.0)
+        assert got.count("GLOBAL_POSITION_INT") >= 6 and "LOCAL_POSITION_NED" in got
+        assert "ATTITUDE" not in got and "SYS_STATUS" not in got
+        client.send(
+            mavlink.MAVLink_request_data_stream_message(1, 1, mavlink.MAV_DATA_STREAM_POSITION, 10, 0)
+        )
+        ack = client.command(1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 50_000)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        got = types_for(client, 1.0)
+        assert "GLOBAL_POSITION_INT" not in got and got.count("ATTITUDE") >= 10
+        unknown = client.command(1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 100_000)
+        assert unknown.result == mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def test_stream_defaults_start_the_usual_streams(tmp_path):
+    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(3, 1, 1))])
+    with running_emulator(mission, tmp_path, stream_defaults=True) as run, Client(run.base_port) as client:
+        client.heartbeat()
+        got = set(types_for(client, 1.0))
+        assert {
+            "SYS_STATUS",
+            "GLOBAL_POSITION_INT",
+            "BATTERY_STATUS",
+            "WIND",
+            "ATTITUDE",
+            "VFR_HUD",
+            "EXTENDED_SYS_STATE",
+            "MISSION_CURRENT",
+            "GPS_RAW_INT",
+        } <= got
+
+
+def test_latency_delays_both_ways(tmp_path):
+    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(3, 1, 1))])
+    with running_emulator(mission, tmp_path, latency_ms=150) as run, Client(run.base_port) as client:
+        client.heartbeat()
+        assert client.recv("HEARTBEAT", 2.0) is not None
+        client.drain()
+        start = time.monotonic()
+        ack = client.command(1, mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED, timeout=2.0, retries=1)
+        rtt = time.monotonic() - start
+        assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+        assert rtt >= 0.3  # 150 ms in, 150 ms out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import deque
 
 from rich.segment import Segment
 from rich.style import Style
@@ -53,8 +54,11 @@ class AirspaceMap(ScrollView):
         self.rendered_key: tuple[int, str, bool, str | None, int] | None = None
         """(altitude, view, show_wind, selected, step) of the last strips drawn: lets a benchmark see
         when a key press has reached the screen."""
-        self.rendered_at = 0.0
-        """time.perf_counter() when those strips were drawn (inside the compositor's frame)."""
+        self._served: tuple[int, str, bool, str | None] | None = None
+        self.render_log: deque[tuple[tuple[int, str, bool, str | None], float]] = deque(maxlen=64)
+        """(altitude, view, show_wind, selected) and time.perf_counter() of each frame in which the compositor
+        first drew lines for new settings: the latency benchmark finds the frame that reflects a key here."""
+        self._rows: tuple[tuple[tuple[str, str], ...], ...] = ()
 
     # --- data in -------------------------------------------------------------------------------------------
 
@@ -65,7 +69,19 @@ class AirspaceMap(ScrollView):
         if first:
             self.altitude = min(self.altitude, snapshot.airspace.size[2] - 1)
             self._resize()
-        self._invalidate()
+            self._invalidate()
+            return
+        if self._strips is None:
+            self.refresh()
+            return
+        # Same view, newer data: repaint only the rows that changed (a few drones move per slice), which
+        # keeps the compositor's work per frame small with 100 drones.
+        old_rows = self._rows
+        strips = self._build()
+        for y, row in enumerate(self._rows):
+            if y >= len(old_rows) or old_rows[y] != row:
+                self.refresh_line(y)
+        self._strips = strips
 
     @property
     def snapshot(self) -> FleetSnapshot | None:
@@ -103,8 +119,12 @@ class AirspaceMap(ScrollView):
     def _invalidate(self) -> None:
         self._strips = None
         if self._snapshot is not None:
-            self.border_title = view_title(self.view, self.altitude, self._snapshot.airspace.size)
-            self.border_subtitle = LEGEND
+            title = view_title(self.view, self.altitude, self._snapshot.airspace.size)
+            # Setting a border title repaints the border: only when it really changed.
+            if self.border_title != title:
+                self.border_title = title
+            if self.border_subtitle != LEGEND:
+                self.border_subtitle = LEGEND
         self.refresh()
 
     def _resize(self) -> None:
@@ -123,6 +143,7 @@ class AirspaceMap(ScrollView):
         if self._snapshot is None:
             return []
         raster: MapRaster = rasterize(self._snapshot, self.view, self.altitude, self.selected, self.show_wind)
+        self._rows = raster.rows
         strips: list[Strip] = []
         for row in raster.rows:
             segments: list[Segment] = []
@@ -139,12 +160,14 @@ class AirspaceMap(ScrollView):
                 segments.append(Segment(run_text, self._style(run_style)))
             strips.append(Strip(segments, raster.width_cells * CELL_CHARS))
         self.rendered_key = (self.altitude, self.view, self.show_wind, self.selected, self._snapshot.step)
-        self.rendered_at = time.perf_counter()
         return strips
 
     def render_line(self, y: int) -> Strip:
         if self._strips is None:
             self._strips = self._build()
+        if self.rendered_key is not None and self.rendered_key[:4] != self._served:
+            self._served = self.rendered_key[:4]
+            self.render_log.append((self._served, time.perf_counter()))
         scroll_x, scroll_y = self.scroll_offset
         width = self.scrollable_content_region.width
         row = scroll_y + y

@@ -6,7 +6,7 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.reactive import reactive
-from textual.widgets import Static
+from textual.widget import Widget
 
 from groundctl.fleet_state import DroneView
 from groundctl.tui.format import (
@@ -26,8 +26,9 @@ FUEL_HISTORY_CHARS = 40
 
 
 def detail_text(drone: DroneView) -> Text:
-    """Everything the panel says about one drone, below its gauge."""
-    text = Text()
+    """Everything the panel says about one drone, below its gauge: one fact per line, never wrapped, so the
+    panel keeps its height."""
+    text = Text(no_wrap=True, overflow="ellipsis")
     text.append(f"{drone.id}", style="bold")
     text.append(f"  {drone.state}", style=state_style(drone.state))
     text.append(f"  link {link_text(drone.link_up)}", style="green" if drone.link_up else "bold red")
@@ -42,14 +43,28 @@ def detail_text(drone: DroneView) -> Text:
     return text
 
 
+class DetailBody(Widget):
+    """The text of the panel: a fixed number of lines, so an update repaints it without a screen layout."""
+
+    DEFAULT_CSS = """
+    DetailBody {
+        height: 5;
+    }
+    """
+
+    text: reactive[Text] = reactive(Text("select a drone (click a row or a drone on the map)", style="dim"),
+                                    always_update=True)
+    """What the panel says."""
+
+    def render(self) -> Text:
+        return self.text
+
+
 class DroneDetail(Vertical):
     """The panel under the table; empty until a drone is selected."""
 
     DEFAULT_CSS = """
     DroneDetail {
-        height: auto;
-    }
-    DroneDetail > Static {
         height: auto;
     }
     """
@@ -59,7 +74,7 @@ class DroneDetail(Vertical):
 
     def compose(self) -> ComposeResult:
         yield FuelGauge()
-        yield Static(Text("select a drone (click a row or a drone on the map)", style="dim"), id="detail-body")
+        yield DetailBody(id="detail-body")
 
     def watch_drone(self, drone: DroneView | None) -> None:
         if drone is None:
@@ -67,12 +82,12 @@ class DroneDetail(Vertical):
         gauge = self.gauge
         gauge.capacity = drone.fuel_capacity
         gauge.fuel = drone.fuel
-        self.body.update(detail_text(drone))
+        self.body.text = detail_text(drone)
 
     @property
     def gauge(self) -> FuelGauge:
         return self.query_one(FuelGauge)
 
     @property
-    def body(self) -> Static:
-        return self.query_one("#detail-body", Static)
+    def body(self) -> DetailBody:
+        return self.query_one(DetailBody)

@@ -42,6 +42,9 @@ class HeaderBar(Widget):
             text.append("FINISHED", style="bold black on green")
         elif snap.paused:
             text.append("PAUSED", style="bold black on yellow")
+        elif snap.step < 0:
+            # Before mission step 0: links coming up, the fleet being planned, missions uploading.
+            text.append("PREPARING", style="bold cyan")
         else:
             text.append("FLYING", style="bold green")
         return text

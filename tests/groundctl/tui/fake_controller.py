@@ -7,6 +7,7 @@ physics: it exists so the UI can be tested without sockets, fast and determinist
 from __future__ import annotations
 
 import asyncio
+import functools
 import random
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -37,6 +38,7 @@ def _sign(v: int) -> int:
     return (v > 0) - (v < 0)
 
 
+@functools.lru_cache(maxsize=65536)
 def straight_route(start: Cell, goal: Cell) -> tuple[Cell, ...]:
     """Cells after ``start`` up to ``goal``, one diagonal-first step at a time."""
     cells: list[Cell] = []
@@ -51,12 +53,16 @@ class FakeController:
     """Flies ``drones`` drones one cell per step; ``step_interval_s=None`` steps only when ``advance()`` is called."""
 
     def __init__(self, drones: int = 5, *, size: tuple[int, int, int] = (30, 30, 30), seed: int = 0,
-                 step_interval_s: float | None = 0.02, capacity: float = 20.0, name: str = "fake-fleet") -> None:
+                 step_interval_s: float | None = 0.02, capacity: float = 20.0, name: str = "fake-fleet",
+                 endless: bool = False) -> None:
         rng = random.Random(seed)
         self.size = size
         self.name = name
         self.capacity = capacity
         self.step_interval_s = step_interval_s
+        self.endless = endless
+        """Drones turn back at their goals instead of landing (a flight that lasts, for benchmarks)."""
+        self._starts: dict[str, Cell] = {}
         nx, ny, nz = size
 
         def random_cell() -> Cell:
@@ -77,6 +83,7 @@ class FakeController:
             if start in reserved or goal in reserved or start in used or goal in used or start == goal:
                 continue
             used |= {start, goal}
+            self._starts[f"d{len(self._drones) + 1}"] = start
             self._drones.append(_Drone(id=f"d{len(self._drones) + 1}", cell=start, goal=goal, fuel=capacity,
                                        fuel_history=[capacity]))
         self.step = 0
@@ -196,7 +203,9 @@ class FakeController:
                     d.fuel = self.capacity
                     self._emit("refuel", d.id, "refuelled")
                 d.fuel_history.append(d.fuel)
-                if d.cell == d.goal:
+                if d.cell == d.goal and self.endless:
+                    d.goal, self._starts[d.id] = self._starts[d.id], d.goal
+                elif d.cell == d.goal:
                     d.state = "landed"
                     self._emit("arrival", d.id, f"arrived at {d.goal}")
             self._publish()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-from rich.text import Text
 
 from groundctl.tui.app import GroundctlApp
 from groundctl.tui.screens.goal_dialog import GoalDialog
@@ -20,8 +19,7 @@ SIZE = (160, 50)
 
 
 def cell_text(table: FleetTable, drone_id: str, column: str) -> str:
-    value = table.get_cell(drone_id, column)
-    return value.plain if isinstance(value, Text) else str(value)
+    return table.cell_text(drone_id, column).strip()
 
 
 def header_text(app: GroundctlApp) -> str:
@@ -56,7 +54,7 @@ def test_clicking_a_row_or_a_drone_on_the_map_selects_it() -> None:
             await wait_until(pilot, lambda: screen.fleet_table.row_count == 5, what="rows")
             assert screen.selected == "d1"
             # Row 0 of the body is the table's second line (after the header), inside the border.
-            await pilot.click(FleetTable, offset=(3, 1 + 1 + 2))
+            await pilot.click(FleetTable, offset=(4, 1 + 1 + 2))
             await wait_until(pilot, lambda: screen.selected == "d3", what="d3 selected by a click")
             assert screen.airspace_map.selected == "d3"
             assert "d3" in screen.detail.body.render().plain  # type: ignore[union-attr]

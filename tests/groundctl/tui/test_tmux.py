@@ -5,6 +5,7 @@ tmux is required: without it this test fails (install it with ``apt-get install 
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import shutil
@@ -96,3 +97,34 @@ def test_app_starts_draws_and_quits_in_a_real_terminal(tmux: Tmux) -> None:
     after = tmux.screen()
     assert "Traceback" not in after
     assert "slice z=" not in after
+
+
+@pytest.mark.sitl
+def test_groundctl_fly_in_a_real_terminal(tmux: Tmux, tmp_path: Path) -> None:
+    """`groundctl fly missions/fleet5.yaml` itself: the real controller and emulator, drawn in tmux; q, then
+    land all, ends the flight, writes the records and gives the terminal back."""
+    out = tmp_path / "flight"
+    env = {"TERM": "xterm-256color", "PYTHONPATH": str(REPO), "PATH": os.environ.get("PATH", ""),
+           "HOME": os.environ.get("HOME", "/tmp"), "LANG": "C.UTF-8"}
+    tmux.start([sys.executable, "-m", "groundctl.cli", "fly", "missions/fleet5.yaml", "--rate", "4",
+                "--out", str(out)], env)
+
+    def flying() -> bool:
+        screen = tmux.screen()
+        return "fleet5" in screen and "links 5/5" in screen and "flying" in screen
+
+    tmux.wait(flying, 60, "fleet5 flying on screen")
+    tmux.keys("q")
+    tmux.wait(lambda: "Quit groundctl?" in tmux.screen(), 10, "the quit dialog")
+    tmux.keys("l")
+    tmux.wait(tmux.exit_file.exists, 60, "the app to exit")
+    time.sleep(0.2)
+    after = tmux.screen()
+    assert "Traceback" not in after
+    assert "links 5/5" not in after  # the alternate screen is gone
+    report = json.loads((out / "report.json").read_text())
+    assert tmux.exit_file.read_text().strip() == str(report["exit_code"])
+    assert (out / "flight.tlog").stat().st_size > 0
+    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    assert max(e["step"] for e in events) >= 1  # it flew
+    assert any(e["kind"] == "finish" for e in events)  # and the controller finished its run (report written)

@@ -1,0 +1,1 @@
+"""Example ground-station scripts for the emulator."""

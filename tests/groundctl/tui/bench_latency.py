@@ -1,0 +1,113 @@
+"""Key-press-to-redraw latency of the terminal UI while a fleet flies.
+
+    python -m tests.groundctl.tui.bench_latency [--mission missions/fleet100.yaml] [--rate 10] [--presses 40]
+
+Two runs in one process, so the figures compare like with like on this machine at this moment:
+- peer: the UI alone, driven by the fake controller with as many drones at the same step rate (the cost
+  of the widgets themselves);
+- real: the UI driving the real FleetController on the bundled emulator (the controller shares the
+  app's asyncio loop, so its per-step work delays key handling: that is what this measures).
+
+The latency of one press is the time from handing the key to the app (as the terminal driver does)
+until the map's strips for the new altitude are drawn inside the compositor's frame (the first entry of
+AirspaceMap.render_log after the press). The terminal write is skipped in headless mode; the tmux check
+covers a real terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from groundctl.tui.app import FleetEngine, GroundctlApp
+from tests.groundctl.tui.fake_controller import FakeController
+
+TERMINAL = (160, 50)
+
+
+async def press_latencies(app: GroundctlApp, pilot: Any, presses: int, gap_s: float) -> list[float]:
+    """Press + and - alternately ``presses`` times; return each press's latency in milliseconds."""
+    amap = app.main.airspace_map
+    latencies: list[float] = []
+    for i in range(presses):
+        up = (i % 2 == 0) if amap.altitude < amap.max_altitude else False
+        target = min(amap.max_altitude, max(0, amap.altitude + (1 if up else -1)))
+        start = time.perf_counter()
+        await pilot.press("plus" if up else "minus")
+        deadline = start + 5.0
+        while True:
+            drawn = [t for settings, t in amap.render_log if t >= start and settings[0] == target]
+            if drawn:
+                break
+            if time.perf_counter() > deadline:
+                raise RuntimeError(f"press {i}: the map never redrew at z={target}")
+            await asyncio.sleep(0.0005)
+        latencies.append((drawn[0] - start) * 1000.0)
+        # Spread the presses over the refresh timer's phase, as a person's would be.
+        await asyncio.sleep(gap_s + (i % 7) * 0.013)
+    return latencies
+
+
+async def measure(engine: FleetEngine, presses: int, warmup_step: int, timeout_s: float) -> dict[str, float]:
+    app = GroundctlApp(engine)
+    async with app.run_test(size=TERMINAL) as pilot:
+        deadline = time.monotonic() + timeout_s
+        while app.main.snapshot is None or app.main.snapshot.step < warmup_step or not app.main.snapshot.drones:
+            if time.monotonic() > deadline or app.flight_done:
+                raise RuntimeError(f"the flight did not reach step {warmup_step} in {timeout_s} s")
+            await pilot.pause(0.1)
+        step0, frames0, t0 = app.main.snapshot.step, app.frames, time.monotonic()
+        latencies = await press_latencies(app, pilot, presses, 0.12)
+        elapsed = time.monotonic() - t0
+        figures = {
+            "drones": float(len(app.main.snapshot.drones)),
+            "flying": float(sum(d.state == "flying" for d in app.main.snapshot.drones)),
+            "p50_ms": statistics.median(latencies),
+            "p95_ms": sorted(latencies)[max(0, round(0.95 * len(latencies)) - 1)],
+            "max_ms": max(latencies),
+            "steps_per_s": (app.main.snapshot.step - step0) / elapsed,
+            "frames_per_s": (app.frames - frames0) / elapsed,
+        }
+        engine.shutdown(False)
+        deadline = time.monotonic() + 60
+        while not app.flight_done and time.monotonic() < deadline:
+            await pilot.pause(0.1)
+    return figures
+
+
+def show(name: str, figures: dict[str, float]) -> None:
+    print(f"{name:5} drones {figures['drones']:.0f} (flying {figures['flying']:.0f})  "
+          f"latency p50 {figures['p50_ms']:.1f} ms  p95 {figures['p95_ms']:.1f} ms  max {figures['max_ms']:.1f} ms  "
+          f"steps/s {figures['steps_per_s']:.1f}  frames/s {figures['frames_per_s']:.1f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mission", default="missions/fleet100.yaml")
+    parser.add_argument("--rate", type=float, default=10.0)
+    parser.add_argument("--presses", type=int, default=40)
+    parser.add_argument("--no-real", action="store_true", help="only the peer run")
+    args = parser.parse_args()
+
+    peer = asyncio.run(measure(FakeController(100, step_interval_s=1.0 / args.rate, endless=True), args.presses, 2, 30))
+    show("peer", peer)
+    if args.no_real:
+        return
+    from groundctl.controller import FleetController
+    from planner.mission import load_mission
+
+    mission = load_mission(Path(args.mission))
+    with tempfile.TemporaryDirectory(prefix="groundctl-tui-bench-") as out:
+        controller = FleetController(mission, out_dir=Path(out), rate=args.rate)
+        real = asyncio.run(measure(controller, args.presses, 3, 300))
+    show("real", real)
+    print(f"ratio real/peer: p50 {real['p50_ms'] / peer['p50_ms']:.2f}  p95 {real['p95_ms'] / peer['p95_ms']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""Property tests: every fleet plan and every replan on random small multi-drone worlds is valid."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from planner.coordination import DroneTask, FleetPlan, plan_fleet, route_cost, validation_goals
+from planner.grid import Closure, World
+from planner.mission_model import Traffic
+from planner.replan import (
+    Change,
+    ClosureChange,
+    FleetReplanner,
+    GoalChange,
+    StateChange,
+    TrafficChange,
+    WindChange,
+)
+from planner.route import INFEASIBLE_REASONS
+from planner.types import Cell
+from planner.validate import validate_fleet
+from planner.wind import WindEpoch
+from tests.planner.worlds import random_world
+
+SETTINGS = settings(max_examples=400, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+def fleet_case(seed: int, drones: int, separation: int) -> tuple[World, list[DroneTask], int]:
+    world = random_world(seed, min_size=(4, 4, 2), max_size=(6, 6, 3), capacity_range=(4, 9))
+    if separation:
+        from dataclasses import replace
+
+        world = replace(world, separation=1)
+    rng = np.random.default_rng(seed + 31)
+    free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
+    picks = [free[int(i)] for i in rng.choice(len(free), size=min(len(free), 2 * drones), replace=False)]
+    count = len(picks) // 2
+    tasks = [DroneTask(f"d{i}", picks[i], picks[count + i], int(rng.integers(0, 3))) for i in range(count)]
+    return world, tasks, int(rng.integers(8, 20))
+
+
+def assert_plan_sound(world: World, tasks: list[DroneTask], plan: FleetPlan) -> None:
+    ids = {t.id for t in tasks}
+    assert set(plan.routes) | set(plan.infeasible) == ids
+    assert not set(plan.routes) & set(plan.infeasible)
+    assert validate_fleet(world, plan.routes, validation_goals(plan)) == []
+    for drone, pad in plan.parked.items():
+        assert plan.routes[drone].end.cell == pad and world.is_pad(pad)
+    for drone, route in plan.routes.items():
+        if drone not in plan.parked:
+            assert route.end.cell == plan.goals[drone]
+    for why in plan.infeasible.values():
+        assert why.reason in INFEASIBLE_REASONS
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000), drones=st.integers(2, 5), separation=st.sampled_from([0, 0, 1]))
+def test_fleet_plans_on_random_worlds_are_valid(seed: int, drones: int, separation: int) -> None:
+    world, tasks, horizon = fleet_case(seed, drones, separation)
+    plan = plan_fleet(world, tasks, horizon=horizon)
+    assert_plan_sound(world, tasks, plan)
+    placed = [d for d in plan.order if d in plan.routes and d not in plan.parked]
+    if placed and placed[0] == plan.order[0] and plan.restarts == 0:
+        # The top-priority drone of a plain pass yields to nobody: it flies an optimum. (The last resort
+        # pass holds every unplaced start, which can cost even the first drone a detour.)
+        first = placed[0]
+        assert route_cost(plan.routes[first], "fuel") == route_cost(plan.independent[first], "fuel")
+
+
+def random_change(world: World, plan: FleetPlan, rng: np.random.Generator, now: int) -> Change:
+    free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
+    kind = int(rng.integers(0, 5))
+    drones = sorted(plan.routes) or ["d0"]
+    if kind == 0:
+        cells = frozenset(free[int(i)] for i in rng.choice(len(free), size=min(3, len(free)), replace=False))
+        return ClosureChange(Closure(now + 1 + int(rng.integers(0, 3)), None, cells))
+    if kind == 1:
+        field = rng.integers(-1, 2, size=(*world.size, 3)).astype(np.int8)
+        field[rng.random(world.size) < 0.6] = 0
+        return WindChange(WindEpoch(now + int(rng.integers(0, 3)), field))
+    if kind == 2:
+        start = free[int(rng.integers(len(free)))]
+        velocity = tuple(int(v) for v in rng.integers(-1, 2, size=3))
+        return TrafficChange(Traffic("T", 7, start, velocity, now, now + 12))  # type: ignore[arg-type]
+    drone = drones[int(rng.integers(len(drones)))]
+    if kind == 3:
+        return GoalChange(drone, free[int(rng.integers(len(free)))])
+    route = plan.routes.get(drone)
+    step = now if route is None else max(now, route.start.step)
+    return StateChange(drone, free[int(rng.integers(len(free)))], float(rng.integers(1, 5)), step)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000), drones=st.integers(2, 4), lead=st.integers(0, 3),
+       validation=st.sampled_from(["full", "incremental"]))
+def test_replans_on_random_worlds_stay_valid_and_touch_only_what_changed(seed: int, drones: int, lead: int,
+                                                                         validation: str) -> None:
+    world, tasks, horizon = fleet_case(seed, drones, 0)
+    plan = plan_fleet(world, tasks, horizon=horizon)
+    rng = np.random.default_rng(seed + 99)
+    now = int(rng.integers(0, 4))
+    replanner = FleetReplanner(world, plan, horizon=horizon, validation=validation)
+    change = random_change(world, plan, rng, now)
+    result = replanner.apply([change], now_step=now, lead_steps=lead)  # validates internally, raises if not
+    new = result.plan
+    for drone, route in plan.routes.items():
+        if drone not in result.replanned:
+            assert new.routes[drone] is route
+        elif drone in new.routes and result.replanned[drone] != "deviation":
+            # The already-flown part (up to now) is never rewritten.
+            assert all(new.routes[drone].cell_at(s) == route.cell_at(s) for s in range(route.start.step, now + 1))
+    assert set(new.routes).isdisjoint(result.failed) or all("kept" in f.detail for d, f in result.failed.items()
+                                                           if d in new.routes)
+    for drone, pad in result.parked.items():
+        assert new.routes[drone].end.cell == pad and result.world.is_pad(pad)
