@@ -323,9 +323,12 @@ class DroneRuntime:
         predicted, _ = predict_flight(world, observed, waypoints, until)
         prefix = [observed, *predicted]
         while prefix[-1].step < until:  # blocked or out of waypoints: it holds there, burning
+            # Marked as waits so that the upload makes it hold (param1 = step_s) rather than skip ahead:
+            # the emulator's hold off a pad burns HOVER_BURN * alpha (docs/emulator.md).
             last = prefix[-1]
             burn = 0.0 if world.is_pad(last.cell) else HOVER_BURN * world.alpha_at(last.cell)
-            prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9))))
+            prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9)), WAIT,
+                                    (0, 0, 0), burn))
         self.prefix = prefix
         end = prefix[-1]
         return _replan().StateChange(self.id, end.cell, end.fuel, end.step)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import random
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from planner.astar import plan_route
@@ -116,6 +117,32 @@ class FleetTable(Reservations):
                 self.forever[cell] = min(holders.values())
             else:
                 del self._forever_by[cell]
+                del self.forever[cell]
+
+    @contextmanager
+    def excused(self, cell: Cell, step: int) -> Iterator[None]:
+        """Treat ``cell`` as free at ``step`` alone for a while (a drone already there cannot undo that).
+
+        Replanning starts from a drone's present; when a change (traffic, a deviation) puts that present
+        inside someone's hold, the search must still start there and leave, not give up at the start.
+        """
+        held = self.cells.get(step)
+        removed = held is not None and cell in held
+        if removed:
+            held.discard(cell)  # type: ignore[union-attr]
+        forever = self.forever.get(cell)
+        if forever is not None and forever <= step:
+            self.forever[cell] = step + 1
+        try:
+            yield
+        finally:
+            # Restore from the counts: the holder may have released the cell meanwhile.
+            if self._cell_count.get((step, cell), 0) > 0:
+                self.cells[step].add(cell)
+            holders = self._forever_by.get(cell)
+            if holders:
+                self.forever[cell] = min(holders.values())
+            elif cell in self.forever and forever is not None and forever <= step:
                 del self.forever[cell]
 
     def owners(self) -> Iterable[str]:

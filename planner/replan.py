@@ -88,8 +88,10 @@ class ReplanResult:
     parked: dict[str, Cell]
     """Drones newly sent to a pad."""
     failed: dict[str, Infeasible]
-    """Drones that could not even be parked (their route is dropped from the plan)."""
+    """Drones that could not even be parked (their route is dropped from the plan, or kept if still valid)."""
     elapsed_ms: float
+    notes: tuple[str, ...] = ()
+    """Facts of the present the replan could not undo (a drone already inside a new traffic buffer)."""
 
 
 @dataclass
@@ -189,7 +191,7 @@ class FleetReplanner:
                 need(drone, "replan")
         retry = [d for d in plan.infeasible if (everyone or d in goals) and d in plan.tasks
                  and plan.tasks[d].start_step >= now_step]
-        new_goals = {**plan.goals, **goals}
+        new_goals = {**plan.goals, **{d: g for d, g in goals.items() if d not in landed}}
         for item in traffic:
             self.traffic.append(item)
         hold_traffic(self._table, world, traffic, self._horizon_end(now_step))
@@ -198,10 +200,10 @@ class FleetReplanner:
         result = self._replan(world, plan, routes, jobs, retry, new_goals, now_step)
         if landed:
             result = replace(result, failed={**result.failed, **landed})
-        self._check(world, result, now_step)
+        notes = self._check(world, result, now_step)
         self.world = world
         self.plan = result.plan
-        return replace(result, elapsed_ms=(time.perf_counter() - began) * 1000.0)
+        return replace(result, elapsed_ms=(time.perf_counter() - began) * 1000.0, notes=notes)
 
     # --- what changed ----------------------------------------------------------------------------------
 
@@ -244,7 +246,7 @@ class FleetReplanner:
         hold_traffic(track, world, traffic, self._horizon_end(now_step))
         found: list[tuple[str, int, str]] = []
         for drone, route in self.plan.routes.items():
-            hit = self._first_touch(world, route, now_step, closures, wind_from, track)
+            hit = self._first_touch(world, route, now_step, closures, wind_from, track, drone in self.plan.parked)
             if hit is not None:
                 found.append((drone, *hit))
             elif drone in self.plan.parked and any(route.end.cell in c.cells and (c.to_step is None or
@@ -253,8 +255,21 @@ class FleetReplanner:
         return found
 
     def _first_touch(self, world: World, route: Route, now_step: int, closures: list[Closure],
-                     wind_from: int | None, track: FleetTable) -> tuple[int, str] | None:
+                     wind_from: int | None, track: FleetTable, parked: bool) -> tuple[int, str] | None:
+        """The step from which ``route`` must change, and why, or None when the changes leave it as it is.
+
+        The entry at ``now_step`` is the drone's present: if a new closure or traffic buffer covers it, the
+        drone must leave at once (the replan starts there). A parked drone also stays on its pad for good,
+        so traffic passing over the pad later moves it.
+        """
         steps = route.steps
+        if track.cells or closures:
+            here = route.cell_at(now_step)
+            if here is None and parked and now_step > route.end.step:
+                here = route.end.cell
+            if here is not None and (not track.is_free(here, now_step) or any(
+                    c.active(now_step) and here in c.cells for c in closures)):
+                return now_step, "traffic" if not track.is_free(here, now_step) else "closure"
         for prev, cur in zip(steps, steps[1:], strict=False):
             if prev.step < now_step:
                 continue
@@ -271,9 +286,11 @@ class FleetReplanner:
                 return prev.step, "wind"
             if track.cells and not track.is_free(cur.cell, cur.step):
                 return prev.step, "traffic"
-        if track.cells and steps and steps[-1].step >= now_step and steps[0].step >= now_step:
-            if not track.is_free(steps[0].cell, steps[0].step):
-                return steps[0].step, "traffic"
+        if parked and track.cells:
+            end = steps[-1]
+            for step, held in track.cells.items():
+                if step > end.step and step >= now_step and end.cell in held:
+                    return max(now_step, end.step), "traffic"
         return None
 
     def _prefix(self, world: World, drone: str, route: Route, now_step: int, keep_step: int,
@@ -330,40 +347,41 @@ class FleetReplanner:
             table.remove(drone)
             start = job.prefix.end
             task = DroneTask(drone, start.cell, goals[drone], start.step, start.fuel)
-            result = plan_route(world, task_query(task, self.horizon, self.objective), table)
-            route = result.route
-            if route is None and result.infeasible is not None and result.infeasible.reason == "blocked-by-traffic":
-                route, pushed = self._push(world, task, routes, jobs, rank, now_step)
-                for other in pushed:
-                    conflicts += 1
-                    queue.append(other)
-                queue.sort(key=lambda d: rank.get(d, len(rank)))
-            merged: Route | None = None
-            if route is not None:
-                merged = Route((*job.prefix.steps, *route.steps[1:]))
-                table.add_route(drone, merged)
-                parked.pop(drone, None)
-                infeasible.pop(drone, None)
-            else:
-                stay = park_route(world, table, task, self.horizon, self.objective)
-                if stay is not None:
-                    merged = Route((*job.prefix.steps, *stay.steps[1:]))
-                    table.add_route(drone, merged, parked=True)
-                    parked[drone] = newly_parked[drone] = merged.end.cell
-                    infeasible.pop(drone, None)
-                elif self._still_good(world, drone, now_step, job.reason):
-                    # A new goal or an operator's replan that cannot be served: fly on as before.
-                    merged = plan.routes[drone]
-                    goals[drone] = plan.goals[drone]
-                    table.add_route(drone, merged, parked=drone in parked)
-                    why = result.infeasible or Infeasible("blocked-by-traffic")
-                    failed[drone] = Infeasible(why.reason, f"replanning at step {start.step}: {why.detail}; "
-                                               "kept its previous route")
-                else:
-                    why = result.infeasible or Infeasible("blocked-by-traffic")
-                    failed[drone] = infeasible[drone] = Infeasible(
-                        why.reason, f"replanning at step {start.step}: {why.detail}; no reachable pad")
+            with table.excused(start.cell, start.step):
+                result = plan_route(world, task_query(task, self.horizon, self.objective), table)
+                route = result.route
+                if route is None and result.infeasible is not None and result.infeasible.reason == "blocked-by-traffic":
+                    route, pushed = self._push(world, task, routes, jobs, rank, now_step)
+                    for other in pushed:
+                        conflicts += 1
+                        queue.append(other)
+                    queue.sort(key=lambda d: rank.get(d, len(rank)))
+                merged: Route | None = None
+                if route is not None:
+                    merged = Route((*job.prefix.steps, *route.steps[1:]))
+                    table.add_route(drone, merged)
                     parked.pop(drone, None)
+                    infeasible.pop(drone, None)
+                else:
+                    stay = park_route(world, table, task, self.horizon, self.objective)
+                    if stay is not None:
+                        merged = Route((*job.prefix.steps, *stay.steps[1:]))
+                        table.add_route(drone, merged, parked=True)
+                        parked[drone] = newly_parked[drone] = merged.end.cell
+                        infeasible.pop(drone, None)
+                    elif self._still_good(world, drone, now_step, job.reason):
+                        # A new goal or an operator's replan that cannot be served: fly on as before.
+                        merged = plan.routes[drone]
+                        goals[drone] = plan.goals[drone]
+                        table.add_route(drone, merged, parked=drone in parked)
+                        why = result.infeasible or Infeasible("blocked-by-traffic")
+                        failed[drone] = Infeasible(why.reason, f"replanning at step {start.step}: {why.detail}; "
+                                                   "kept its previous route")
+                    else:
+                        why = result.infeasible or Infeasible("blocked-by-traffic")
+                        failed[drone] = infeasible[drone] = Infeasible(
+                            why.reason, f"replanning at step {start.step}: {why.detail}; no reachable pad")
+                        parked.pop(drone, None)
             if merged is not None:
                 routes[drone] = merged
             else:
@@ -431,10 +449,33 @@ class FleetReplanner:
 
     # --- validation ------------------------------------------------------------------------------------
 
-    def _check(self, world: World, result: ReplanResult, now_step: int) -> None:
+    def _check(self, world: World, result: ReplanResult, now_step: int) -> tuple[str, ...]:
+        """Validate the plan's future; raise InfeasiblePlan on a finding, return the present's facts.
+
+        The present (``now_step``) cannot be replanned: a drone already inside a new traffic buffer, or
+        observed next to another drone, is reported as a note, and its route must leave at once.
+        """
         plan = result.plan
+        notes: list[str] = []
+        for drone in result.replanned:
+            route = plan.routes.get(drone)
+            here = route.cell_at(now_step) if route is not None else None
+            if here is not None:
+                self._table.remove(drone)
+                if not self._table.is_free(here, now_step):
+                    notes.append(f"{drone}: at step {now_step} already inside a held cell {tuple(here)}")
+                self._table.add_route(drone, route, parked=drone in plan.parked)  # type: ignore[arg-type]
         if self.validation == "full":
-            problems = check_plan(world, plan, self._traffic_table, self.horizon, from_step=now_step)
+            future = Reservations()
+            for step, held in self._traffic_table.cells.items():
+                if step > now_step:
+                    future.cells[step] = set(held)
+            problems = []
+            for found in check_plan(world, plan, future, self.horizon, from_step=now_step):
+                if f" at step {now_step}" in found and ("collision in" in found or "closer than" in found):
+                    notes.append(found)
+                else:
+                    problems.append(found)
         else:
             problems = []
             for drone in result.replanned:
@@ -446,12 +487,14 @@ class FleetReplanner:
                     tail = route_tail(route, now_step, drone in plan.parked)
                     if tail is not None:
                         goal = None if drone in plan.parked else plan.goals.get(drone)
-                        problems += [f"{drone}: {p}" for p in validate_route(
-                            world, tail, start=tail.start.cell, goal=goal, start_step=tail.start.step,
-                            start_fuel=tail.start.fuel, reservations=self._table)]
-                        if drone in plan.parked and self._table.first_conflict(tail, parked=True) is not None:
-                            problems.append(f"{drone}: parked cell {tuple(tail.end.cell)} is not free for good")
+                        with self._table.excused(tail.start.cell, tail.start.step):
+                            problems += [f"{drone}: {p}" for p in validate_route(
+                                world, tail, start=tail.start.cell, goal=goal, start_step=tail.start.step,
+                                start_fuel=tail.start.fuel, reservations=self._table)]
+                            if drone in plan.parked and self._table.first_conflict(tail, parked=True) is not None:
+                                problems.append(f"{drone}: parked cell {tuple(tail.end.cell)} is not free for good")
                 finally:
                     self._table.add_route(drone, route, parked=drone in plan.parked)
         if problems:
             raise InfeasiblePlan(problems)
+        return tuple(notes)

@@ -202,11 +202,19 @@ def event_style(kind: str) -> str:
 
 
 def fmt_route(route: Sequence[Sequence[int]], limit: int) -> str:
-    """The first ``limit`` cells of a route as ``a → b → c … (+n)``."""
+    """A route as ``a → b ×3 → c … (+n)``: repeated cells (waits on a pad) collapse into ``×k``, and only the
+    first ``limit`` distinct stops are shown, ``+n`` counting the steps left out."""
     if not route:
         return NONE_TEXT
-    shown = [fmt_cell(c) for c in route[:limit]]
+    stops: list[tuple[Sequence[int], int]] = []
+    for cell in route:
+        if stops and tuple(stops[-1][0]) == tuple(cell):
+            stops[-1] = (stops[-1][0], stops[-1][1] + 1)
+        else:
+            stops.append((cell, 1))
+    shown = [fmt_cell(c) + (f" ×{n}" if n > 1 else "") for c, n in stops[:limit]]
     text = " → ".join(shown)
-    if len(route) > limit:
-        text += f" … (+{len(route) - limit})"
+    hidden = sum(n for _, n in stops[limit:])
+    if hidden:
+        text += f" … (+{hidden})"
     return text

@@ -112,7 +112,8 @@ def test_replans_on_random_worlds_stay_valid_and_touch_only_what_changed(seed: i
         elif drone in new.routes and result.replanned[drone] != "deviation":
             # The already-flown part (up to now) is never rewritten.
             assert all(new.routes[drone].cell_at(s) == route.cell_at(s) for s in range(route.start.step, now + 1))
-    assert set(new.routes).isdisjoint(result.failed) or all("kept" in f.detail for d, f in result.failed.items()
-                                                           if d in new.routes)
+    for drone in result.failed:
+        # A drone that could not be replanned either keeps its old route (still valid) or loses it.
+        assert drone not in new.routes or new.routes[drone] is plan.routes[drone]
     for drone, pad in result.parked.items():
         assert new.routes[drone].end.cell == pad and result.world.is_pad(pad)

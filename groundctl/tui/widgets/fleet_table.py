@@ -18,7 +18,7 @@ from textual.scroll_view import ScrollView
 from textual.strip import Strip
 
 from groundctl.fleet_state import DroneView, FleetSnapshot
-from groundctl.tui.format import fmt_cell, fmt_eta, fuel_bar, fuel_style, fmt_fuel, link_text, state_style
+from groundctl.tui.format import fmt_cell, fmt_eta, fmt_fuel, fuel_bar, fuel_style, link_text, state_style
 from groundctl.tui.messages import DroneSelected
 
 COLUMNS: tuple[tuple[str, str, int], ...] = (

@@ -93,3 +93,5 @@ def test_event_line_and_route() -> None:
     assert fmt.event_style("conflict") == "bold red"
     assert fmt.fmt_route([Cell(0, 0, 0), Cell(1, 0, 0), Cell(2, 0, 0)], 2) == "0,0,0 → 1,0,0 … (+1)"
     assert fmt.fmt_route([], 3) == fmt.NONE_TEXT
+    waits = [Cell(1, 1, 1)] * 3 + [Cell(2, 1, 1), Cell(3, 1, 1), Cell(3, 1, 1)]
+    assert fmt.fmt_route(waits, 2) == "1,1,1 ×3 → 2,1,1 … (+2)"

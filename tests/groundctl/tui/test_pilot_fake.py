@@ -38,7 +38,7 @@ def test_drones_appear_and_progress() -> None:
             await wait_until(pilot, lambda: cell_text(table, "d1", "cell") != first, what="d1 to move")
             assert fake.step >= 1
             assert "fake-fleet" in header_text(app)
-            assert f"links 5/5" in header_text(app)
+            assert "links 5/5" in header_text(app)
             await wait_until(pilot, lambda: app.main.event_log.kinds.get("arrival", 0) >= 1, what="an arrival")
             # Snapshots are coalesced: the fake publishes two per step, the screen gets at most one per tick.
             assert app.frames < fake.snapshots_published

@@ -100,6 +100,7 @@ def test_fleet5_flown_and_steered_through_the_ui(tmp_path: Path) -> None:
 
             await wait_until(pilot, lambda: app.flight_done, 120, "the flight to end")
             assert "FINISHED" in header_text(app)
+            arrivals_on_screen = screen.event_log.kinds.get("arrival", 0)
             await pilot.press("q")
             await wait_until(pilot, lambda: app._exit, 10, "exit")  # noqa: SLF001
         report = json.loads((tmp_path / "report.json").read_text())
@@ -111,6 +112,6 @@ def test_fleet5_flown_and_steered_through_the_ui(tmp_path: Path) -> None:
         assert {"arrival", "operator"} <= kinds
         assert any(e["kind"] == "replan" and e.get("drone") == target for e in events)
         # The event log on screen showed the same arrivals as the file.
-        assert screen.event_log.kinds.get("arrival", 0) == sum(e["kind"] == "arrival" for e in events)
+        assert arrivals_on_screen == sum(e["kind"] == "arrival" for e in events) > 0
 
     run(scenario())

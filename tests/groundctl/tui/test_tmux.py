@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -111,7 +112,8 @@ def test_groundctl_fly_in_a_real_terminal(tmux: Tmux, tmp_path: Path) -> None:
 
     def flying() -> bool:
         screen = tmux.screen()
-        return "fleet5" in screen and "links 5/5" in screen and "flying" in screen
+        step = re.search(r"│ step +(\d+) │", screen)
+        return "fleet5" in screen and "links 5/5" in screen and step is not None and int(step.group(1)) >= 2
 
     tmux.wait(flying, 60, "fleet5 flying on screen")
     tmux.keys("q")
