@@ -25,7 +25,7 @@ from groundctl.tlog import TlogWriter
 from groundctl import vehicle_runtime as runtime
 from groundctl.vehicle_runtime import DroneRuntime, build_report, divergence_step, merge_route, seq_for_step
 from planner.mission_model import Mission
-from planner.route import Route
+from planner.route import Route, RouteStep
 from planner.types import Cell
 
 LAUNCH_MARGIN_S = 2.0
@@ -103,13 +103,20 @@ class FleetController:
 
     def pause(self) -> None:
         self.paused = True
-        self._spawn(self._all(lambda d: commands.set_mode(d.link, "LOITER")), "pause")
+        self._spawn(self._all(lambda d: runtime.set_mode(d, "LOITER")), "pause")
         self._emit("operator", None, "pause: every drone holds (LOITER)")
 
     def resume(self) -> None:
         self.paused = False
-        self._changes.append(("operator", _replan().ReplanAll(), "resume"))
-        self._spawn(self._all(lambda d: commands.set_mode(d.link, "AUTO")), "resume")
+        # They held while paused: every flying drone is replanned from where it was last seen (a deviation
+        # each, so the prediction covers the steps until the new route is on board).
+        for drone in self.drones.values():
+            track = drone.track
+            if drone.state == "flying" and track.last_cell is not None and track.last_step is not None:
+                drone.deviation = RouteStep(track.last_step, track.last_cell, track.last_fuel or 0.0)
+                drone.deviation_sent = False
+                drone.deviation_seq = drone.telemetry.mission_seq
+        self._spawn(self._all(lambda d: runtime.set_mode(d, "AUTO")), "resume")
         self._emit("operator", None, "resume: AUTO again, replanning from where they are")
         self._replan_wakeup.set()
 

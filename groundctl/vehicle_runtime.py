@@ -96,10 +96,11 @@ def merge_route(full: Route | None, prefix: list[RouteStep] | None, new: Route) 
         return new
     start = full.start.step
     if prefix:
-        head = list(full.steps[:max(0, prefix[0].step - start)]) + prefix[:-1]
+        # The prefix's last entry is the new route's start state, with the action that leads there (the
+        # replanner's start entry has none): keep the prefix's, so a hold stays a hold item.
+        steps = list(full.steps[:max(0, prefix[0].step - start)]) + prefix + list(new.steps[1:])
     else:
-        head = list(full.steps[:max(0, new.start.step - start)])
-    steps = head + list(new.steps)
+        steps = list(full.steps[:max(0, new.start.step - start)]) + list(new.steps)
     if any(s.step != steps[0].step + i for i, s in enumerate(steps)):
         return new
     return Route(tuple(steps))
@@ -339,7 +340,7 @@ class DroneRuntime:
             return prefix
         return None
 
-    def view(self, step: int) -> DroneView:
+    def view(self, step: int, capacity: float) -> DroneView:
         route = self.route
         remaining: tuple[Cell, ...] = ()
         next_wp = eta = None
@@ -352,8 +353,8 @@ class DroneRuntime:
         text = (f"mode {t.custom_mode} {'armed' if t.armed else 'disarmed'} seq {t.mission_seq} "
                 f"fuel {self.track.last_fuel if self.track.last_fuel is not None else '-'}")
         state = "lost" if not self.link.is_up and not self.ended and self.state not in ("connecting",) else self.state
-        return DroneView(self.id, state, self.track.last_cell, self.goal, self.track.last_fuel,
-                         float(route.start.fuel if route else 0.0) or 20.0, next_wp, eta, self.replans,
+        return DroneView(self.id, state, self.track.last_cell, self.goal, self.track.last_fuel, capacity, next_wp,
+                         eta, self.replans,
                          self.link.is_up, remaining, tuple(self.fuel_history), text)
 
 
@@ -455,7 +456,7 @@ def make_snapshot(ctl: FleetController) -> FleetSnapshot:
     time_s = step * ctl.step_s
     epoch = ctl.airspace.world.wind.epoch_index(max(step, 0))
     return FleetSnapshot(ctl.mission.name, step, time_s, epoch, links_up, len(ctl.drones), ctl.paused,
-                         ctl.finished, tuple(d.view(step) for d in ctl.drones.values()),
+                         ctl.finished, tuple(d.view(step, ctl.world.fuel.capacity) for d in ctl.drones.values()),
                          ctl.airspace.view(max(step, 0)))
 
 

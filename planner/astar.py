@@ -9,25 +9,35 @@ from weakref import WeakKeyDictionary
 
 import numpy as np
 
-from planner.cost import FUEL_DIGITS, Outcome, outcome
+from planner.cost import BATCH_ACTIONS, FUEL_DIGITS, outcome, outcome_arrays, pad_masks
 from planner.grid import World
 from planner.heuristic import Bounds, world_bounds
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
 from planner.types import MOVES, WAIT, Action, Cell
 
-_ACTIONS: tuple[Action, ...] = (*MOVES, WAIT)
+_ACTIONS: tuple[Action, ...] = BATCH_ACTIONS
 
-Row = list[tuple[int, Cell, float, bool, Outcome]]
-"""Legal actions from one cell under one phase pair: (landing index, landing, burn, station?, outcome)."""
+Row = list[tuple[int, Cell, float, bool, int]]
+"""Legal actions from one cell under one phase pair: (landing index, landing, burn, station?, action column)."""
+
+
+@dataclass
+class _Pair:
+    """The batch outcome arrays of one (phase of t, phase of t+1) and the rows built from them so far."""
+
+    landing: np.ndarray
+    burn: np.ndarray
+    rows: list[Row | None]
 
 
 @dataclass
 class _Tables:
-    """Per-world cache: flat cell list and, per (phase of t, phase of t+1), lazily filled outcome rows."""
+    """Per-world cache: flat cell list, station flags and, per phase pair, the outcome arrays and rows."""
 
     cells: list[Cell]
-    rows: dict[tuple[int, int], list[Row | None]]
+    station: list[bool]
+    pairs: dict[tuple[int, int], _Pair]
     dyadic: bool
     """Every burn is a multiple of 1/256 (alpha values are): sums are exact in binary floating point."""
 
@@ -41,7 +51,9 @@ def _tables(world: World) -> _Tables:
         nx, ny, nz = world.size
         cells = [Cell(x, y, z) for x in range(nx) for y in range(ny) for z in range(nz)]
         alpha = world.alpha if world.alpha is not None else np.ones(1)
-        found = _Tables(cells, {}, bool(np.all(alpha * 64 == np.round(alpha * 64))) and float(np.max(alpha)) < 1e6)
+        station = pad_masks(world)[0].reshape(-1).tolist()
+        found = _Tables(cells, station, {},
+                        bool(np.all(alpha * 64 == np.round(alpha * 64))) and float(np.max(alpha)) < 1e6)
         _TABLES[world] = found
     return found
 
@@ -56,33 +68,35 @@ def _index(world: World, cell: Cell) -> int:
     return (cell[0] * ny + cell[1]) * nz + cell[2]
 
 
-def _row(world: World, tables: _Tables, rows: list[Row | None], idx: int, step: int) -> Row:
-    """Outcomes of all actions from cell ``idx`` at ``step``; they depend only on the phases of step, step+1."""
-    cell = tables.cells[idx]
-    row: Row = []
-    for action in _ACTIONS:
-        result = outcome(world, cell, action, step)
-        if isinstance(result, str):
-            continue
-        landing = result.landing
-        row.append((_index(world, landing), landing, result.burn, landing in world.stations, result))
-    rows[idx] = row
+def _pair(world: World, tables: _Tables, step: int) -> _Pair:
+    """The outcome arrays for the phases of ``step`` and ``step + 1`` (built once per world and phase pair)."""
+    key = (world.phase(step), world.phase(step + 1))
+    found = tables.pairs.get(key)
+    if found is None:
+        landing, burned = outcome_arrays(world, step)
+        found = _Pair(landing, burned, [None] * len(tables.cells))
+        tables.pairs[key] = found
+    return found
+
+
+def _row(tables: _Tables, pair: _Pair, idx: int) -> Row:
+    """The legal actions from cell ``idx`` (built from the batch arrays on first use)."""
+    cells, station = tables.cells, tables.station
+    burns = pair.burn[idx].tolist()
+    row: Row = [(lidx, cells[lidx], burns[column], station[lidx], column)
+                for column, lidx in enumerate(pair.landing[idx].tolist()) if lidx >= 0]
+    pair.rows[idx] = row
     return row
 
 
 def warm(world: World) -> None:
-    """Fill the outcome cache for every cell at every phase pair (optional: rows are filled lazily anyway).
+    """Build the outcome arrays for every phase pair (optional: they are built on first use anyway).
 
     Benchmarks call this so per-query timings exclude the one-off table build, as networkx's do.
     """
     tables = _tables(world)
-    last = world.last_change_step
-    for step in range(last + 1):
-        key = (world.phase(step), world.phase(step + 1))
-        rows = tables.rows.setdefault(key, [None] * len(tables.cells))
-        for idx in range(len(tables.cells)):
-            if rows[idx] is None:
-                _row(world, tables, rows, idx, step)
+    for step in range(world.last_change_step + 1):
+        _pair(world, tables, step)
 
 
 @dataclass
@@ -114,6 +128,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         return _Found(None, 0)
     bounds_by_step: dict[int, Bounds] = {}
     phase = world.phase
+    pairs = tables.pairs
     closed: dict[tuple[int, int], list[tuple[float, int]]] = {}
     best: dict[tuple[int, float, int], tuple[float, float, int]] = {}
     start_node = (_index(world, start), start_fuel, start_step, 0.0, 0.0, None, None)
@@ -140,14 +155,13 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         if timed and step >= limit_step:  # type: ignore[operator]
             continue
         t = step if step < last_change else last_change  # type: ignore[operator]
-        pair = (phase(t), phase(t + 1))
-        rows = tables.rows.get(pair)
-        if rows is None:
-            rows = [None] * len(cells)
-            tables.rows[pair] = rows
-        row = rows[idx]
+        pkey = (phase(t), phase(t + 1))
+        pair = pairs.get(pkey)
+        if pair is None:
+            pair = _pair(world, tables, t)
+        row = pair.rows[idx]  # type: ignore[index]
         if row is None:
-            row = _row(world, tables, rows, idx, t)
+            row = _row(tables, pair, idx)  # type: ignore[arg-type]
         nstep = step + 1  # type: ignore[operator]
         bounds = bounds_by_step.get(nstep if nstep < last_change else last_change)
         if bounds is None:
@@ -159,7 +173,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         wzc, wc, wxy, wz = bounds.zcheb, bounds.cheb, bounds.cheb_xy, bounds.z
         plain = wc <= wzc and wxy <= wzc and wz <= 2 * wzc  # then |dz| + cheb >= each other norm
         inv_reach = 1.0 / bounds.step_reach
-        for lidx, landing, cost, station, result in row:
+        for lidx, landing, cost, station, column in row:
             if reservations is not None and not reservations.move_allowed(step, origin, landing):  # type: ignore[arg-type]
                 continue
             # Same arithmetic as planner.cost.fuel_after (inlined: this loop is the hot path). Dyadic
@@ -203,22 +217,25 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
                 f1 = n1 + c3 * inv_reach
                 f2 = n2 + hf
             # Ties on f go to the deeper node: on integer costs that cuts expansions many-fold.
-            heappush(heap, (f1, f2, -depth, counter, (lidx, nfuel, nstep, n1, n2, node, result)))
+            heappush(heap, (f1, f2, -depth, counter, (lidx, nfuel, nstep, n1, n2, node, column)))
             counter += 1
     return _Found(None, expansions)
 
 
 def _route(world: World, node: tuple[object, ...]) -> Route:
+    """The route ending at ``node``; each step's outcome is recomputed by planner.cost.outcome (cheap: once)."""
     tables = _tables(world)
     steps: list[RouteStep] = []
     current: tuple[object, ...] | None = node
     while current is not None:
-        idx, fuel, step, _, _, parent, result = current
+        idx, fuel, step, _, _, parent, column = current
         cell = tables.cells[idx]  # type: ignore[index]
-        if result is None:
+        if parent is None:
             steps.append(RouteStep(step, cell, fuel))  # type: ignore[arg-type]
         else:
-            out: Outcome = result  # type: ignore[assignment]
+            out = outcome(world, tables.cells[parent[0]], _ACTIONS[column], parent[2])  # type: ignore[index]
+            if isinstance(out, str):  # the batch arrays and outcome() are one physics (tests/planner)
+                raise RuntimeError(f"search and physics disagree at step {parent[2]}: {out}")
             steps.append(RouteStep(step, cell, fuel, out.action, out.wind, out.burn))  # type: ignore[arg-type]
         current = parent  # type: ignore[assignment]
     return Route(tuple(reversed(steps)))

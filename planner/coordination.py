@@ -6,7 +6,7 @@ import random
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from planner.astar import plan_route
 from planner.errors import InfeasiblePlan
@@ -282,6 +282,24 @@ def pads_by_distance(world: World, cell: Cell) -> list[Cell]:
                   key=lambda p: (max(abs(p[0] - cell[0]), abs(p[1] - cell[1]), abs(p[2] - cell[2])), p))
 
 
+MAX_LAUNCH_DELAY = 10
+"""Steps a drone that has not launched yet may stay on the ground when its start cell is held at take-off."""
+
+
+def delayed_launch(table: FleetTable, task: DroneTask, limit: int | None = None) -> DroneTask | None:
+    """``task`` taking off at the first step its start cell is free (None if free already or never soon).
+
+    Before its start step a drone is on the ground, not in the airspace; when another drone or traffic
+    holds its start cell at take-off, waiting on the ground a few steps is the cheapest way out.
+    """
+    if table.is_free(task.start, task.start_step):
+        return None
+    for delay in range(1, (MAX_LAUNCH_DELAY if limit is None else limit) + 1):
+        if table.is_free(task.start, task.start_step + delay):
+            return replace(task, start_step=task.start_step + delay)
+    return None
+
+
 def park_route(world: World, table: FleetTable, task: DroneTask, horizon: int, objective: Objective,
                max_pads: int = 6) -> Route | None:
     """A route to the nearest pad the drone can reach and stay on for good, or None.
@@ -346,6 +364,7 @@ def _place(world: World, tasks: Mapping[str, DroneTask], independent: Mapping[st
             table.remove(f"start:{drone}")
         route: Route | None = independent[drone]
         if table.first_conflict(route) is not None:  # type: ignore[arg-type]
+            task = delayed_launch(table, task) or task
             result = plan_route(world, task_query(task, horizon, objective), table)
             route = result.route
             if route is None:

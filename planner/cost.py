@@ -12,8 +12,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from planner.grid import World
-from planner.types import WAIT, Action, Cell, Move, Wind
+from planner.types import MOVES, WAIT, Action, Cell, Move, Wind
 
 FUEL_DIGITS = 9
 """Fuel is rounded to this many decimals after every operation, so equal fuel compares equal."""
@@ -106,3 +108,124 @@ def transition(world: World, cell: Cell, fuel: float, step: int, action: Action)
     if left is None:
         return "out-of-fuel"
     return Transition(result, fuel, left, step + 1)
+
+
+# --- batch form ------------------------------------------------------------------------------------------
+# The same physics as outcome(), vectorized over every cell and action for one (phase of t, phase of t+1):
+# what the search caches and what the heuristic's relaxed graph is built from. tests/planner/test_cost_table.py
+# compares the two on every cell and action of many random worlds.
+
+BATCH_ACTIONS: tuple[Action, ...] = (*MOVES, WAIT)
+"""Column order of the batch arrays: the 26 moves in MOVES order, then the wait (column 26)."""
+
+
+def open_mask(world: World, step: int) -> np.ndarray:
+    """bool (X, Y, Z): cells inside the grid that are neither obstacles nor closed at ``step``."""
+    mask = ~world.blocked
+    for closure in world.closures:
+        if closure.active(step):
+            for cell in closure.cells:
+                if world.in_bounds(cell):
+                    mask[cell] = False
+    return mask
+
+
+def wind_field(world: World, step: int) -> np.ndarray | None:
+    """The int8 (X, Y, Z, 3) field in force at ``step``, or None before the first epoch (calm)."""
+    index = world.wind.epoch_index(step)
+    return None if index < 0 else world.wind.epochs[index].field
+
+
+def _move_targets(size: tuple[int, int, int]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per move: origin flat indices whose c' = c + u is inside the grid, c' flat indices, c' coordinates."""
+    found = _TARGETS.get(size)
+    if found is None:
+        nx, ny, nz = size
+        coords = np.indices(size, dtype=np.int64).reshape(3, -1)
+        found = []
+        for dx, dy, dz in MOVES:
+            ix, iy, iz = coords[0] + dx, coords[1] + dy, coords[2] + dz
+            inside = np.flatnonzero((ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny) & (iz >= 0) & (iz < nz))
+            ix, iy, iz = ix[inside], iy[inside], iz[inside]
+            found.append((inside, (ix * ny + iy) * nz + iz, np.stack((ix, iy, iz))))
+        _TARGETS[size] = found
+    return found
+
+
+_TARGETS: dict[tuple[int, int, int], list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+
+def batch_outcomes(open_next: np.ndarray, field: np.ndarray | None, alpha: np.ndarray,
+                   pads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`outcome` for every cell and action at once, for one open mask at t+1 and one wind field at t.
+
+    Args:
+        open_next: bool (X, Y, Z), cells open at step t+1 (see :func:`open_mask`).
+        field: int8 (X, Y, Z, 3), the wind in force at step t, or None for calm.
+        alpha: float (X, Y, Z), the turbulence factor.
+        pads: bool (X, Y, Z), stations and safe zones.
+
+    Returns:
+        ``(landing, burn)``, both of shape (X*Y*Z, 27) over flat cell indices ``(x * Y + y) * Z + z`` and
+        the columns of BATCH_ACTIONS: the flat index of c'' (-1 where the action is illegal) and its burn
+        (0 where illegal).
+    """
+    size = open_next.shape
+    nx, ny, nz = size
+    count = nx * ny * nz
+    open_flat = open_next.reshape(-1)
+    alpha_flat = np.asarray(alpha, dtype=np.float64).reshape(-1)
+    wind_flat = None if field is None else field.reshape(-1, 3).astype(np.int64)
+    landing = np.full((count, len(BATCH_ACTIONS)), -1, dtype=np.int64)
+    burned = np.zeros((count, len(BATCH_ACTIONS)), dtype=np.float64)
+    for column, ((dx, dy, dz), (origin, intended, coords)) in enumerate(zip(MOVES, _move_targets(size),
+                                                                              strict=True)):
+        keep = open_flat[intended]
+        origin, intended = origin[keep], intended[keep]
+        climb = 1.0 + (1.0 if dz != 0 else 0.0)
+        if wind_flat is None:
+            landing[origin, column] = intended
+            burned[origin, column] = (climb + 0.0) * alpha_flat[intended]
+            continue
+        wind = wind_flat[intended]
+        ix, iy, iz = coords[:, keep]
+        lx = np.clip(ix + wind[:, 0], 0, nx - 1)
+        ly = np.clip(iy + wind[:, 1], 0, ny - 1)
+        lz = np.clip(iz + wind[:, 2], 0, nz - 1)
+        land = (lx * ny + ly) * nz + lz
+        ok = open_flat[land]  # c'' == c' is open already, so this is outcome()'s "blown-into-obstacle" test
+        dot = (dx * wind[:, 0] + dy * wind[:, 1] + dz * wind[:, 2])[ok]
+        against = np.where(dot < 0, 1.0, np.where(dot > 0, -0.5, 0.0))
+        land = land[ok]
+        landing[origin[ok], column] = land
+        burned[origin[ok], column] = (climb + against) * alpha_flat[land]
+    waits = np.flatnonzero(pads.reshape(-1) & open_flat)
+    landing[waits, len(MOVES)] = waits
+    return landing, burned
+
+
+def pad_masks(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """bool (X, Y, Z) masks of the stations and of all pads (stations and safe zones) inside the grid."""
+    stations = np.zeros(world.size, dtype=bool)
+    pads = np.zeros(world.size, dtype=bool)
+    for cell in world.stations:
+        if world.in_bounds(cell):
+            stations[cell] = pads[cell] = True
+    for cell in world.safe_zones:
+        if world.in_bounds(cell):
+            pads[cell] = True
+    return stations, pads
+
+
+def outcome_arrays(world: World, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`batch_outcomes` for ``world`` at ``step`` (they depend only on the phases of step and step+1).
+
+    Args:
+        world: the world.
+        step: the step t the actions are taken at.
+
+    Returns:
+        ``(landing, burn)`` as in :func:`batch_outcomes`.
+    """
+    alpha = world.alpha if world.alpha is not None else np.ones(world.size)
+    return batch_outcomes(open_mask(world, step + 1), wind_field(world, step), alpha, pad_masks(world)[1])

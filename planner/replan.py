@@ -12,6 +12,7 @@ from planner.coordination import (
     FleetPlan,
     FleetTable,
     check_plan,
+    delayed_launch,
     hold_traffic,
     park_route,
     route_tail,
@@ -22,7 +23,7 @@ from planner.errors import InfeasiblePlan
 from planner.grid import Closure, World
 from planner.mission_model import Traffic
 from planner.reservations import Reservations
-from planner.route import Infeasible, Route, RouteStep
+from planner.route import Infeasible, Route, RouteResult, RouteStep
 from planner.types import WAIT, Cell, Objective
 from planner.validate import validate_route
 from planner.wind import WindEpoch
@@ -270,6 +271,11 @@ class FleetReplanner:
             if here is not None and (not track.is_free(here, now_step) or any(
                     c.active(now_step) and here in c.cells for c in closures)):
                 return now_step, "traffic" if not track.is_free(here, now_step) else "closure"
+        first = steps[0]
+        if first.step > now_step and (not track.is_free(first.cell, first.step) or any(
+                c.active(first.step) and first.cell in c.cells for c in closures)):
+            # Not launched yet and its take-off cell is now held: it must launch differently or later.
+            return first.step, "traffic" if not track.is_free(first.cell, first.step) else "closure"
         for prev, cur in zip(steps, steps[1:], strict=False):
             if prev.step < now_step:
                 continue
@@ -308,6 +314,9 @@ class FleetReplanner:
         stop = max(stop, route.start.step)
         if stop <= end.step:
             return Route(route.steps[: stop - route.start.step + 1])
+        if not parked:
+            # It arrives within the lead: the whole route is kept and the new part starts at its end.
+            return route
         # A parked drone waits on its pad until the replanning start (refuelling on a station).
         steps = list(route.steps)
         while steps[-1].step < stop:
@@ -345,10 +354,25 @@ class FleetReplanner:
             job = jobs[drone]
             began = time.perf_counter()
             table.remove(drone)
+            arrived = next((i for i, e in enumerate(job.prefix.steps)
+                            if e.step >= now_step and e.cell == goals[drone]), None)
+            if arrived is not None and drone in goals:
+                # The kept part already reaches the (new) goal: it lands there.
+                job.prefix = Route(job.prefix.steps[:arrived + 1])
             start = job.prefix.end
             task = DroneTask(drone, start.cell, goals[drone], start.step, start.fuel)
+            if len(job.prefix.steps) == 1 and start.step > now_step and drone not in parked:
+                # Not launched yet: it may wait on the ground until its start cell is free.
+                later = delayed_launch(table, task)
+                if later is not None:
+                    task = later
+                    start = replace(start, step=later.start_step)
+                    job.prefix = Route((start,))
             with table.excused(start.cell, start.step):
-                result = plan_route(world, task_query(task, self.horizon, self.objective), table)
+                if arrived is not None:
+                    result = RouteResult(Route((start,)))
+                else:
+                    result = plan_route(world, task_query(task, self.horizon, self.objective), table)
                 route = result.route
                 if route is None and result.infeasible is not None and result.infeasible.reason == "blocked-by-traffic":
                     route, pushed = self._push(world, task, routes, jobs, rank, now_step)

@@ -218,6 +218,7 @@ def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
+        os.fchmod(fd, 0o644)  # mkstemp makes it 0600; the summary is for anyone to read
         text = json.dumps(data, separators=(",", ":"))  # the C encoder: indent= would use the slow one
         with os.fdopen(fd, "w") as handle:
             handle.write(text)

@@ -8,7 +8,7 @@ from typing import Any, Protocol
 
 from planner.grid import Frame
 from planner.types import Cell
-from sitl_sim.mav import mavlink
+from sitl_sim.mav import AUTO, mavlink
 from sitl_sim.vehicle import Vehicle
 from sitl_sim.world_truth import TrueWorld
 
@@ -210,7 +210,15 @@ class Telemetry:
     def _mission_current(self, now: float) -> Any:
         v = self.v
         total = max(0, len(v.items) - 1)
-        return S.MAVLink_mission_current_message(v.current, total)
+        if total == 0:
+            state = S.MISSION_STATE_NO_MISSION
+        elif v.current >= len(v.items) or (v.landed and v.current >= len(v.items) - 1):
+            state = S.MISSION_STATE_COMPLETE
+        elif v.mode == AUTO and v.airborne:
+            state = S.MISSION_STATE_ACTIVE
+        else:
+            state = S.MISSION_STATE_NOT_STARTED
+        return S.MAVLink_mission_current_message(v.current, total, state, 1 if v.mode == AUTO else 2)
 
     def _extended_sys_state(self, now: float) -> Any:
         landed = S.MAV_LANDED_STATE_IN_AIR if self.v.airborne else S.MAV_LANDED_STATE_ON_GROUND

@@ -1,10 +1,10 @@
-"""GroundctlApp: the Textual front end of the fleet controller, and ``run_app``, the entry point of ``fly``."""
+"""GroundctlApp: the Textual front end of the fleet controller, and ``run_app``, the entry of ``fly``."""
 
 from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
@@ -55,12 +55,16 @@ def report_exit_code(report: object) -> int:
 
 
 class GroundctlApp(App[int]):
-    """Watch and steer a fleet. The controller's ``run()`` is a worker on this app's own asyncio loop: there is
-    no second loop and no flight logic here; the app only renders snapshots and forwards operator commands."""
+    """Watch and steer a fleet. The controller's ``run()`` is a worker on this app's own asyncio loop:
+    there is no second loop and no flight logic here; the app renders snapshots and forwards commands."""
 
     CSS_PATH = "groundctl.tcss"
     TITLE = "groundctl"
-    BINDINGS = [Binding("ctrl+q", "request_quit", "Quit", show=False, priority=True)]
+    BINDINGS = [
+        Binding("ctrl+q", "request_quit", "Quit", show=False, priority=True),
+        # In raw mode ctrl+c is a key, not SIGINT: treat it as a request to quit (the dialog asks).
+        Binding("ctrl+c", "request_quit", "Quit", show=False),
+    ]
 
     def __init__(self, engine: FleetEngine, *, refresh_hz: float = REFRESH_HZ, fly: bool = True) -> None:
         """
@@ -187,6 +191,10 @@ class GroundctlApp(App[int]):
     def _quit_chosen(self, choice: QuitChoice | None) -> None:
         if choice is None:
             return
+        if self.flight_done:
+            # The flight ended while the dialog was open: nothing left to land or leave.
+            self.exit(self.flight_exit_code, return_code=self.flight_exit_code)
+            return
         self.quit_choice = choice
         land_all = choice == "land"
         self.main.header.status = ("SHUTTING DOWN: landing every drone" if land_all
@@ -198,7 +206,7 @@ class GroundctlApp(App[int]):
 
 
 def run_app(mission: Mission, *, out_dir: Path, rate: float | None, lead_steps: int | None,
-            loss: float) -> int:
+            loss: float, timeout_s: float | None = None, emulator_args: Sequence[str] = ()) -> int:
     """Fly a mission with the terminal UI (``groundctl fly MISSION`` without ``--headless``).
 
     The same FleetController as headless mode does the flying and writes the same tlog, events.jsonl and
@@ -210,6 +218,8 @@ def run_app(mission: Mission, *, out_dir: Path, rate: float | None, lead_steps: 
         rate: Emulator steps per second (None: the mission's).
         lead_steps: Replan lead k (None: the mission's).
         loss: Simulated packet loss on the emulator links, 0..1.
+        timeout_s: Wall-clock limit of the whole flight (None: the controller's default).
+        emulator_args: Extra sitl_sim arguments (fault injection such as ``--kill d3@20``).
 
     Returns:
         The process exit code: the flight report's (0 when every drone arrived or parked safely and the
@@ -217,7 +227,8 @@ def run_app(mission: Mission, *, out_dir: Path, rate: float | None, lead_steps: 
     """
     from groundctl.controller import FleetController
 
-    controller = FleetController(mission, out_dir=out_dir, rate=rate, lead_steps=lead_steps, loss=loss)
+    controller = FleetController(mission, out_dir=out_dir, rate=rate, lead_steps=lead_steps, loss=loss,
+                                 timeout_s=timeout_s, emulator_args=emulator_args)
     app = GroundctlApp(controller)
     app.run()
     code = app.return_code

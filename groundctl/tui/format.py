@@ -110,7 +110,7 @@ def fmt_fuel(fuel: float | None) -> str:
 
 
 def fuel_fraction(fuel: float | None, capacity: float) -> float | None:
-    """Fuel as a fraction of the tank, clipped to [0, 1]; None when unknown or the capacity is not positive."""
+    """Fuel as a fraction of the tank, clipped to [0, 1]; None when unknown or with no tank."""
     if fuel is None or capacity <= 0:
         return None
     return min(1.0, max(0.0, fuel / capacity))

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from planner import coordination
 from planner.coordination import DroneTask, FleetPlan, FleetTable, check_plan, plan_fleet
 from planner.fleet_io import fleet_plan_document, plan_mission_fleet
 from planner.grid import World, empty_world
@@ -140,18 +141,30 @@ def test_a_drone_with_nowhere_to_go_is_infeasible_and_the_others_still_fly() -> 
     assert "ok" in plan.routes and plan.routes["ok"].end.cell == C(4, 0)
 
 
-def test_late_starter_in_the_way_is_placed_by_a_priority_restart() -> None:
+def corridor_with_late_starter() -> tuple[World, list[DroneTask]]:
     # A 7x1x2 corridor: the ground floor is open, the upper floor only over x = 1..3 (a costly bypass).
     blocked = np.zeros((7, 1, 2), dtype=bool)
     blocked[[0, 4, 5, 6], 0, 1] = True
     world = World(size=(7, 1, 2), blocked=blocked)
     # a (longest, least slack: first by the rule) passes (2, 0, 0) at step 2 exactly where b takes off.
-    tasks = [DroneTask("a", C(0, 0), C(6, 0)), DroneTask("b", C(2, 0), C(3, 0, 1), start_step=2)]
+    return world, [DroneTask("a", C(0, 0), C(6, 0)), DroneTask("b", C(2, 0), C(3, 0, 1), start_step=2)]
+
+
+def test_late_starter_in_the_way_waits_on_the_ground() -> None:
+    world, tasks = corridor_with_late_starter()
     plan = plan_fleet(world, tasks)
     assert plan.independent["a"].cell_at(2) == C(2, 0)
+    assert plan.routes["a"] == plan.independent["a"] and plan.restarts == 0
+    assert plan.routes["b"].start.step == 3 and plan.routes["b"].start.cell == C(2, 0)
+
+
+def test_late_starter_that_may_not_wait_is_placed_by_a_priority_restart(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(coordination, "MAX_LAUNCH_DELAY", 0)
+    world, tasks = corridor_with_late_starter()
+    plan = plan_fleet(world, tasks)
     assert plan.restarts >= 1
     assert set(plan.routes) == {"a", "b"} and not plan.parked
-    assert plan.order[0] == "b"
+    assert plan.order[0] == "b" and plan.routes["b"].start.step == 2
     assert plan.routes["a"].fuel_burned > plan.independent["a"].fuel_burned
 
 

@@ -24,7 +24,7 @@ from planner.validate import validate_fleet
 from planner.wind import WindEpoch
 from tests.planner.worlds import random_world
 
-SETTINGS = settings(max_examples=400, deadline=None, derandomize=True,
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
 
 

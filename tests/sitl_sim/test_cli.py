@@ -228,7 +228,8 @@ def test_sitl_sim_never_imports_groundctl():
     code = (
         "import sys; sys.modules['groundctl'] = None\n"
         "import sitl_sim.__main__, sitl_sim.bench, sitl_sim.udp, sitl_sim.examples.fly_one\n"
-        "assert not any(name.startswith('groundctl') for name in sys.modules if sys.modules[name] is not None)\n"
+        "loaded = [n for n, m in sys.modules.items() if m is not None and n.startswith('groundctl')]\n"
+        "assert not loaded, loaded\n"
     )
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)

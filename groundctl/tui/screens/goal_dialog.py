@@ -47,7 +47,8 @@ class GoalDialog(ModalScreen[GoalResult | None]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="goal-box", classes="dialog"):
-            yield Label(f"New goal for {self._goal_drone} (now {fmt_cell(self._goal_now)})", classes="dialog-title")
+            yield Label(f"New goal for {self._goal_drone} (now {fmt_cell(self._goal_now)})",
+                        classes="dialog-title")
             yield Input(value=fmt_cell(self._goal_now), placeholder="x,y,z", id="goal-input")
             yield Static("", id="goal-error", classes="dialog-error")
             with Horizontal(classes="dialog-buttons"):

@@ -154,7 +154,7 @@ class MainScreen(Screen[None]):
         self.app.push_screen(dialog, self._goal_done)
 
     def _blocked(self, cell: Cell) -> str | None:
-        """Why a goal cannot be ``cell`` by what the ground station knows now (the controller checks again)."""
+        """Why ``cell`` cannot be a goal, by what the ground station knows now (the controller checks too)."""
         if self.snapshot is None:
             return None
         airspace = self.snapshot.airspace

@@ -1,4 +1,4 @@
-"""AirspaceMap: the grid seen from above (a slice or a projection) with pads, storms, traffic and the fleet."""
+"""AirspaceMap: the grid seen as a slice or a projection, with pads, storms, traffic and the fleet."""
 
 from __future__ import annotations
 
@@ -185,7 +185,8 @@ class AirspaceMap(ScrollView):
         if offset is None:
             return
         scroll_x, scroll_y = self.scroll_offset
-        where = screen_to_cell(self.view, self._snapshot.airspace.size, offset.x + scroll_x, offset.y + scroll_y)
+        size = self._snapshot.airspace.size
+        where = screen_to_cell(self.view, size, offset.x + scroll_x, offset.y + scroll_y)
         if where is None:
             return
         drone_id = drone_at(self._snapshot, self.view, self.altitude, *where)

@@ -32,7 +32,8 @@ def detail_text(drone: DroneView) -> Text:
     text.append(f"{drone.id}", style="bold")
     text.append(f"  {drone.state}", style=state_style(drone.state))
     text.append(f"  link {link_text(drone.link_up)}", style="green" if drone.link_up else "bold red")
-    text.append(f"\ncell {fmt_cell(drone.cell)}  goal {fmt_cell(drone.goal)}  next {fmt_cell(drone.next_waypoint)}"
+    text.append(f"\ncell {fmt_cell(drone.cell)}  goal {fmt_cell(drone.goal)}"
+                f"  next {fmt_cell(drone.next_waypoint)}"
                 f"  ETA {fmt_eta(drone.eta_steps)}  replans {drone.replans}")
     text.append(f"\nroute  {fmt_route(drone.route, ROUTE_CELLS_SHOWN)}")
     history = sparkline(drone.fuel_history, FUEL_HISTORY_CHARS, top=drone.fuel_capacity)

@@ -50,8 +50,8 @@ STYLE_ZEBRA = "on #1c1c1c"
 
 def row_parts(drone: DroneView) -> RowParts:
     """The styled text of each column of one drone's row (compared between frames to find changes)."""
-    fuel = ((fuel_bar(drone.fuel, drone.fuel_capacity, FUEL_BAR_CHARS), fuel_style(drone.fuel, drone.fuel_capacity)),
-            (f" {fmt_fuel(drone.fuel):>4}", ""))
+    bar = fuel_bar(drone.fuel, drone.fuel_capacity, FUEL_BAR_CHARS)
+    fuel = ((bar, fuel_style(drone.fuel, drone.fuel_capacity)), (f" {fmt_fuel(drone.fuel):>4}", ""))
     return (
         ((drone.id, "bold"),),
         ((drone.state, state_style(drone.state)),),

@@ -1,4 +1,4 @@
-"""The airspace map as a raster of two-character cells: pure, built from a FleetSnapshot, tested without an app."""
+"""The airspace map as a raster of two-character cells: pure, built from a FleetSnapshot."""
 
 from __future__ import annotations
 
@@ -12,12 +12,13 @@ from groundctl.tui.format import drone_glyph, wind_arrow
 from planner.types import Cell
 
 VIEWS = ("slice", "top", "front", "side")
-"""slice: top-down at one altitude; top: projection along z; front: along y (x across, z up); side: along x."""
+"""slice: top-down at one altitude; top: projection along z; front: along y (x across, z up); side: along x
+(y across, z up)."""
 
 VIEW_AXES: dict[str, tuple[int, int, int]] = {
     "slice": (0, 1, 2), "top": (0, 1, 2), "front": (0, 2, 1), "side": (1, 2, 0),
 }
-"""(across, up, depth) axes of each view: the screen shows ``across`` left to right and ``up`` bottom to top."""
+"""(across, up, depth) axes of each view: ``across`` runs left to right on screen, ``up`` bottom to top."""
 
 AXIS_NAMES = ("x", "y", "z")
 CELL_CHARS = 2
@@ -68,7 +69,7 @@ def view_title(view: str, altitude: int, size: tuple[int, int, int]) -> str:
 
 
 def screen_to_cell(view: str, size: tuple[int, int, int], column: int, row: int) -> tuple[int, int] | None:
-    """A character offset inside the map to the (across, up) grid coordinates under it, or None off the map."""
+    """A character offset inside the map to the (across, up) grid coordinates under it (None: off the map)."""
     cols, rows = view_shape(view, size)
     u, r = column // CELL_CHARS, row
     if not (0 <= u < cols and 0 <= r < rows):
@@ -99,7 +100,8 @@ class _ObstacleCache:
         self._grid = np.zeros((0, 0, 0), dtype=bool)
 
     def grid(self, airspace: AirspaceView) -> np.ndarray:
-        if self._key is not airspace.obstacles and (self._key != airspace.obstacles or self._size != airspace.size):
+        same = self._key is airspace.obstacles or self._key == airspace.obstacles
+        if not same or self._size != airspace.size:
             grid = np.zeros(airspace.size, dtype=bool)
             if airspace.obstacles:
                 index = np.array(list(airspace.obstacles), dtype=np.int64)

@@ -21,9 +21,11 @@ import asyncio
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from groundctl.fleet_state import FleetSnapshot
 from groundctl.tui.app import FleetEngine, GroundctlApp
 from tests.groundctl.tui.fake_controller import FakeController
 
@@ -53,36 +55,66 @@ async def press_latencies(app: GroundctlApp, pilot: Any, presses: int, gap_s: fl
     return latencies
 
 
-async def measure(engine: FleetEngine, presses: int, warmup_step: int, timeout_s: float) -> dict[str, float]:
+async def measure(engine: FleetEngine, presses: int, warmup_step: int, timeout_s: float,
+                  during_planning: bool = False) -> dict[str, dict[str, float]]:
+    """Latency figures by phase: "flying" (from ``warmup_step`` on) and, if asked, "planning" (the drones
+    are up but mission step 0 has not come: the controller is planning in its worker thread)."""
     app = GroundctlApp(engine)
+    results: dict[str, dict[str, float]] = {}
     async with app.run_test(size=TERMINAL) as pilot:
         deadline = time.monotonic() + timeout_s
-        while app.main.snapshot is None or app.main.snapshot.step < warmup_step or not app.main.snapshot.drones:
-            if time.monotonic() > deadline or app.flight_done:
-                raise RuntimeError(f"the flight did not reach step {warmup_step} in {timeout_s} s")
-            await pilot.pause(0.1)
-        step0, frames0, t0 = app.main.snapshot.step, app.frames, time.monotonic()
-        latencies = await press_latencies(app, pilot, presses, 0.12)
-        elapsed = time.monotonic() - t0
-        figures = {
-            "drones": float(len(app.main.snapshot.drones)),
-            "flying": float(sum(d.state == "flying" for d in app.main.snapshot.drones)),
-            "p50_ms": statistics.median(latencies),
-            "p95_ms": sorted(latencies)[max(0, round(0.95 * len(latencies)) - 1)],
-            "max_ms": max(latencies),
-            "steps_per_s": (app.main.snapshot.step - step0) / elapsed,
-            "frames_per_s": (app.frames - frames0) / elapsed,
-        }
+
+        async def wait_for(condition: Callable[[], bool], what: str) -> None:
+            while not condition():
+                if time.monotonic() > deadline or app.flight_done:
+                    raise RuntimeError(f"{what} did not happen within {timeout_s} s")
+                await pilot.pause(0.05)
+
+        def snap_ok(check: Callable[[FleetSnapshot], bool]) -> Callable[[], bool]:
+            return lambda: app.main.snapshot is not None and bool(app.main.snapshot.drones) and check(
+                app.main.snapshot)
+
+        if during_planning:
+            await wait_for(snap_ok(lambda s: s.step < 0), "bring-up")
+            results["planning"] = await phase(app, pilot, presses, lambda: app.main.snapshot.step < 0)
+        await wait_for(snap_ok(lambda s: s.step >= warmup_step), f"step {warmup_step}")
+        results["flying"] = await phase(app, pilot, presses, lambda: True)
         engine.shutdown(False)
-        deadline = time.monotonic() + 60
-        while not app.flight_done and time.monotonic() < deadline:
+        end = time.monotonic() + 60
+        while not app.flight_done and time.monotonic() < end:
             await pilot.pause(0.1)
-    return figures
+    return results
+
+
+async def phase(app: GroundctlApp, pilot: Any, presses: int, still: Callable[[], bool]) -> dict[str, float]:
+    """Press ``presses`` times (fewer if the phase ends) and summarise."""
+    snap = app.main.snapshot
+    step0, frames0, t0 = snap.step, app.frames, time.monotonic()
+    latencies = []
+    for _ in range(presses):
+        if not still():
+            break
+        latencies.extend(await press_latencies(app, pilot, 1, 0.12))
+    elapsed = time.monotonic() - t0
+    snap = app.main.snapshot
+    ordered = sorted(latencies)
+    return {
+        "presses": float(len(latencies)),
+        "drones": float(len(snap.drones)),
+        "flying": float(sum(d.state == "flying" for d in snap.drones)),
+        "p50_ms": statistics.median(latencies),
+        "p95_ms": ordered[max(0, round(0.95 * len(ordered)) - 1)],
+        "max_ms": ordered[-1],
+        "steps_per_s": (snap.step - step0) / elapsed,
+        "frames_per_s": (app.frames - frames0) / elapsed,
+    }
 
 
 def show(name: str, figures: dict[str, float]) -> None:
-    print(f"{name:5} drones {figures['drones']:.0f} (flying {figures['flying']:.0f})  "
-          f"latency p50 {figures['p50_ms']:.1f} ms  p95 {figures['p95_ms']:.1f} ms  max {figures['max_ms']:.1f} ms  "
+    print(f"{name:14} {figures['presses']:.0f} presses  drones {figures['drones']:.0f} "
+          f"(flying {figures['flying']:.0f})  "
+          f"latency p50 {figures['p50_ms']:.1f} ms  p95 {figures['p95_ms']:.1f} ms  "
+          f"max {figures['max_ms']:.1f} ms  "
           f"steps/s {figures['steps_per_s']:.1f}  frames/s {figures['frames_per_s']:.1f}")
 
 
@@ -92,10 +124,12 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=10.0)
     parser.add_argument("--presses", type=int, default=40)
     parser.add_argument("--no-real", action="store_true", help="only the peer run")
+    parser.add_argument("--timeout-s", type=float, default=900.0, help="limit for bring-up and planning")
     args = parser.parse_args()
 
-    peer = asyncio.run(measure(FakeController(100, step_interval_s=1.0 / args.rate, endless=True), args.presses, 2, 30))
-    show("peer", peer)
+    fake = FakeController(100, step_interval_s=1.0 / args.rate, endless=True)
+    peer = asyncio.run(measure(fake, args.presses, 2, 30))["flying"]
+    show("peer flying", peer)
     if args.no_real:
         return
     from groundctl.controller import FleetController
@@ -104,9 +138,12 @@ def main() -> None:
     mission = load_mission(Path(args.mission))
     with tempfile.TemporaryDirectory(prefix="groundctl-tui-bench-") as out:
         controller = FleetController(mission, out_dir=Path(out), rate=args.rate)
-        real = asyncio.run(measure(controller, args.presses, 3, 300))
-    show("real", real)
-    print(f"ratio real/peer: p50 {real['p50_ms'] / peer['p50_ms']:.2f}  p95 {real['p95_ms'] / peer['p95_ms']:.2f}")
+        phases = asyncio.run(measure(controller, args.presses, 3, args.timeout_s, during_planning=True))
+    show("real planning", phases["planning"])
+    real = phases["flying"]
+    show("real flying", real)
+    print(f"ratio real/peer: p50 {real['p50_ms'] / peer['p50_ms']:.2f}  "
+          f"p95 {real['p95_ms'] / peer['p95_ms']:.2f}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Run the terminal UI against the fake controller: ``python -m tests.groundctl.tui.fake_app [DRONES [STEP_S]]``.
+"""The terminal UI against the fake controller: ``python -m tests.groundctl.tui.fake_app [DRONES [STEP_S]]``.
 
 Used by the tmux check and by hand, to look at the UI without an emulator.
 """

@@ -50,7 +50,7 @@ def straight_route(start: Cell, goal: Cell) -> tuple[Cell, ...]:
 
 
 class FakeController:
-    """Flies ``drones`` drones one cell per step; ``step_interval_s=None`` steps only when ``advance()`` is called."""
+    """Flies ``drones`` drones one cell per step (``step_interval_s=None``: only on ``advance()``)."""
 
     def __init__(self, drones: int = 5, *, size: tuple[int, int, int] = (30, 30, 30), seed: int = 0,
                  step_interval_s: float | None = 0.02, capacity: float = 20.0, name: str = "fake-fleet",
@@ -72,7 +72,8 @@ class FakeController:
         self.stations = frozenset(Cell(x, y, 0) for x, y in ((3, 3), (nx - 4, ny // 2), (nx // 2, ny - 4)))
         self.safe_zones = frozenset(Cell(x, y, 0) for x, y in ((1, ny - 2), (nx - 2, 1)))
         self.storm = frozenset(Cell(x, y, z) for x in range(10, 14) for y in range(12, 15) for z in range(nz))
-        self.turbulence = frozenset(Cell(x, y, z) for x in range(20, 24) for y in range(20, 23) for z in range(nz))
+        self.turbulence = frozenset(Cell(x, y, z) for x in range(20, 24) for y in range(20, 23)
+                                    for z in range(nz))
         self.wind = {Cell(x, y, z): (1, 0, 0) for x in range(nx) for y in range(0, ny, 3) for z in range(nz)
                      if (x + z) % 4 == 0}
         reserved = self.obstacles | self.storm | self.stations | self.safe_zones
@@ -91,7 +92,8 @@ class FakeController:
         self.commands: list[tuple[object, ...]] = []
         """Every operator command received, in order: ("pause",), ("reassign_goal", id, cell), ..."""
         self.events: list[EventRecord] = []
-        self._listeners: list[tuple[Callable[[EventRecord], None], Callable[[FleetSnapshot], None] | None]] = []
+        self._listeners: list[tuple[Callable[[EventRecord], None],
+                                    Callable[[FleetSnapshot], None] | None]] = []
         self._shutdown: bool | None = None
         self.snapshots_published = 0
 
@@ -133,7 +135,8 @@ class FakeController:
             closed=self.storm, turbulence=self.turbulence,
             traffic=(("N123AB", Cell(min(self.step, self.size[0] - 1), 25, 10)),), wind=self.wind)
         up = sum(d.link_up for d in self._drones)
-        return FleetSnapshot(mission=self.name, step=self.step, mission_time_s=float(self.step), wind_epoch=self.step // 5,
+        return FleetSnapshot(mission=self.name, step=self.step, mission_time_s=float(self.step),
+                             wind_epoch=self.step // 5,
                              links_up=up, links_total=len(self._drones), paused=self.paused,
                              finished=self.finished, drones=tuple(views), airspace=airspace)
 
@@ -215,7 +218,8 @@ class FakeController:
         for d in self._drones:
             if d.id == drone_id:
                 d.link_up = up
-                self._emit("link-restored" if up else "link-lost", drone_id, "link " + ("up" if up else "lost"))
+                kind = "link-restored" if up else "link-lost"
+                self._emit(kind, drone_id, "link " + ("up" if up else "lost"))
         self._publish()
 
     def drone(self, drone_id: str) -> _Drone:

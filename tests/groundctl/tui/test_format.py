@@ -73,7 +73,8 @@ def test_sparkline_scales_to_the_tank_and_keeps_the_tail() -> None:
 
 
 @pytest.mark.parametrize(("wind", "glyph"), [
-    ((1, 0, 0), "→"), ((-1, 1, 1), "↖"), ((0, -1, 0), "↓"), ((0, 0, 1), "⊙"), ((0, 0, -1), "⊗"), ((0, 0, 0), " "),
+    ((1, 0, 0), "→"), ((-1, 1, 1), "↖"), ((0, -1, 0), "↓"),
+    ((0, 0, 1), "⊙"), ((0, 0, -1), "⊗"), ((0, 0, 0), " "),
 ])
 def test_wind_arrow(wind: tuple[int, int, int], glyph: str) -> None:
     assert fmt.wind_arrow(wind) == glyph

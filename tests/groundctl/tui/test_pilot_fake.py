@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+
 import pytest
 
 from groundctl.tui.app import GroundctlApp
@@ -12,7 +14,7 @@ from groundctl.tui.widgets.airspace_map import AirspaceMap
 from groundctl.tui.widgets.fleet_table import FleetTable
 from groundctl.tui.widgets.header_bar import HeaderBar
 from planner.types import Cell
-from tests.groundctl.tui.fake_controller import FakeController
+from tests.groundctl.tui.fake_controller import FakeController, FakeReport
 from tests.groundctl.tui.pilot_helpers import run, wait_until
 
 SIZE = (160, 50)
@@ -39,7 +41,8 @@ def test_drones_appear_and_progress() -> None:
             assert fake.step >= 1
             assert "fake-fleet" in header_text(app)
             assert "links 5/5" in header_text(app)
-            await wait_until(pilot, lambda: app.main.event_log.kinds.get("arrival", 0) >= 1, what="an arrival")
+            log = app.main.event_log
+            await wait_until(pilot, lambda: log.kinds.get("arrival", 0) >= 1, what="an arrival")
             # Snapshots are coalesced: the fake publishes two per step, the screen gets at most one per tick.
             assert app.frames < fake.snapshots_published
     run(scenario())
@@ -136,7 +139,8 @@ def test_goal_reassignment_through_the_dialog() -> None:
             await wait_until(pilot, lambda: cell_text(screen.fleet_table, "d2", "goal") == "28,1,5",
                              what="the new goal in the table")
             assert cell_text(screen.fleet_table, "d2", "replans") == "1"
-            await wait_until(pilot, lambda: screen.event_log.kinds.get("replan", 0) >= 1, what="the replan event")
+            await wait_until(pilot, lambda: screen.event_log.kinds.get("replan", 0) >= 1,
+                             what="the replan event")
             # Escape cancels without a command.
             count = len(fake.commands)
             await pilot.press("g")
@@ -183,7 +187,8 @@ def test_replan_all_land_and_link_loss() -> None:
             await wait_until(pilot, lambda: cell_text(screen.fleet_table, "d1", "state") == "landed",
                              what="d1 landed")
             fake.set_link("d3", False)
-            await wait_until(pilot, lambda: cell_text(screen.fleet_table, "d3", "link") == "LOST", what="LOST")
+            await wait_until(pilot, lambda: cell_text(screen.fleet_table, "d3", "link") == "LOST",
+                             what="LOST")
             assert "links 4/5" in header_text(app)
             assert screen.event_log.kinds.get("link-lost") == 1
     run(scenario())
@@ -201,7 +206,7 @@ def test_quit_asks_whether_to_land_or_leave(key: str, land_all: bool) -> None:
             await pilot.press("escape")
             await wait_until(pilot, lambda: isinstance(app.screen, MainScreen), what="cancel")
             assert not any(c[0] == "shutdown" for c in fake.commands)
-            await pilot.press("q")
+            await pilot.press("ctrl+c")  # in raw mode Ctrl-C is a key: it asks too
             await wait_until(pilot, lambda: isinstance(app.screen, QuitDialog), what="the quit dialog")
             await pilot.press(key)
             await wait_until(pilot, lambda: app._exit, what="the app to exit")  # noqa: SLF001
@@ -220,6 +225,44 @@ def test_after_the_flight_q_exits_with_the_reports_code() -> None:
             await wait_until(pilot, lambda: app.flight_done, what="the flight to finish")
             await wait_until(pilot, lambda: "FINISHED" in header_text(app), what="FINISHED")
             await pilot.press("q")
+            await wait_until(pilot, lambda: app._exit, what="exit")  # noqa: SLF001
+        assert app.return_code == 0
+        assert not any(c[0] == "shutdown" for c in fake.commands)
+    run(scenario())
+
+
+class FailingController(FakeController):
+    async def run(self) -> FakeReport:  # type: ignore[override]
+        await asyncio.sleep(0.05)
+        raise RuntimeError("link layer exploded")
+
+
+def test_a_controller_failure_is_shown_and_exits_1() -> None:
+    async def scenario() -> None:
+        app = GroundctlApp(FailingController(3, step_interval_s=None))
+        async with app.run_test(size=SIZE) as pilot:
+            await wait_until(pilot, lambda: app.flight_done, what="the failure")
+            log = app.main.event_log
+            await wait_until(pilot, lambda: log.kinds.get("error", 0) == 1, what="the error line")
+            assert any("link layer exploded" in line for line in log.lines_text())
+            assert "FINISHED (exit 1)" in header_text(app)
+            await pilot.press("q")
+            await wait_until(pilot, lambda: app._exit, what="exit")  # noqa: SLF001
+        assert app.return_code == 1
+    run(scenario())
+
+
+def test_the_flight_ending_under_the_quit_dialog_still_exits() -> None:
+    async def scenario() -> None:
+        fake = FakeController(3, step_interval_s=None)
+        app = GroundctlApp(fake)
+        async with app.run_test(size=SIZE) as pilot:
+            await wait_until(pilot, lambda: app.frames >= 1, what="the first frame")
+            await pilot.press("q")
+            await wait_until(pilot, lambda: isinstance(app.screen, QuitDialog), what="the quit dialog")
+            fake.advance(40)  # everybody lands while the operator reads the dialog
+            await wait_until(pilot, lambda: app.flight_done, what="the flight to end")
+            await pilot.press("k")
             await wait_until(pilot, lambda: app._exit, what="exit")  # noqa: SLF001
         assert app.return_code == 0
         assert not any(c[0] == "shutdown" for c in fake.commands)

@@ -1,4 +1,4 @@
-"""Pilot tests of the terminal UI driving the real FleetController against the bundled emulator (loopback UDP).
+"""Pilot tests of the terminal UI driving the real FleetController on the bundled emulator (loopback UDP).
 
 One flight of fleet5 at a fast rate, steered through the UI: drones appear and progress, a click selects,
 the altitude keys move the slice, a goal is reassigned through the dialog (the controller replans and the
@@ -36,9 +36,10 @@ pytestmark = pytest.mark.sitl
 def free_goal_near(mission: Mission, goal: Cell, taken: set[Cell]) -> Cell:
     """An open cell next to ``goal`` that no drone has as its goal."""
     world = mission.world
-    for dx, dy, dz in sorted(product((-1, 0, 1), repeat=3), key=lambda d: (abs(d[0]) + abs(d[1]) + abs(d[2]), d)):
+    offsets = sorted(product((-1, 0, 1), repeat=3), key=lambda d: (abs(d[0]) + abs(d[1]) + abs(d[2]), d))
+    for dx, dy, dz in offsets[1:]:
         cell = Cell(goal.x + dx, goal.y + dy, goal.z + dz)
-        if (dx, dy, dz) != (0, 0, 0) and world.in_bounds(cell) and world.is_open(cell, 0) and cell not in taken:
+        if world.in_bounds(cell) and world.is_open(cell, 0) and cell not in taken:
             return cell
     raise AssertionError(f"no free cell next to {goal}")
 

@@ -36,16 +36,17 @@ class Tmux:
         self.exit_file = tmp_path / "exit-code"
 
     def _run(self, *args: str) -> str:
-        done = subprocess.run([self.tmux, "-L", self.socket, *args], capture_output=True, text=True, timeout=10,
-                              check=True)
+        done = subprocess.run([self.tmux, "-L", self.socket, *args], capture_output=True, text=True,
+                              timeout=10, check=True)
         return done.stdout
 
     def start(self, command: list[str], env: dict[str, str]) -> None:
         # A clean environment: the tmux server inherits ours, and a COLUMNS/LINES left there by pytest
         # would make the app draw for the wrong terminal size. The shell records the app's exit status, then
         # stays so the final screen can be read.
-        line = ("env -i " + " ".join(f"{k}={shlex.quote(v)}" for k, v in env.items()) + " " + shlex.join(command)
-                + f"; echo $? > {shlex.quote(str(self.exit_file))}; sleep 60")
+        assignments = " ".join(f"{k}={shlex.quote(v)}" for k, v in env.items())
+        line = (f"env -i {assignments} {shlex.join(command)}"
+                f"; echo $? > {shlex.quote(str(self.exit_file))}; sleep 60")
         self._run("-f", "/dev/null", "new-session", "-d", "-s", self.session, "-x", str(COLUMNS),
                   "-y", str(LINES), "-c", str(REPO), line)
 
@@ -66,7 +67,8 @@ class Tmux:
             time.sleep(0.2)
 
     def close(self) -> None:
-        subprocess.run([self.tmux, "-L", self.socket, "kill-server"], capture_output=True, timeout=10, check=False)
+        subprocess.run([self.tmux, "-L", self.socket, "kill-server"], capture_output=True, timeout=10,
+                       check=False)
 
 
 @pytest.fixture

@@ -1,0 +1,193 @@
+"""Fleet benchmark: ``python -m planner.bench fleet`` (Table 1 metrics, timings, replan latency p50/p95)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
+from planner.fleetgen import seeded_obstacles, spread_cells
+from planner.grid import Closure, FuelParams, World
+from planner.metrics import compute_metrics, format_table1
+from planner.replan import ClosureChange, FleetReplanner, WindChange
+from planner.types import WAIT, Cell
+from planner.wind import WindEpoch, seeded_schedule
+
+TARGETS = {"fleet100_total_s": 0.25, "replan_p95_ms": 5.0, "scale_total_s": 10.0, "optimality_ratio": 1.02}
+"""The issue's targets on a 2-core machine."""
+
+
+def percentile(values: Sequence[float], q: float) -> float:
+    ordered = sorted(values)
+    if not ordered:
+        return math.nan
+    return ordered[min(len(ordered) - 1, max(0, math.ceil(q * len(ordered)) - 1))]
+
+
+def scale_case(drones: int, size: tuple[int, int, int], seed: int, calm: bool,
+               distance: tuple[int, int]) -> tuple[World, list[DroneTask]]:
+    """The scale case: 15% seeded obstacles, spread stations, seeded wind (every 5 steps) unless calm.
+
+    Starts and goals are distinct free cells at Chebyshev distance ``distance`` (inclusive) from each other,
+    below a third of the height, so routes are about as long as the paper's (25 moves).
+    """
+    blocked = np.zeros(size, dtype=bool)
+    stations = spread_cells(blocked, max(3, drones // 60), seed)
+    blocked = seeded_obstacles(blocked, 0.15, seed + 1, stations)
+    wind = None if calm else seeded_schedule(size, seed=seed + 2, period=5, epochs=10)
+    world = World(size=size, blocked=blocked, stations=frozenset(stations), wind=wind,  # type: ignore[arg-type]
+                  fuel=FuelParams(20.0, 10.0))
+    rng = np.random.default_rng(seed + 3)
+    free = np.argwhere(~blocked)
+    free = free[free[:, 2] < max(2, size[2] // 3)]
+    used: set[Cell] = set(stations)
+    tasks: list[DroneTask] = []
+    while len(tasks) < drones:
+        start = Cell(*(int(v) for v in free[rng.integers(len(free))]))
+        lo, hi = distance
+        offset = rng.integers(-hi, hi + 1, size=3)
+        offset[2] = int(np.clip(offset[2], -2, 2))
+        goal = Cell(*(int(v) for v in np.asarray(start) + offset))
+        if (not world.in_bounds(goal) or blocked[goal] or start in used or goal in used or start == goal
+                or not lo <= max(abs(int(v)) for v in offset) <= hi):
+            continue
+        used |= {start, goal}
+        tasks.append(DroneTask(f"s{len(tasks)}", start, goal))
+    return world, tasks
+
+
+def report(name: str, world: World, plan: FleetPlan, horizon: int) -> dict[str, float]:
+    """Print the Table 1 metrics of ``plan`` (re-validated here, outside the timing)."""
+    problems = check_plan(world, plan, None, horizon)
+    metrics = compute_metrics(plan, problems=problems)
+    search_ms = sorted(plan.planning_ms.values())
+    print(f"\n== {name}: {len(plan.tasks)} drones on {world.size[0]}x{world.size[1]}x{world.size[2]} ==")
+    print(format_table1(metrics))
+    print(f"per-drone search+check ms: p50 {percentile(search_ms, 0.5):.1f}, p95 {percentile(search_ms, 0.95):.1f}, "
+          f"max {search_ms[-1] if search_ms else 0:.1f}; sum {sum(search_ms) / 1000:.2f} s of "
+          f"{plan.elapsed_ms / 1000:.2f} s wall (fleet overhead {max(0.0, plan.elapsed_ms - sum(search_ms)):.0f} ms)")
+    return {"total_s": metrics.total_planning_s, "ratio": metrics.optimality_ratio, "valid": float(metrics.valid)}
+
+
+def _flying(plan: FleetPlan, step: int) -> list[str]:
+    return sorted(d for d, r in plan.routes.items() if d not in plan.parked and r.start.step <= step < r.end.step - 4)
+
+
+def replan_closures(world: World, plan: FleetPlan, horizon: int, trials: int, now: int, rng: np.random.Generator,
+                    validation: str) -> tuple[list[float], list[int]]:
+    """Close one cell ahead of a random flying drone (3-4 steps after ``now``) and time the replan."""
+    times: list[float] = []
+    touched: list[int] = []
+    flying = _flying(plan, now + 4)
+    for _ in range(min(trials, len(flying))):
+        drone = flying[int(rng.integers(len(flying)))]
+        ahead = plan.routes[drone].cell_at(now + 4)
+        closure = Closure(now + 3, None, frozenset({ahead}), "obstacle")  # type: ignore[arg-type]
+        replanner = FleetReplanner(world, plan, horizon=horizon, validation=validation)
+        result = replanner.apply([ClosureChange(closure)], now_step=now, lead_steps=2)
+        times.append(result.elapsed_ms)
+        touched.append(len(result.replanned))
+    return times, touched
+
+
+def replan_winds(world: World, plan: FleetPlan, horizon: int, trials: int, rng: np.random.Generator,
+                 validation: str) -> tuple[list[float], list[int]]:
+    """Change the wind in one cell a random drone steers into during the last epoch, and time the replan.
+
+    A new epoch replaces the schedule from its start on, so it starts with the last epoch: only drones that
+    fly through the changed cell after that are affected (a local gust report, not a new forecast).
+    """
+    times: list[float] = []
+    touched: list[int] = []
+    epochs = world.wind.epochs
+    if not epochs:
+        return times, touched
+    last = epochs[-1]
+    now = max(0, last.from_step - 2)
+    flying = _flying(plan, last.from_step + 2)
+    for _ in range(min(trials, len(flying))):
+        drone = flying[int(rng.integers(len(flying)))]
+        route = plan.routes[drone]
+        entry = next((s for s in route.steps if s.step > last.from_step + 1 and s.action not in (None, WAIT)), None)
+        if entry is None:
+            continue
+        before = route.steps[entry.step - route.start.step - 1]
+        intended = tuple(before.cell[i] + entry.action[i] for i in range(3))  # type: ignore[index]
+        field = last.field.copy()
+        old = tuple(int(v) for v in field[intended])
+        field[intended] = (-1, 0, 0) if old != (-1, 0, 0) else (1, 0, 0)
+        replanner = FleetReplanner(world, plan, horizon=horizon, validation=validation)
+        result = replanner.apply([WindChange(WindEpoch(last.from_step, field))], now_step=now, lead_steps=2)
+        times.append(result.elapsed_ms)
+        touched.append(len(result.replanned))
+    return times, touched
+
+
+def bench_replans(name: str, world: World, plan: FleetPlan, horizon: int, trials: int, seed: int) -> float:
+    """Print p50/p95 replan latency after closures and wind changes, both validation modes; return worst p95."""
+    worst = 0.0
+    for validation in ("incremental", "full"):
+        rng = np.random.default_rng(seed)
+        closures = replan_closures(world, plan, horizon, trials, 2, rng, validation)
+        winds = replan_winds(world, plan, horizon, trials, rng, validation)
+        for label, (times, touched) in (("closure", closures), ("wind", winds)):
+            if not times:
+                print(f"{name} replan after {label} ({validation}): no flying drone to disturb")
+                continue
+            p95 = percentile(times, 0.95)
+            if validation == "incremental":
+                worst = max(worst, p95)
+            print(f"{name} replan after {label} ({validation} validation): {len(times)} trials, "
+                  f"p50 {statistics.median(times):.2f} ms, p95 {p95:.2f} ms, max {max(times):.2f} ms; "
+                  f"drones replanned per trial: mean {statistics.mean(touched):.2f}, max {max(touched)}")
+    return worst
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the fleet benchmark; returns 0 (figures are printed, targets compared, nothing asserted)."""
+    parser = argparse.ArgumentParser(prog="python -m planner.bench fleet", description=__doc__)
+    parser.add_argument("--cases", default="fleet5,fleet100,scale",
+                        help="comma-separated: fleet5, fleet100 (missions/*.yaml) and scale")
+    parser.add_argument("--missions", default=str(Path(__file__).resolve().parent.parent / "missions"))
+    parser.add_argument("--scale-drones", type=int, default=1000)
+    parser.add_argument("--scale-size", default="64,64,32")
+    parser.add_argument("--scale-calm", action="store_true", help="no wind in the scale case")
+    parser.add_argument("--replans", type=int, default=30, help="trials per replan benchmark")
+    parser.add_argument("--seed", type=int, default=7)
+    args = parser.parse_args(argv)
+    from planner.mission import load_mission
+
+    summary: list[str] = []
+    for case in [c.strip() for c in args.cases.split(",") if c.strip()]:
+        if case == "scale":
+            size = tuple(int(v) for v in args.scale_size.split(","))
+            world, tasks = scale_case(args.scale_drones, size, args.seed, args.scale_calm, (6, 14))  # type: ignore[arg-type]
+            horizon = 150
+            name = f"scale{args.scale_drones}" + ("-calm" if args.scale_calm else "")
+        else:
+            mission = load_mission(Path(args.missions) / f"{case}.yaml")
+            world, horizon, name = mission.world, mission.options.horizon, case
+            tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in mission.drones]
+        began = time.perf_counter()
+        plan = plan_fleet(world, tasks, horizon=horizon, seed=args.seed)
+        wall = time.perf_counter() - began
+        figures = report(name, world, plan, horizon)
+        line = f"{name}: plan {wall:.2f} s, ratio {figures['ratio']:.4f}, valid {bool(figures['valid'])}"
+        if case == "fleet100":
+            line += f" (target <= {TARGETS['fleet100_total_s']} s, ratio <= {TARGETS['optimality_ratio']})"
+        if case == "scale":
+            line += f" (target <= {TARGETS['scale_total_s']} s)"
+        if case != "scale" and args.replans > 0:
+            worst = bench_replans(name, world, replace(plan), horizon, args.replans, args.seed)
+            line += f"; replan p95 {worst:.2f} ms (incremental validation; target <= {TARGETS['replan_p95_ms']} ms)"
+        summary.append(line)
+    print("\n== summary ==")
+    print("\n".join(summary))
+    return 0
