@@ -169,6 +169,9 @@ class Airspace:
         self._static = (frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.blocked)),
                         frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.alpha > 1.0)))  # type: ignore[operator]
         self._wind_view: tuple[int, int, LazyWindMap] | None = None
+        self.enabled = True
+        """False when there is no replanner to take changes (planner.replan missing): reports are still
+        recorded, no change is queued."""
 
     def preview(self, changes: list[Change]) -> World:
         """The believed world with the wind and closure changes of ``changes`` applied (not adopted)."""
@@ -193,7 +196,7 @@ class Airspace:
         while self._next_event < len(self._announced) and self._announced[self._next_event].known_step <= step:
             event = self._announced[self._next_event]
             self._next_event += 1
-            change = event_change(event)
+            change = event_change(event) if self.enabled else None
             if change is not None:
                 reason = "goal" if event.kind == "goal" else event.kind
                 self._pending.append((reason, change, f"announced {event.kind} at step {event.step}"))
@@ -232,7 +235,8 @@ class Airspace:
 
         ``WindSchedule.with_epoch`` drops every later epoch, so they are handed back unchanged after it.
         """
-        if self._wind_step is None:
+        if self._wind_step is None or not self.enabled:
+            self._wind_step = None
             return []
         step, self._wind_step = self._wind_step, None
         news, self._wind_news = self._wind_news, []
@@ -262,6 +266,8 @@ class Airspace:
         if cell in self.obstacles_reported or not self.world.in_bounds(cell) or not self.world.is_open(cell, step):
             return None
         self.obstacles_reported.add(cell)
+        if not self.enabled:
+            return cell
         closure = Closure(step, None, frozenset({cell}), "obstacle")
         self._pending.append(("obstacle", _replan().ClosureChange(closure), f"obstacle reported at {tuple(cell)}"))
         return cell
@@ -287,6 +293,8 @@ class Airspace:
             return None
         track.velocity = velocity
         track.predicted = Traffic(track.ident, icao, cell, velocity, step, step + self.traffic_horizon_steps)
+        if not self.enabled:
+            return track.predicted
         self._pending.append(("traffic", _replan().TrafficChange(track.predicted),
                               f"traffic {track.ident} at {tuple(cell)} moving {tuple(velocity)}"))
         return track.predicted

@@ -62,15 +62,39 @@ class _Meter:
         return None
 
 
+STORM = ("  - {type: storm, step: %d, notice_steps: %d, to_step: %d,\n"
+         "     boxes: [{min: [%d, %d, 0], max: [%d, %d, %d]}]}\n")
+
+
+def _disturbed(path: Path, out: Path) -> Path:
+    """A copy of the mission with an announced storm column through the grid centre, so that the fleet
+    replans in flight (the shipped fleet100 has no events and, its wind being known, no deviations)."""
+    from planner.mission import load_mission as load
+
+    mission = load(path)
+    nx, ny, nz = mission.world.size
+    cx, cy = nx // 2, ny // 2
+    text = path.read_text()
+    if "\nevents:" in text:
+        raise SystemExit(f"{path} has events already: use --calm")
+    copy = out / f"{mission.name}-storm.yaml"
+    copy.write_text(text.rstrip("\n") + "\nevents:\n" + STORM % (12, 10, 30, cx - 1, cy - 1, cx + 1, cy + 1, nz - 1))
+    return copy
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m groundctl.bench", description=__doc__)
     parser.add_argument("--mission", type=Path, default=ROOT / "missions" / "fleet100.yaml")
     parser.add_argument("--rate", type=float, default=10.0, help="emulator steps per second")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default: a temporary one)")
     parser.add_argument("--timeout-s", type=float, default=900.0)
+    parser.add_argument("--calm", action="store_true",
+                        help="no disturbance (by default an announced storm column makes the fleet replan)")
     args = parser.parse_args(argv)
-    mission = load_mission(args.mission)
     out = args.out or Path(tempfile.mkdtemp(prefix="groundctl-bench-"))
+    out.mkdir(parents=True, exist_ok=True)
+    mission_path = args.mission if args.calm else _disturbed(args.mission, out)
+    mission = load_mission(mission_path)
     controller = FleetController(mission, out_dir=out, rate=args.rate, timeout_s=args.timeout_s, boot_s=0.5)
     meter = _Meter(controller)
     controller.add_listener(meter.on_event, meter.on_snapshot)

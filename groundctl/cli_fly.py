@@ -72,4 +72,5 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
         from groundctl.tui.app import run_app
     except ImportError:
         _fail("the Textual UI (groundctl.tui) is not available in this build; use --headless")
-    sys.exit(run_app(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss))
+    sys.exit(run_app(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss, timeout_s=timeout_s,
+                     emulator_args=emulator_args))

@@ -1,7 +1,8 @@
 """The flight controller: plan, upload, launch, then every step track, learn, replan and re-upload.
 
-One asyncio loop does all I/O; planning runs in a worker thread. Per-drone bookkeeping lives in
-groundctl.vehicle_runtime, the pure parts in tracking, airspace, missionclock and report (docs/flight.md).
+One asyncio loop does all I/O; planning runs in a worker thread. Replans and uploads are in
+groundctl.replanning, per-drone bookkeeping in groundctl.vehicle_runtime, links in groundctl.fleet_links, the
+pure parts in tracking, airspace, missionclock and report (docs/flight.md).
 """
 
 from __future__ import annotations
@@ -14,18 +15,19 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from groundctl import bringup, commands, mission as mission_client
+from groundctl import bringup, commands
+from groundctl import fleet_links as links
 from groundctl.airspace import Airspace, _replan
-from groundctl.errors import CommandFailed, GroundctlError, LinkError, MissionRejected
+from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.eventlog import EventLog
 from groundctl.fleet_state import EventRecord, FleetSnapshot
-from groundctl.missionclock import TelemetryClock, WallClock
-from groundctl.report import FlightReport, percentile, write_report
+from groundctl.missionclock import MissionClockError, TelemetryClock, WallClock
+from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
-from groundctl import vehicle_runtime as runtime
-from groundctl.vehicle_runtime import DroneRuntime, build_report, divergence_step, merge_route, seq_for_step
+from groundctl.replanning import ReplannerProcess, ReplanningMixin
+from groundctl.vehicle_runtime import DroneRuntime
 from planner.mission_model import Mission
-from planner.route import Route, RouteStep
+from planner.route import RouteStep
 from planner.types import Cell
 
 LAUNCH_MARGIN_S = 2.0
@@ -33,13 +35,11 @@ LAUNCH_MARGIN_S = 2.0
 LAUNCH_MARGIN_PER_LOSS_S = 15.0
 """Extra margin per unit of packet loss (20% loss: 3 s more), for the command retries."""
 LAUNCH_ATTEMPTS = 3
-REPLAN_ATTEMPTS = 3
-"""A replan that raises is retried this many times (the last time as ReplanAll) before its changes drop."""
 FINISH_GRACE_STEPS = 6
 """A lost drone is given up (its end unknown) this many steps after its plan says it lands."""
 
 
-class FleetController:
+class FleetController(ReplanningMixin):
     """Flies one mission; implements groundctl.fleet_state.OperatorCommands for the front ends."""
 
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
@@ -65,7 +65,7 @@ class FleetController:
         self.events = EventLog(None, clock)
         self._snapshot_listeners: list[Callable[[FleetSnapshot], None]] = []
         self._event_listeners: list[Callable[[EventRecord], None]] = []
-        self.replanner: object | None = None
+        self.replanner: ReplannerProcess | None = None
         self._changes: list[tuple[str, object, str]] = []
         self._replan_wakeup = asyncio.Event()
         self._stop = asyncio.Event()
@@ -103,7 +103,7 @@ class FleetController:
 
     def pause(self) -> None:
         self.paused = True
-        self._spawn(self._all(lambda d: runtime.set_mode(d, "LOITER")), "pause")
+        self._spawn(self._all(lambda d: links.set_mode(d, "LOITER")), "pause")
         self._emit("operator", None, "pause: every drone holds (LOITER)")
 
     def resume(self) -> None:
@@ -116,11 +116,14 @@ class FleetController:
                 drone.deviation = RouteStep(track.last_step, track.last_cell, track.last_fuel or 0.0)
                 drone.deviation_sent = False
                 drone.deviation_seq = drone.telemetry.mission_seq
-        self._spawn(self._all(lambda d: runtime.set_mode(d, "AUTO")), "resume")
+        self._spawn(self._all(lambda d: links.set_mode(d, "AUTO")), "resume")
         self._emit("operator", None, "resume: AUTO again, replanning from where they are")
         self._replan_wakeup.set()
 
     def replan_all(self) -> None:
+        if self.replanner is None:
+            self._emit("error", None, "replan all: no replanner in this flight")
+            return
         self._changes.append(("operator", _replan().ReplanAll(), "operator asked to replan all"))
         self._replan_wakeup.set()
 
@@ -134,6 +137,8 @@ class FleetController:
             return f"goal {tuple(goal)} is an obstacle or closed"
         if drone.ended:
             return f"{drone_id} has already {drone.state}"
+        if self.replanner is None:
+            return "no replanner in this flight (planner.replan is missing)"
         self._changes.append(("goal", _replan().GoalChange(drone_id, Cell(*goal)), f"operator: goal {tuple(goal)}"))
         self._replan_wakeup.set()
         return None
@@ -170,7 +175,7 @@ class FleetController:
             timed_out = True
             self._message = f"flight timed out after {self.timeout_s:.0f} s wall time"
             self._emit("error", None, self._message)
-        except (GroundctlError, OSError, ValueError) as exc:
+        except (GroundctlError, MissionClockError, OSError, ValueError) as exc:
             self._message = f"flight aborted: {exc}"
             self._emit("error", None, self._message)
         finally:
@@ -182,8 +187,7 @@ class FleetController:
         return report
 
     async def _connect(self) -> None:
-        from groundctl.vehicle_runtime import open_links
-        await open_links(self)
+        await links.open_links(self)
 
     async def _plan(self) -> None:
         from planner.coordination import DroneTask, plan_fleet
@@ -197,14 +201,15 @@ class FleetController:
                                        objective=options.objective)
         self.initial_planning_ms = (time.perf_counter() - began) * 1000.0
         try:
-            replan = _replan()
-        except ImportError:
-            self._emit("error", None, "planner.replan is not available: flying the initial plan without replans")
+            _replan()
+        except ImportError as exc:
+            self._emit("error", None, f"planner.replan cannot be imported ({exc}): flying the initial plan "
+                       "without replans")
+            self.airspace.enabled = False
         else:
-            # Incremental validation checks each replanned route against everybody else's reservations:
-            # equivalent to the full check when unaffected routes are unchanged, and far faster.
-            self.replanner = replan.FleetReplanner(self.world, plan, horizon=options.horizon,
-                                                   objective=options.objective, validation="incremental")
+            self.replanner = ReplannerProcess(self.world, plan, horizon=options.horizon,
+                                              objective=options.objective)
+            await self.replanner.warm()  # its imports and the world's transfer, before the flight
         for drone in self.drones.values():
             if drone.ended:
                 continue
@@ -233,6 +238,12 @@ class FleetController:
         # Arming and AUTO are a few command round trips per vehicle; each lost datagram costs a 1 s retry.
         margin_s = LAUNCH_MARGIN_S + LAUNCH_MARGIN_PER_LOSS_S * self.loss
         if isinstance(self.clock, TelemetryClock):
+            for _ in range(50):  # the flight streams carry time_boot_ms: wait for the first stamp
+                if self.clock.known():
+                    break
+                await asyncio.sleep(0.1)
+            else:
+                raise GroundctlError("no telemetry time stamp from any vehicle: cannot tell the emulator's step")
             t0 = self.clock.emulator_step() + max(3, math.ceil(margin_s * self.rate / self.step_s))
             await self._set_t0(t0)
             self.clock.set_t0(t0)
@@ -252,7 +263,7 @@ class FleetController:
 
     async def _prepare(self, drone: DroneRuntime) -> None:
         try:
-            await runtime.start_streams(self, drone)
+            await links.start_streams(self, drone)
         except (LinkError, GroundctlError) as exc:
             self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
         await self._upload(drone, drone.route, initial=True)  # type: ignore[arg-type]
@@ -288,15 +299,15 @@ class FleetController:
                 if drone.spec.endpoint is None:
                     # The emulator takes off by item 1 when AUTO comes while armed on the ground: no hovering
                     # in GUIDED (burning fuel the plan does not know of) between takeoff and AUTO.
-                    await runtime.set_mode(drone, "GUIDED")
-                    await runtime.arm(drone)
+                    await links.set_mode(drone, "GUIDED")
+                    await links.arm(drone)
                 else:
                     await bringup.launch(drone.link, drone.telemetry, alt_m)
                     if isinstance(self.clock, WallClock):
                         await asyncio.sleep(max(0.0, self.clock.wall_time_of_step(0) - self._clock()))
-                await runtime.set_mode(drone, "AUTO")
+                await links.set_mode(drone, "AUTO")
                 drone.state = "flying"
-                self._spawn(runtime.change_speed(drone, speed), f"{drone.id} speed")
+                self._spawn(links.change_speed(drone, speed), f"{drone.id} speed")
                 if self.clock.step() > route.start.step:
                     self._emit("launch", drone.id, f"in AUTO late, at step {self.clock.step()}")
                 return
@@ -331,19 +342,6 @@ class FleetController:
         if self._land_all:
             await self._all(lambda d: commands.land(d.link))
 
-    def effective_lead(self) -> int:
-        """The lead used for replans: run.lead_steps, or more when replanning plus uploading has been slower.
-
-        A route may change only after the vehicle can have it: the lead must cover the replan and the
-        upload. The recent p90 of both (in steps, plus one for the step in progress) raises it when needed.
-        """
-        recent = self.replan_latency_ms[-20:]
-        uploads = self.upload_latency_ms[-20:]
-        if not recent and not uploads:
-            return self.lead
-        need_s = ((percentile(recent, 90) if recent else 0.0) + (percentile(uploads, 90) if uploads else 0.0)) / 1000.0
-        return max(self.lead, math.ceil(need_s / self._wall_step_s()) + 1)
-
     def _wall_step_s(self) -> float:
         return self.step_s / self.rate if isinstance(self.clock, TelemetryClock) else self.step_s
 
@@ -375,145 +373,6 @@ class FleetController:
                 self._emit("link-lost", drone.id, "given up: silent past its planned landing")
         return all(d.ended for d in self.drones.values())
 
-    # --- replanning ------------------------------------------------------------------------------------
-
-    async def _replan_worker(self) -> None:
-        while True:
-            await self._replan_wakeup.wait()
-            self._replan_wakeup.clear()
-            deviating = any(d.deviation is not None and not d.deviation_sent for d in self.drones.values())
-            if not (self._changes or deviating) or self.paused or self.replanner is None:
-                continue
-            # A breath (a quarter step) so the battery reading of a deviating step and the other reports of
-            # this step join the same job.
-            await asyncio.sleep(min(0.05, self._wall_step_s() / 4))
-            now = max(self.clock.step(), 0)
-            batch, self._changes = self._changes, []
-            changes = [c for _, c, _ in batch]
-            # Deviating drones are predicted in the world as this job will leave it (a closure just
-            # reported is where the vehicle holds).
-            preview = self.airspace.preview(changes)
-            changes += [d.state_change(self, now, preview) for d in self.drones.values() if d.deviation is not None]
-            changes = [c for c in changes if c is not None]
-            began = time.perf_counter()
-            try:
-                result = await asyncio.to_thread(self.replanner.apply, changes, now,  # type: ignore[attr-defined]
-                                                 self.effective_lead())
-            except Exception as exc:  # a planner bug must not crash the flight: report it, try again
-                self._replan_failed(batch, exc)
-                continue
-            self._replan_failures = 0
-            self.replan_latency_ms.append((time.perf_counter() - began) * 1000.0)
-            self._apply_result(result, batch, now)
-
-    def _replan_failed(self, batch: list[tuple[str, object, str]], exc: Exception) -> None:
-        """Keep what was learnt for the next attempt (a step later, deviations re-predicted); give up after 3."""
-        self._replan_failures += 1
-        text = str(exc)[:200]
-        for drone in self.drones.values():
-            if drone.deviation is not None:
-                drone.deviation_sent = False
-        if self._replan_failures <= REPLAN_ATTEMPTS:
-            self._emit("error", None, f"replan failed ({type(exc).__name__}: {text}); retrying")
-            self._changes = batch + self._changes
-            if self._replan_failures == REPLAN_ATTEMPTS:  # last try: replan everybody from where they are
-                self._changes.append(("replan", _replan().ReplanAll(), "retry after a failed replan"))
-            loop = asyncio.get_running_loop()
-            loop.call_later(self._wall_step_s(), self._replan_wakeup.set)
-        else:
-            self._replan_failures = 0
-            self._emit("error", None, f"replan failed {REPLAN_ATTEMPTS + 1} times, changes dropped: {text}")
-
-    def _apply_result(self, result: object, batch: list[tuple[str, object, str]], now: int) -> None:
-        self.airspace.adopt(result.world)  # type: ignore[attr-defined]
-        why = "; ".join(text for _, _, text in batch if text)[:160]
-        if not result.replanned and why:  # type: ignore[attr-defined]
-            self._emit("airspace", None, f"learnt, no route affected: {why}")
-        for drone_id, reason in result.replanned.items():  # type: ignore[attr-defined]
-            drone = self.drones.get(drone_id)
-            new = result.plan.routes.get(drone_id)  # type: ignore[attr-defined]
-            if drone is None or new is None or drone.ended:
-                continue
-            prefix = drone.take_prefix(new.start.step)
-            merged = merge_route(drone.route, prefix, new)
-            self.replans_by_reason[reason] = self.replans_by_reason.get(reason, 0) + 1
-            drone.replans += 1
-            goal = result.plan.goals.get(drone_id)  # type: ignore[attr-defined]
-            if goal is not None:
-                drone.goal = Cell(*goal)
-            drone.parked = drone_id in result.plan.parked  # type: ignore[attr-defined]
-            self._emit("replan", drone_id, f"{reason}: {len(merged.steps) - 1} steps to "
-                       f"{tuple(merged.end.cell)}" + (f" ({why})" if why and reason != "deviation" else ""),
-                       reason=reason, from_step=new.start.step)
-            if drone_id in result.parked:  # type: ignore[attr-defined]
-                self._emit("parked", drone_id, f"cannot reach its goal: sent to pad {tuple(merged.end.cell)}")
-            # After a deviation the old mission is flown along the predicted prefix: the new route only
-            # differs from what the vehicle does from the end of that prefix on.
-            self._diverge[id(merged)] = prefix[-1].step if prefix else None
-            self._start_upload(drone, merged, fresh=reason == "deviation")
-        for drone_id, infeasible in result.failed.items():  # type: ignore[attr-defined]
-            drone = self.drones.get(drone_id)
-            if drone is not None and not drone.ended:
-                self._emit("failed", drone_id, f"no safe route ({infeasible.reason}): landing where it is")
-                self.land(drone_id)
-
-    def _start_upload(self, drone: DroneRuntime, route: Route, fresh: bool = False) -> None:
-        """Upload ``route`` now, or right after the upload in flight (a newer plan supersedes a queued one).
-
-        An upload in flight is not cancelled: under packet loss an upload takes seconds, and cancelling it
-        for every newer plan could starve the vehicle of any new mission at all. Only a replan after a
-        deviation (``fresh``) cancels it: the plan in flight starts from where the vehicle is not.
-        """
-        drone.route = route
-        if drone.upload is not None and not drone.upload.done():
-            if not fresh:
-                drone.queued = route
-                return
-            drone.upload.cancel()  # it deviated: the plan in flight starts from where it is not
-        drone.queued = None
-        drone.upload = asyncio.get_running_loop().create_task(self._upload_then_next(drone, route))
-
-    async def _upload_then_next(self, drone: DroneRuntime, route: Route) -> None:
-        await self._upload(drone, route)
-        while drone.queued is not None and not drone.ended:
-            route, drone.queued = drone.queued, None
-            await self._upload(drone, route)
-
-    async def _upload(self, drone: DroneRuntime, route: Route, initial: bool = False) -> None:
-        items = mission_client.route_to_items(route, self.world.frame, step_s=self.step_s)
-        previous = drone.flying
-        began = time.perf_counter()
-        try:
-            if initial:
-                drone.state = "uploading"
-            await runtime.upload(drone, items)
-            if not initial:
-                seq = seq_for_step(route, self.clock.step() + 1, len(items))
-                await runtime.set_current(drone, seq)
-        except asyncio.CancelledError:
-            raise
-        except (LinkError, MissionRejected) as exc:
-            self._emit("error", drone.id, f"upload failed: {exc}")
-            drone.unsent = route
-            if initial:
-                drone.state, drone.ended = "failed", True
-            return
-        took_ms = (time.perf_counter() - began) * 1000.0
-        # The initial uploads count too: they measure the link (loss, latency) before the first replan.
-        self.upload_latency_ms.append(took_ms)
-        drone.flying = route
-        drone.unsent = None
-        drone.deviation = None
-        late = 0
-        if previous is not None and not initial:
-            landed_at = self.clock.step()
-            diverge = self._diverge.pop(id(route), None) or divergence_step(previous, route)
-            if diverge is not None and landed_at >= diverge:
-                late = landed_at - diverge + 1
-                self.stale_steps += late
-        self._emit("upload", drone.id, f"{len(items)} items in {took_ms:.0f} ms"
-                   + (f", {late} step(s) late" if late else ""), items=len(items), late_steps=late, ms=round(took_ms))
-
     # --- helpers ---------------------------------------------------------------------------------------
 
     def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None:
@@ -538,14 +397,15 @@ class FleetController:
                 raise result
 
     async def _teardown(self) -> None:
-        from groundctl.vehicle_runtime import close_links
         self.finished = True
         for task in list(self._tasks):
             task.cancel()
         for drone in self.drones.values():
             if drone.upload is not None and not drone.upload.done():
                 drone.upload.cancel()
-        self.referee = await close_links(self)
+        if self.replanner is not None:
+            self.replanner.close()
+        self.referee = await links.close_links(self)
         if self._tlog is not None:
             self._tlog.close()
         snap = self.snapshot()

@@ -9,10 +9,14 @@ import statistics
 import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from groundctl.tracking import DroneTrack
 from planner.route import Route
 from planner.types import Cell
+
+if TYPE_CHECKING:
+    from groundctl.controller import FleetController
 
 SAFE_END_STATES = ("arrived", "parked")
 """A drone in one of these states at the end counts as a success for the exit code."""
@@ -188,3 +192,34 @@ def write_report(path: Path, report: FlightReport) -> None:
     with os.fdopen(fd, "w", encoding="utf-8") as handle:
         json.dump(report.to_json(), handle, indent=2, default=str)
     os.replace(tmp, path)
+
+
+def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
+    """The report of a flight from the controller's records (and the referee's truth where there is one)."""
+    world = ctl.world
+    objective = ctl.mission.options.objective
+    referee_vehicles: dict[str, Any] = getattr(ctl, "referee_vehicles", {}) or {}
+    outcomes = []
+    for drone in ctl.drones.values():
+        status = drone.status or ("lost" if drone.state == "lost" else "flying" if not drone.ended else drone.state)
+        truth = referee_vehicles.get(drone.id, {})
+        if truth.get("state") == "arrived" and status != "arrived":
+            status = "arrived"  # e.g. the link died, but the referee saw it land at its goal
+        route = drone.flying or drone.route
+        start = drone.spec.start_step
+        end = truth.get("step") if status == "arrived" and truth.get("step") is not None else drone.landed_step
+        last = end if end is not None else (drone.track.last_step if drone.track.last_step is not None else start)
+        fuel = flown_fuel(route, drone.track, world.stations, world.fuel.refuel)
+        length = max(0, int(last) - start)
+        optimal = drone.optimal
+        outcomes.append(DroneOutcome(
+            drone.id, status, drone.goal, start, end, length, fuel, drone.track.refuels, drone.replans,
+            optimal.length if optimal else None,
+            (optimal.fuel_burned if objective == "fuel" else float(optimal.length)) if optimal else None,
+            fuel if objective == "fuel" else float(length), drone.planning_ms))
+    report = FlightReport(ctl.mission.name, objective, ctl._clock() - ctl._started_s, ctl.step, outcomes,
+                          ctl.initial_planning_ms, list(ctl.replan_latency_ms), dict(ctl.replans_by_reason),
+                          {k: ctl.events.count(k) for k in ("deviation", "replan", "upload", "conflict", "refuel",
+                                                            "arrival", "parked", "link-lost", "airspace")},
+                          ctl.referee, timed_out, ctl._message, ctl.loop_figures())
+    return report

@@ -1,12 +1,11 @@
-"""Per-drone runtime of the flight controller: telemetry in, deviations out, links, snapshot and report.
+"""Per-drone runtime of the flight controller: telemetry in, deviations out, the drone's view for snapshots.
 
-Split from groundctl.controller (which owns the loop, the replans and the uploads) to keep both small.
+Split from groundctl.controller (the loop), groundctl.replanning (replans, uploads) and groundctl.fleet_links.
 """
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -14,16 +13,10 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl import bringup, commands
-from groundctl import mission as mission_client
 from groundctl.airspace import _replan
-from groundctl.emulator import EmulatorProcess
-from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
-from groundctl.mission import MissionItem
 from groundctl.missionclock import TelemetryClock
-from groundctl.report import DroneOutcome, FlightReport, flown_fuel, referee_counts
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack, compare, predict_flight, route_step_at, snap_position
 from planner.grid import World
@@ -36,54 +29,8 @@ if TYPE_CHECKING:
 
 HOVER_BURN = 1.0
 """A vehicle holding off a pad burns this much per step times alpha (the emulator's documented rule)."""
-READY_TIMEOUT_S = 60.0
-UP_TIMEOUT_S = 15.0
-STREAM_ATTEMPTS = 4
-"""Stream requests are retried (each already resends 3 times): 20% loss must not fail a bring-up."""
 ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
 TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
-
-
-# --- MAVLink operations with timeouts fitted to the endpoint ------------------------------------------------
-
-LOOPBACK_TIMEOUTS = {"timeout_s": 0.4, "item_timeout_s": 0.1, "retries": 15}
-"""Mission protocol timeouts towards the bundled emulator (loopback, sub-millisecond round trips): a lost
-datagram costs 0.1 s instead of the spec's 0.25 s (1.5 s for COUNT and ACK), with the same total patience.
-Real endpoints get the spec's defaults (groundctl.mission)."""
-LOOPBACK_COMMAND = {"timeout_s": 0.3, "retries": 10}
-"""COMMAND_LONG retry timing towards the emulator (real endpoints: 1 s, 3 retries)."""
-
-
-async def set_mode(drone: DroneRuntime, mode: str) -> None:
-    if not drone.fast:
-        await commands.set_mode(drone.link, mode)
-        return
-    await commands.command_long(drone.link, mavlink2.MAV_CMD_DO_SET_MODE,
-                                (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, commands.COPTER_MODES[mode]),
-                                **LOOPBACK_COMMAND)  # type: ignore[arg-type]
-
-
-async def arm(drone: DroneRuntime) -> None:
-    if not drone.fast:
-        await commands.arm(drone.link)
-        return
-    await commands.command_long(drone.link, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0),
-                                **LOOPBACK_COMMAND)  # type: ignore[arg-type]
-
-
-async def upload(drone: DroneRuntime, items: list[MissionItem]) -> None:
-    await mission_client.upload(drone.link, items, **(LOOPBACK_TIMEOUTS if drone.fast else {}))  # type: ignore[arg-type]
-
-
-async def set_current(drone: DroneRuntime, seq: int) -> None:
-    timing = {"timeout_s": LOOPBACK_TIMEOUTS["timeout_s"], "retries": LOOPBACK_TIMEOUTS["retries"]}
-    await mission_client.set_current(drone.link, seq, **(timing if drone.fast else {}))  # type: ignore[arg-type]
-
-
-async def change_speed(drone: DroneRuntime, speed_m_s: float) -> None:
-    """Best effort: the emulator flies one cell per step whatever it is told; a real copter needs it."""
-    with contextlib.suppress(LinkError, GroundctlError):
-        await commands.change_speed(drone.link, speed_m_s)
 
 
 def merge_route(full: Route | None, prefix: list[RouteStep] | None, new: Route) -> Route:
@@ -331,6 +278,13 @@ class DroneRuntime:
             prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9)), WAIT,
                                     (0, 0, 0), burn))
         self.prefix = prefix
+        for entry in prefix[1:]:  # the prefix is flown before anyone can change it: say if it meets a plan
+            for other in ctl.drones.values():
+                route = other.route
+                if other is not self and not other.ended and route is not None \
+                        and route.cell_at(entry.step) == entry.cell:
+                    ctl._emit("conflict", self.id, f"predicted to meet {other.id} at {tuple(entry.cell)} at step "
+                              f"{entry.step} while its new route is on its way", other=other.id, step_at=entry.step)
         end = prefix[-1]
         return _replan().StateChange(self.id, end.cell, end.fuel, end.step)
 
@@ -352,102 +306,13 @@ class DroneRuntime:
         t = self.telemetry
         text = (f"mode {t.custom_mode} {'armed' if t.armed else 'disarmed'} seq {t.mission_seq} "
                 f"fuel {self.track.last_fuel if self.track.last_fuel is not None else '-'}")
-        state = "lost" if not self.link.is_up and not self.ended and self.state not in ("connecting",) else self.state
+        state = "lost" if self.link.state == "lost" and not self.ended else self.state
         return DroneView(self.id, state, self.track.last_cell, self.goal, self.track.last_fuel, capacity, next_wp,
                          eta, self.replans,
                          self.link.is_up, remaining, tuple(self.fuel_history), text)
 
 
-# --- links ------------------------------------------------------------------------------------------------
-
-
-async def open_links(ctl: FleetController) -> None:
-    """Start the emulator if needed, connect every vehicle, ask for its streams and wait until it is ready."""
-    mission = ctl.mission
-    endpoints: list[str | None] = [d.endpoint for d in mission.drones]
-    if ctl.use_emulator:
-        extra = list(ctl.emulator_args) + (["--loss", repr(ctl.loss)] if ctl.loss > 0 else [])
-        emulator = EmulatorProcess(mission.path, len(mission.drones), rate=ctl.rate, boot_s=ctl.boot_s,
-                                   extra_args=extra, workdir=ctl.out_dir / "emulator",
-                                   summary_path=ctl.out_dir / "referee.json")
-        ctl._emulator = emulator
-        emulator.start()
-        await emulator.wait_heard()
-        endpoints = [e or emulator.endpoints[i] for i, e in enumerate(endpoints)]
-        ctl._emit("info", None, f"emulator up on {emulator.endpoints[0]} (+{len(endpoints) - 1})")
-    for index, spec in enumerate(mission.drones):
-        endpoint = endpoints[index]
-        assert endpoint is not None
-        link = VehicleLink(endpoint, name=spec.id, target_system=index + 1 if spec.endpoint is None else None,
-                           tlog=ctl._tlog)
-        telemetry = VehicleTelemetry()
-        telemetry.attach(link)
-        drone = DroneRuntime(spec, link, telemetry, Cell(*spec.goal), DroneTrack(spec.id))
-        link.add_listener(lambda msg, d=drone: d.on_message(ctl, msg))
-        ctl.drones[spec.id] = drone
-    await asyncio.gather(*(_bring_up(ctl, d) for d in ctl.drones.values()))
-    failed = [d.id for d in ctl.drones.values() if d.state == "failed"]
-    if len(failed) == len(ctl.drones):
-        raise GroundctlError("no vehicle came up: " + ", ".join(failed))
-
-
-async def _request(drone: DroneRuntime, rate_hz: float, messages: tuple[int, ...]) -> None:
-    for attempt in range(STREAM_ATTEMPTS):
-        try:
-            await bringup.request_streams(drone.link, rate_hz, messages)
-            return
-        except LinkTimeout:
-            if attempt + 1 == STREAM_ATTEMPTS:
-                raise
-
-
-async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
-    try:
-        await drone.link.start()
-        await drone.link.wait_state("up", UP_TIMEOUT_S)
-        # Only what readiness needs for now: the flight streams start at launch, so that planning (a worker
-        # thread) does not compete with 100 vehicles' telemetry for the interpreter.
-        await _request(drone, 2.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                    mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
-        await bringup.wait_ready(drone.link, drone.telemetry, READY_TIMEOUT_S)
-        drone.state = "ready"
-        ctl._emit("info", drone.id, f"ready on {drone.link.name}")
-    except (LinkError, GroundctlError) as exc:
-        drone.state, drone.ended, drone.status = "failed", True, "failed"
-        ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
-
-
-async def start_streams(ctl: FleetController, drone: DroneRuntime) -> None:
-    """The flight telemetry: position and battery at twice the step rate (every step seen, stamped)."""
-    steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
-    await _request(drone, max(2.0, 2.0 * steps_hz), (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                                                    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS,
-                                                    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
-    await _request(drone, max(1.0, steps_hz), (mavlink2.MAVLINK_MSG_ID_WIND,
-                                              mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE))
-    await _request(drone, 1.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
-
-
-async def close_links(ctl: FleetController) -> dict[str, object] | None:
-    """Close every link, stop the emulator (it writes the referee summary) and return its counts."""
-    for drone in ctl.drones.values():
-        with contextlib.suppress(Exception):
-            await drone.link.close()
-    emulator = ctl._emulator
-    if not isinstance(emulator, EmulatorProcess):
-        return None
-    await asyncio.to_thread(emulator.stop)
-    try:
-        summary = emulator.read_summary()
-    except GroundctlError as exc:
-        ctl._emit("error", None, str(exc))
-        return None
-    ctl.referee_vehicles = summary.get("vehicles", {})  # type: ignore[attr-defined]
-    return referee_counts(summary)
-
-
-# --- snapshot and report ----------------------------------------------------------------------------------
+# --- snapshot ----------------------------------------------------------------------------------
 
 
 def make_snapshot(ctl: FleetController) -> FleetSnapshot:
@@ -458,33 +323,3 @@ def make_snapshot(ctl: FleetController) -> FleetSnapshot:
     return FleetSnapshot(ctl.mission.name, step, time_s, epoch, links_up, len(ctl.drones), ctl.paused,
                          ctl.finished, tuple(d.view(step, ctl.world.fuel.capacity) for d in ctl.drones.values()),
                          ctl.airspace.view(max(step, 0)))
-
-
-def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
-    world = ctl.world
-    objective = ctl.mission.options.objective
-    referee_vehicles: dict[str, Any] = getattr(ctl, "referee_vehicles", {}) or {}
-    outcomes = []
-    for drone in ctl.drones.values():
-        status = drone.status or ("lost" if drone.state == "lost" else "flying" if not drone.ended else drone.state)
-        truth = referee_vehicles.get(drone.id, {})
-        if truth.get("state") == "arrived" and status != "arrived":
-            status = "arrived"  # e.g. the link died, but the referee saw it land at its goal
-        route = drone.flying or drone.route
-        start = drone.spec.start_step
-        end = truth.get("step") if status == "arrived" and truth.get("step") is not None else drone.landed_step
-        last = end if end is not None else (drone.track.last_step if drone.track.last_step is not None else start)
-        fuel = flown_fuel(route, drone.track, world.stations, world.fuel.refuel)
-        length = max(0, int(last) - start)
-        optimal = drone.optimal
-        outcomes.append(DroneOutcome(
-            drone.id, status, drone.goal, start, end, length, fuel, drone.track.refuels, drone.replans,
-            optimal.length if optimal else None,
-            (optimal.fuel_burned if objective == "fuel" else float(optimal.length)) if optimal else None,
-            fuel if objective == "fuel" else float(length), drone.planning_ms))
-    report = FlightReport(ctl.mission.name, objective, ctl._clock() - ctl._started_s, ctl.step, outcomes,
-                          ctl.initial_planning_ms, list(ctl.replan_latency_ms), dict(ctl.replans_by_reason),
-                          {k: ctl.events.count(k) for k in ("deviation", "replan", "upload", "conflict", "refuel",
-                                                            "arrival", "parked", "link-lost", "airspace")},
-                          ctl.referee, timed_out, ctl._message, ctl.loop_figures())
-    return report

@@ -9,9 +9,9 @@ from weakref import WeakKeyDictionary
 
 import numpy as np
 
-from planner.cost import BATCH_ACTIONS, FUEL_DIGITS, outcome, outcome_arrays, pad_masks
+from planner.cost import BATCH_ACTIONS, FUEL_DIGITS, burn, outcome_arrays, pad_masks
 from planner.grid import World
-from planner.heuristic import Bounds, world_bounds
+from planner.heuristic import Bounds, _goal_array, use_goal_table, via_array, world_bounds
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
 from planner.types import MOVES, WAIT, Action, Cell
@@ -89,14 +89,22 @@ def _row(tables: _Tables, pair: _Pair, idx: int) -> Row:
     return row
 
 
-def warm(world: World) -> None:
+def warm(world: World, rows: bool = False) -> None:
     """Build the outcome arrays for every phase pair (optional: they are built on first use anyway).
 
     Benchmarks call this so per-query timings exclude the one-off table build, as networkx's do.
+
+    Args:
+        world: the world.
+        rows: also build every cell's Python row (what the search reads; otherwise built on first expansion).
     """
     tables = _tables(world)
     for step in range(world.last_change_step + 1):
-        _pair(world, tables, step)
+        pair = _pair(world, tables, step)
+        if rows:
+            for idx, row in enumerate(pair.rows):
+                if row is None:
+                    _row(tables, pair, idx)
 
 
 @dataclass
@@ -127,6 +135,10 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     if reservations is not None and not reservations.is_free(start, start_step):
         return _Found(None, 0)
     bounds_by_step: dict[int, Bounds] = {}
+    tabled = use_goal_table(world, start_step)
+    tables_by_step: dict[int, object] = {}
+    vias_by_step: dict[int, object] = {}
+    inf = math.inf
     phase = world.phase
     pairs = tables.pairs
     closed: dict[tuple[int, int], list[tuple[float, int]]] = {}
@@ -137,6 +149,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     expansions = 0
     timed = limit_step is not None
     exact = tables.dyadic and all(_dyadic(v) for v in (start_fuel, refuel, capacity))
+    # Fuel-aware bound (planner.heuristic.via_array): its "must refuel" test needs exact fuel arithmetic.
+    fuel_aware = tabled and by_fuel and exact and math.isfinite(start_fuel) and bool(world.stations)
     while heap:
         entry = heappop(heap)
         node = entry[4]
@@ -144,11 +158,14 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         key = (idx, step if step < fold else fold)
         labels = closed.get(key)
         if labels is None:
-            closed[key] = [(fuel, step)]  # type: ignore[list-item]
+            closed[key] = [(fuel, step, g1, g2)]  # type: ignore[list-item]
         else:
-            if any(lf >= fuel and (ls <= step or not timed) for lf, ls in labels):  # type: ignore[operator]
+            # The cost test matters only with the fuel-aware bound (it makes h depend on fuel, so a state
+            # popped first may carry a larger g); with a fuel-independent h it always holds.
+            if any(lf >= fuel and (ls <= step or not timed) and (lg1 < g1 or (lg1 == g1 and lg2 <= g2))
+                   for lf, ls, lg1, lg2 in labels):  # type: ignore[operator]
                 continue
-            labels.append((fuel, step))  # type: ignore[arg-type]
+            labels.append((fuel, step, g1, g2))  # type: ignore[arg-type]
         expansions += 1
         if idx == goal_idx:
             return _Found(node, expansions)
@@ -168,12 +185,24 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
             bounds = world_bounds(world, nstep)
             bounds_by_step[nstep if nstep < last_change else last_change] = bounds
         nfold = nstep if nstep < fold else fold
+        table = None
+        if tabled:  # h(c, t) = goal table of G(t): nondecreasing in t, hence consistent (planner.heuristic)
+            tkey = nstep if nstep < last_change else last_change
+            table = tables_by_step.get(tkey)  # type: ignore[assignment]
+            if table is None and tkey not in tables_by_step:
+                table = _goal_array(world, query.goal, query.objective, tkey)
+                tables_by_step[tkey] = table
+            via = vias_by_step.get(tkey) if fuel_aware else None
         depth = nstep - start_step
         origin = cells[idx]
         wzc, wc, wxy, wz = bounds.zcheb, bounds.cheb, bounds.cheb_xy, bounds.z
         plain = wc <= wzc and wxy <= wzc and wz <= 2 * wzc  # then |dz| + cheb >= each other norm
         inv_reach = 1.0 / bounds.step_reach
         for lidx, landing, cost, station, column in row:
+            if table is not None:
+                ht = table[lidx]
+                if ht == inf:  # no relaxed path to the goal, so no real one
+                    continue
             if reservations is not None and not reservations.move_allowed(step, origin, landing):  # type: ignore[arg-type]
                 continue
             # Same arithmetic as planner.cost.fuel_after (inlined: this loop is the hot path). Dyadic
@@ -189,6 +218,15 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
             else:
                 n1 = g1 + 1.0  # type: ignore[operator]
                 n2 = g2 + cost if exact else round(g2 + cost, FUEL_DIGITS)  # type: ignore[operator]
+            if fuel_aware and nfuel < ht:  # too little fuel to reach the goal without refuelling first
+                if via is None:
+                    via = via_array(world, query.goal, tkey)
+                    vias_by_step[tkey] = via
+                hv = via[lidx]  # type: ignore[index]
+                if hv == inf:
+                    continue
+                if hv > ht:
+                    ht = hv
             bkey = (lidx, nfuel, nfold)
             old = best.get(bkey)
             if old is not None and (old[0] < n1 or (old[0] == n1 and old[1] <= n2)) and (
@@ -210,11 +248,18 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
             hf = wzc * (adz + c3)
             if not plain:
                 hf = max(hf, wc * c3, wxy * hxy, wz * adz)
+            hs = c3 * inv_reach
+            if table is not None:  # max of consistent bounds is consistent (planner.heuristic)
+                if by_fuel:
+                    if ht > hf:
+                        hf = ht
+                elif ht > hs:
+                    hs = ht
             if by_fuel:
                 f1 = n1 + hf
-                f2 = n2 + c3 * inv_reach
+                f2 = n2 + hs
             else:
-                f1 = n1 + c3 * inv_reach
+                f1 = n1 + hs
                 f2 = n2 + hf
             # Ties on f go to the deeper node: on integer costs that cuts expansions many-fold.
             heappush(heap, (f1, f2, -depth, counter, (lidx, nfuel, nstep, n1, n2, node, column)))
@@ -223,20 +268,27 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
 
 
 def _route(world: World, node: tuple[object, ...]) -> Route:
-    """The route ending at ``node``; each step's outcome is recomputed by planner.cost.outcome (cheap: once)."""
+    """The route ending at ``node``. Wind and burn come from the same physics (planner.cost.burn and the
+    wind field in force), without re-running outcome() per step (that was a quarter of a calm query)."""
     tables = _tables(world)
+    cells = tables.cells
     steps: list[RouteStep] = []
     current: tuple[object, ...] | None = node
     while current is not None:
         idx, fuel, step, _, _, parent, column = current
-        cell = tables.cells[idx]  # type: ignore[index]
+        cell = cells[idx]  # type: ignore[index]
         if parent is None:
             steps.append(RouteStep(step, cell, fuel))  # type: ignore[arg-type]
         else:
-            out = outcome(world, tables.cells[parent[0]], _ACTIONS[column], parent[2])  # type: ignore[index]
-            if isinstance(out, str):  # the batch arrays and outcome() are one physics (tests/planner)
-                raise RuntimeError(f"search and physics disagree at step {parent[2]}: {out}")
-            steps.append(RouteStep(step, cell, fuel, out.action, out.wind, out.burn))  # type: ignore[arg-type]
+            action = _ACTIONS[column]  # type: ignore[index]
+            if action == WAIT:
+                steps.append(RouteStep(step, cell, fuel, WAIT, (0, 0, 0), 0.0))  # type: ignore[arg-type]
+            else:
+                origin = cells[parent[0]]  # type: ignore[index]
+                intended = Cell(origin[0] + action[0], origin[1] + action[1], origin[2] + action[2])  # type: ignore[index]
+                wind = world.wind_at(intended, parent[2])  # type: ignore[arg-type]
+                steps.append(RouteStep(step, cell, fuel, action, wind,  # type: ignore[arg-type]
+                                       burn(action, wind, world.alpha_at(cell))))  # type: ignore[arg-type]
         current = parent  # type: ignore[assignment]
     return Route(tuple(reversed(steps)))
 

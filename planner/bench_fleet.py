@@ -31,8 +31,9 @@ def percentile(values: Sequence[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, max(0, math.ceil(q * len(ordered)) - 1))]
 
 
-def scale_case(drones: int, size: tuple[int, int, int], seed: int, calm: bool,
-               distance: tuple[int, int]) -> tuple[World, list[DroneTask]]:
+def scale_case(
+    drones: int, size: tuple[int, int, int], seed: int, calm: bool, distance: tuple[int, int]
+) -> tuple[World, list[DroneTask]]:
     """The scale case: 15% seeded obstacles, spread stations, seeded wind (every 5 steps) unless calm.
 
     Starts and goals are distinct free cells at Chebyshev distance ``distance`` (inclusive) from each other,
@@ -42,8 +43,13 @@ def scale_case(drones: int, size: tuple[int, int, int], seed: int, calm: bool,
     stations = spread_cells(blocked, max(3, drones // 60), seed)
     blocked = seeded_obstacles(blocked, 0.15, seed + 1, stations)
     wind = None if calm else seeded_schedule(size, seed=seed + 2, period=5, epochs=10)
-    world = World(size=size, blocked=blocked, stations=frozenset(stations), wind=wind,  # type: ignore[arg-type]
-                  fuel=FuelParams(20.0, 10.0))
+    world = World(
+        size=size,
+        blocked=blocked,
+        stations=frozenset(stations),
+        wind=wind,  # type: ignore[arg-type]
+        fuel=FuelParams(20.0, 10.0),
+    )
     rng = np.random.default_rng(seed + 3)
     free = np.argwhere(~blocked)
     free = free[free[:, 2] < max(2, size[2] // 3)]
@@ -55,8 +61,14 @@ def scale_case(drones: int, size: tuple[int, int, int], seed: int, calm: bool,
         offset = rng.integers(-hi, hi + 1, size=3)
         offset[2] = int(np.clip(offset[2], -2, 2))
         goal = Cell(*(int(v) for v in np.asarray(start) + offset))
-        if (not world.in_bounds(goal) or blocked[goal] or start in used or goal in used or start == goal
-                or not lo <= max(abs(int(v)) for v in offset) <= hi):
+        if (
+            not world.in_bounds(goal)
+            or blocked[goal]
+            or start in used
+            or goal in used
+            or start == goal
+            or not lo <= max(abs(int(v)) for v in offset) <= hi
+        ):
             continue
         used |= {start, goal}
         tasks.append(DroneTask(f"s{len(tasks)}", start, goal))
@@ -70,18 +82,35 @@ def report(name: str, world: World, plan: FleetPlan, horizon: int) -> dict[str, 
     search_ms = sorted(plan.planning_ms.values())
     print(f"\n== {name}: {len(plan.tasks)} drones on {world.size[0]}x{world.size[1]}x{world.size[2]} ==")
     print(format_table1(metrics))
-    print(f"per-drone search+check ms: p50 {percentile(search_ms, 0.5):.1f}, p95 {percentile(search_ms, 0.95):.1f}, "
-          f"max {search_ms[-1] if search_ms else 0:.1f}; sum {sum(search_ms) / 1000:.2f} s of "
-          f"{plan.elapsed_ms / 1000:.2f} s wall (fleet overhead {max(0.0, plan.elapsed_ms - sum(search_ms)):.0f} ms)")
-    return {"total_s": metrics.total_planning_s, "ratio": metrics.optimality_ratio, "valid": float(metrics.valid)}
+    print(
+        f"per-drone search+check ms: p50 {percentile(search_ms, 0.5):.1f}, "
+        f"p95 {percentile(search_ms, 0.95):.1f}, "
+        f"max {search_ms[-1] if search_ms else 0:.1f}; sum {sum(search_ms) / 1000:.2f} s of "
+        f"{plan.elapsed_ms / 1000:.2f} s wall "
+        f"(fleet overhead {max(0.0, plan.elapsed_ms - sum(search_ms)):.0f} ms)"
+    )
+    return {
+        "total_s": metrics.total_planning_s,
+        "ratio": metrics.optimality_ratio,
+        "valid": float(metrics.valid),
+    }
 
 
 def _flying(plan: FleetPlan, step: int) -> list[str]:
-    return sorted(d for d, r in plan.routes.items() if d not in plan.parked and r.start.step <= step < r.end.step - 4)
+    return sorted(
+        d for d, r in plan.routes.items() if d not in plan.parked and r.start.step <= step < r.end.step - 4
+    )
 
 
-def replan_closures(world: World, plan: FleetPlan, horizon: int, trials: int, now: int, rng: np.random.Generator,
-                    validation: str) -> tuple[list[float], list[int]]:
+def replan_closures(
+    world: World,
+    plan: FleetPlan,
+    horizon: int,
+    trials: int,
+    now: int,
+    rng: np.random.Generator,
+    validation: str,
+) -> tuple[list[float], list[int]]:
     """Close one cell ahead of a random flying drone (3-4 steps after ``now``) and time the replan."""
     times: list[float] = []
     touched: list[int] = []
@@ -97,8 +126,9 @@ def replan_closures(world: World, plan: FleetPlan, horizon: int, trials: int, no
     return times, touched
 
 
-def replan_winds(world: World, plan: FleetPlan, horizon: int, trials: int, rng: np.random.Generator,
-                 validation: str) -> tuple[list[float], list[int]]:
+def replan_winds(
+    world: World, plan: FleetPlan, horizon: int, trials: int, rng: np.random.Generator, validation: str
+) -> tuple[list[float], list[int]]:
     """Change the wind in one cell a random drone steers into during the last epoch, and time the replan.
 
     A new epoch replaces the schedule from its start on, so it starts with the last epoch: only drones that
@@ -115,11 +145,14 @@ def replan_winds(world: World, plan: FleetPlan, horizon: int, trials: int, rng: 
     for _ in range(min(trials, len(flying))):
         drone = flying[int(rng.integers(len(flying)))]
         route = plan.routes[drone]
-        entry = next((s for s in route.steps if s.step > last.from_step + 1 and s.action not in (None, WAIT)), None)
+        entry = next(
+            (s for s in route.steps if s.step > last.from_step + 1 and s.action not in (None, WAIT)), None
+        )
         if entry is None:
             continue
         before = route.steps[entry.step - route.start.step - 1]
-        intended = tuple(before.cell[i] + entry.action[i] for i in range(3))  # type: ignore[index]
+        move: tuple[int, int, int] = entry.action  # type: ignore[assignment]
+        intended = (before.cell[0] + move[0], before.cell[1] + move[1], before.cell[2] + move[2])
         field = last.field.copy()
         old = tuple(int(v) for v in field[intended])
         field[intended] = (-1, 0, 0) if old != (-1, 0, 0) else (1, 0, 0)
@@ -131,7 +164,10 @@ def replan_winds(world: World, plan: FleetPlan, horizon: int, trials: int, rng: 
 
 
 def bench_replans(name: str, world: World, plan: FleetPlan, horizon: int, trials: int, seed: int) -> float:
-    """Print p50/p95 replan latency after closures and wind changes, both validation modes; return worst p95."""
+    """Print replan latency (p50/p95) after closures and wind changes in both validation modes.
+
+    Returns the worst p95 of the incremental mode.
+    """
     worst = 0.0
     for validation in ("incremental", "full"):
         rng = np.random.default_rng(seed)
@@ -144,17 +180,22 @@ def bench_replans(name: str, world: World, plan: FleetPlan, horizon: int, trials
             p95 = percentile(times, 0.95)
             if validation == "incremental":
                 worst = max(worst, p95)
-            print(f"{name} replan after {label} ({validation} validation): {len(times)} trials, "
-                  f"p50 {statistics.median(times):.2f} ms, p95 {p95:.2f} ms, max {max(times):.2f} ms; "
-                  f"drones replanned per trial: mean {statistics.mean(touched):.2f}, max {max(touched)}")
+            print(
+                f"{name} replan after {label} ({validation} validation): {len(times)} trials, "
+                f"p50 {statistics.median(times):.2f} ms, p95 {p95:.2f} ms, max {max(times):.2f} ms; "
+                f"drones replanned per trial: mean {statistics.mean(touched):.2f}, max {max(touched)}"
+            )
     return worst
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the fleet benchmark; returns 0 (figures are printed, targets compared, nothing asserted)."""
     parser = argparse.ArgumentParser(prog="python -m planner.bench fleet", description=__doc__)
-    parser.add_argument("--cases", default="fleet5,fleet100,scale",
-                        help="comma-separated: fleet5, fleet100 (missions/*.yaml) and scale")
+    parser.add_argument(
+        "--cases",
+        default="fleet5,fleet100,scale",
+        help="comma-separated: fleet5, fleet100 (missions/*.yaml) and scale",
+    )
     parser.add_argument("--missions", default=str(Path(__file__).resolve().parent.parent / "missions"))
     parser.add_argument("--scale-drones", type=int, default=1000)
     parser.add_argument("--scale-size", default="64,64,32")
@@ -186,7 +227,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             line += f" (target <= {TARGETS['scale_total_s']} s)"
         if case != "scale" and args.replans > 0:
             worst = bench_replans(name, world, replace(plan), horizon, args.replans, args.seed)
-            line += f"; replan p95 {worst:.2f} ms (incremental validation; target <= {TARGETS['replan_p95_ms']} ms)"
+            target = TARGETS["replan_p95_ms"]
+            line += f"; replan p95 {worst:.2f} ms (incremental validation; target <= {target} ms)"
         summary.append(line)
     print("\n== summary ==")
     print("\n".join(summary))

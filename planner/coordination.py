@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import random
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from planner.astar import plan_route
 from planner.errors import InfeasiblePlan
 from planner.grid import World
 from planner.mission_model import Traffic
-from planner.priorities import initial_order, restart_order
 from planner.reservations import Reservations, neighbourhood
 from planner.route import Infeasible, Route, RouteQuery, RouteStep
 from planner.types import Cell, Objective
@@ -41,8 +40,13 @@ class FleetTable(Reservations):
 
     # --- holding ---------------------------------------------------------------------------------------
 
-    def _hold_cells(self, owner: str, held: list[tuple[int, Cell]], swaps: list[tuple[int, Cell, Cell]],
-                    forever: list[tuple[Cell, int]]) -> None:
+    def _hold_cells(
+        self,
+        owner: str,
+        held: list[tuple[int, Cell]],
+        swaps: list[tuple[int, Cell, Cell]],
+        forever: list[tuple[Cell, int]],
+    ) -> None:
         if owner in self._owned:
             raise ValueError(f"{owner!r} already holds reservations; remove them first")
         cells, counts = self.cells, self._cell_count
@@ -51,17 +55,19 @@ class FleetTable(Reservations):
             counts[key] = n + 1
             if n == 0:
                 cells[key[0]].add(key[1])
-        for key in swaps:
-            n = self._swap_count.get(key, 0)
-            self._swap_count[key] = n + 1
+        for swap in swaps:
+            n = self._swap_count.get(swap, 0)
+            self._swap_count[swap] = n + 1
             if n == 0:
-                self.swaps.add(key)
+                self.swaps.add(swap)
         for cell, from_step in forever:
             self._forever_by.setdefault(cell, {})[owner] = from_step
             self.forever[cell] = min(self._forever_by[cell].values())
         self._owned[owner] = (held, swaps, [cell for cell, _ in forever])
 
-    def add_route(self, owner: str, route: Route, *, from_step: int | None = None, parked: bool = False) -> None:
+    def add_route(
+        self, owner: str, route: Route, *, from_step: int | None = None, parked: bool = False
+    ) -> None:
         """Hold ``route`` (from ``from_step`` on) for ``owner``; a parked route also holds its end forever.
 
         Args:
@@ -103,13 +109,13 @@ class FleetTable(Reservations):
             else:
                 del counts[key]
                 self.cells[key[0]].discard(key[1])
-        for key in swaps:
-            n = self._swap_count[key] - 1
+        for swap in swaps:
+            n = self._swap_count[swap] - 1
             if n:
-                self._swap_count[key] = n
+                self._swap_count[swap] = n
             else:
-                del self._swap_count[key]
-                self.swaps.discard(key)
+                del self._swap_count[swap]
+                self.swaps.discard(swap)
         for cell in forever:
             holders = self._forever_by[cell]
             del holders[owner]
@@ -153,7 +159,9 @@ class FleetTable(Reservations):
 
     # --- checking --------------------------------------------------------------------------------------
 
-    def first_conflict(self, route: Route, *, from_step: int | None = None, parked: bool = False) -> int | None:
+    def first_conflict(
+        self, route: Route, *, from_step: int | None = None, parked: bool = False
+    ) -> int | None:
         """The first step at which ``route`` breaks the table, or None when it fits.
 
         Others are held with the separation radius, so a point check of the route's own cells enforces the
@@ -267,8 +275,9 @@ def route_cost(route: Route, objective: Objective) -> tuple[float, int]:
 
 
 def task_query(task: DroneTask, horizon: int, objective: Objective, goal: Cell | None = None) -> RouteQuery:
-    return RouteQuery(task.start, task.goal if goal is None else goal, task.start_step, task.fuel, horizon,
-                      objective)
+    return RouteQuery(
+        task.start, task.goal if goal is None else goal, task.start_step, task.fuel, horizon, objective
+    )
 
 
 def validation_goals(plan: FleetPlan) -> dict[str, Cell]:
@@ -278,30 +287,15 @@ def validation_goals(plan: FleetPlan) -> dict[str, Cell]:
 
 def pads_by_distance(world: World, cell: Cell) -> list[Cell]:
     """Every pad, nearest (Chebyshev) first, ties by cell order."""
-    return sorted(world.stations | world.safe_zones,
-                  key=lambda p: (max(abs(p[0] - cell[0]), abs(p[1] - cell[1]), abs(p[2] - cell[2])), p))
+    return sorted(
+        world.stations | world.safe_zones,
+        key=lambda p: (max(abs(p[0] - cell[0]), abs(p[1] - cell[1]), abs(p[2] - cell[2])), p),
+    )
 
 
-MAX_LAUNCH_DELAY = 10
-"""Steps a drone that has not launched yet may stay on the ground when its start cell is held at take-off."""
-
-
-def delayed_launch(table: FleetTable, task: DroneTask, limit: int | None = None) -> DroneTask | None:
-    """``task`` taking off at the first step its start cell is free (None if free already or never soon).
-
-    Before its start step a drone is on the ground, not in the airspace; when another drone or traffic
-    holds its start cell at take-off, waiting on the ground a few steps is the cheapest way out.
-    """
-    if table.is_free(task.start, task.start_step):
-        return None
-    for delay in range(1, (MAX_LAUNCH_DELAY if limit is None else limit) + 1):
-        if table.is_free(task.start, task.start_step + delay):
-            return replace(task, start_step=task.start_step + delay)
-    return None
-
-
-def park_route(world: World, table: FleetTable, task: DroneTask, horizon: int, objective: Objective,
-               max_pads: int = 6) -> Route | None:
+def park_route(
+    world: World, table: FleetTable, task: DroneTask, horizon: int, objective: Objective, max_pads: int = 6
+) -> Route | None:
     """A route to the nearest pad the drone can reach and stay on for good, or None.
 
     Pads are tried nearest first (straight-line Chebyshev distance), at most ``max_pads`` of them, so a
@@ -319,73 +313,21 @@ def park_route(world: World, table: FleetTable, task: DroneTask, horizon: int, o
     return None
 
 
-@dataclass
-class _Pass:
-    """One placement pass in one priority order."""
-
-    order: list[str]
-    table: FleetTable
-    routes: dict[str, Route] = field(default_factory=dict)
-    failed: dict[str, Infeasible] = field(default_factory=dict)
-    repaired: int = 0
-    cost: float = 0.0
-
-    def score(self) -> tuple[int, float]:
-        return (len(self.failed), self.cost)
-
-
-def _new_table(world: World, traffic: Sequence[Traffic], last_step: int) -> FleetTable:
-    table = FleetTable(world.separation)
-    hold_traffic(table, world, traffic, last_step)
-    return table
-
-
-def _place(world: World, tasks: Mapping[str, DroneTask], independent: Mapping[str, Route], order: list[str],
-           horizon: int, objective: Objective, traffic: Sequence[Traffic], last_step: int,
-           planning_ms: dict[str, float], hold_starts: bool) -> _Pass:
-    """Place the drones of ``order`` one by one against the table of those placed before them.
-
-    A drone keeps its independent optimum when that fits the table (it is then also optimal against the
-    table, which only removes options); otherwise it is searched again against the table. With
-    ``hold_starts`` the start cells of drones not yet placed are held too (revised prioritized planning,
-    which makes placement complete on the class of cases in docs/fleet.md).
-    """
-    done = _Pass(order, _new_table(world, traffic, last_step))
-    table = done.table
-    if hold_starts:
-        for drone in order:
-            task = tasks[drone]
-            table._hold_cells(f"start:{drone}", [], [], [(near, task.start_step) for near in
-                                                       neighbourhood(task.start, table.radius)])
-    for drone in order:
-        began = time.perf_counter()
-        task = tasks[drone]
-        if hold_starts:
-            table.remove(f"start:{drone}")
-        route: Route | None = independent[drone]
-        if table.first_conflict(route) is not None:  # type: ignore[arg-type]
-            task = delayed_launch(table, task) or task
-            result = plan_route(world, task_query(task, horizon, objective), table)
-            route = result.route
-            if route is None:
-                done.failed[drone] = result.infeasible or Infeasible("blocked-by-traffic")
-            elif table.first_conflict(route) is not None:
-                raise InfeasiblePlan([f"{drone}: the search returned a route that breaks the reservations "
-                                      f"at step {table.first_conflict(route)}"])
-            else:
-                done.repaired += 1
-        if route is not None:
-            table.add_route(drone, route)
-            done.routes[drone] = route
-            done.cost += route_cost(route, objective)[0]
-        planning_ms[drone] += (time.perf_counter() - began) * 1000.0
-    return done
-
-
-def plan_fleet(world: World, tasks: Sequence[DroneTask], *, horizon: int = 200, objective: Objective = "fuel",
-               traffic: Sequence[Traffic] = (), now_step: int = 0, restarts: int = 3, seed: int = 0,
-               coordinate: bool = True, validate: bool = True, park_blocked: bool = True) -> FleetPlan:
-    """Plan every drone: collision-free (vertex, swap, separation, traffic), each as cheap as its priority allows.
+def plan_fleet(
+    world: World,
+    tasks: Sequence[DroneTask],
+    *,
+    horizon: int = 200,
+    objective: Objective = "fuel",
+    traffic: Sequence[Traffic] = (),
+    now_step: int = 0,
+    restarts: int = 3,
+    seed: int = 0,
+    coordinate: bool = True,
+    validate: bool = True,
+    park_blocked: bool = True,
+) -> FleetPlan:
+    """Plan every drone collision-free (vertex, swap, separation, traffic), as cheap as its priority allows.
 
     Each drone is first planned alone; the drones are then placed in priority order
     (:func:`planner.priorities.priority_key`) against a reservation table of the drones placed before them
@@ -415,6 +357,9 @@ def plan_fleet(world: World, tasks: Sequence[DroneTask], *, horizon: int = 200, 
         ValueError: duplicate drone ids or a bad query (start or goal outside the grid, ...).
         InfeasiblePlan: the coordinated plan fails validation (a bug, never expected).
     """
+    # Placement lives in planner.priorities, which builds on the types of this module.
+    from planner.priorities import initial_order, new_table, place, restart_order
+
     began = time.perf_counter()
     by_id = _normalise(tasks, now_step)
     planning_ms = {drone: 0.0 for drone in by_id}
@@ -431,29 +376,59 @@ def plan_fleet(world: World, tasks: Sequence[DroneTask], *, horizon: int = 200, 
     last_step = max((t.start_step for t in by_id.values()), default=now_step) + horizon
     goals = {drone: task.goal for drone, task in by_id.items()}
     if not coordinate:
-        plan = FleetPlan(dict(independent), goals, {}, infeasible, 0, planning_ms,
-                         initial_order({d: independent.get(d) for d in by_id}), dict(independent), tasks=by_id,
-                         coordinated=False)
+        plan = FleetPlan(
+            dict(independent),
+            goals,
+            {},
+            infeasible,
+            0,
+            planning_ms,
+            initial_order({d: independent.get(d) for d in by_id}),
+            dict(independent),
+            tasks=by_id,
+            coordinated=False,
+        )
         if validate:
-            plan.problems = check_plan(world, plan, _new_table(world, traffic, last_step).traffic_only(),
-                                       horizon)
+            plan.problems = check_plan(
+                world, plan, new_table(world, traffic, last_step).traffic_only(), horizon
+            )
         plan.elapsed_ms = (time.perf_counter() - began) * 1000.0
         return plan
     order = [d for d in initial_order({d: independent.get(d) for d in by_id}) if d in independent]
     rng = random.Random(seed)
-    best = _place(world, by_id, independent, order, horizon, objective, traffic, last_step, planning_ms, False)
+    best = place(world, by_id, independent, order, horizon, objective, traffic, last_step, planning_ms, False)
     passes = 0
     current = best
     while current.failed and passes < restarts:
         passes += 1
-        current = _place(world, by_id, independent, restart_order(current.order, list(current.failed), passes, rng),
-                         horizon, objective, traffic, last_step, planning_ms, False)
+        current = place(
+            world,
+            by_id,
+            independent,
+            restart_order(current.order, list(current.failed), passes, rng),
+            horizon,
+            objective,
+            traffic,
+            last_step,
+            planning_ms,
+            False,
+        )
         if current.score() < best.score():
             best = current
     if best.failed:
         passes += 1
-        current = _place(world, by_id, independent, restart_order(best.order, list(best.failed), 1, rng),
-                         horizon, objective, traffic, last_step, planning_ms, True)
+        current = place(
+            world,
+            by_id,
+            independent,
+            restart_order(best.order, list(best.failed), 1, rng),
+            horizon,
+            objective,
+            traffic,
+            last_step,
+            planning_ms,
+            True,
+        )
         if current.score() < best.score():
             best = current
     parked: dict[str, Cell] = {}
@@ -467,12 +442,24 @@ def plan_fleet(world: World, tasks: Sequence[DroneTask], *, horizon: int = 200, 
             parked[drone] = route.end.cell
         else:
             infeasible[drone] = Infeasible(
-                "blocked-by-traffic", f"no conflict-free route after {passes} restarts "
-                f"({best.failed[drone].reason}: {best.failed[drone].detail}) and no reachable pad to park on")
+                "blocked-by-traffic",
+                f"no conflict-free route after {passes} restarts "
+                f"({best.failed[drone].reason}: {best.failed[drone].detail}) and no reachable pad to park on",
+            )
         planning_ms[drone] += (time.perf_counter() - start) * 1000.0
     final_order = [d for d in best.order if d in routes and d not in parked] + list(parked) + list(infeasible)
-    plan = FleetPlan(routes, goals, parked, infeasible, best.repaired, planning_ms, final_order,
-                     independent, restarts=passes, tasks=by_id)
+    plan = FleetPlan(
+        routes,
+        goals,
+        parked,
+        infeasible,
+        best.repaired,
+        planning_ms,
+        final_order,
+        independent,
+        restarts=passes,
+        tasks=by_id,
+    )
     if validate:
         problems = check_plan(world, plan, best.table.traffic_only(), horizon)
         if problems:
@@ -494,8 +481,9 @@ def _normalise(tasks: Sequence[DroneTask], now_step: int) -> dict[str, DroneTask
     return by_id
 
 
-def check_plan(world: World, plan: FleetPlan, traffic: Reservations | None, horizon: int,
-               from_step: int | None = None) -> list[str]:
+def check_plan(
+    world: World, plan: FleetPlan, traffic: Reservations | None, horizon: int, from_step: int | None = None
+) -> list[str]:
     """The validator's findings for ``plan``: each route against its task, then the fleet as a whole.
 
     Args:
@@ -505,8 +493,11 @@ def check_plan(world: World, plan: FleetPlan, traffic: Reservations | None, hori
         horizon: steps allowed from each route's start.
         from_step: check only the part of each route from this step on (a replan's future).
     """
-    routes = {d: route_tail(r, from_step, d in plan.parked) for d, r in plan.routes.items()}
-    routes = {d: r for d, r in routes.items() if r is not None}
+    routes: dict[str, Route] = {}
+    for drone, full in plan.routes.items():
+        tail = route_tail(full, from_step, drone in plan.parked)
+        if tail is not None:
+            routes[drone] = tail
     problems: list[str] = []
     for drone, route in routes.items():
         task = plan.tasks.get(drone)
@@ -515,11 +506,22 @@ def check_plan(world: World, plan: FleetPlan, traffic: Reservations | None, hori
         fuel = first.fuel
         if task is not None and first.step == task.start_step and first.cell == task.start:
             fuel = world.fuel.capacity if task.fuel is None else task.fuel
-        problems += [f"{drone}: {p}" for p in validate_route(
-            world, route, start=first.cell, goal=goal, start_step=first.step, start_fuel=fuel,
-            reservations=traffic, horizon_step=first.step + horizon if from_step is None else None)]
-    problems += validate_fleet(world, routes, {d: g for d, g in validation_goals(plan).items() if d in routes},
-                               reservations=traffic)
+        problems += [
+            f"{drone}: {p}"
+            for p in validate_route(
+                world,
+                route,
+                start=first.cell,
+                goal=goal,
+                start_step=first.step,
+                start_fuel=fuel,
+                reservations=traffic,
+                horizon_step=first.step + horizon if from_step is None else None,
+            )
+        ]
+    problems += validate_fleet(
+        world, routes, {d: g for d, g in validation_goals(plan).items() if d in routes}, reservations=traffic
+    )
     return problems
 
 
@@ -534,4 +536,4 @@ def route_tail(route: Route, from_step: int | None, parked: bool = False) -> Rou
         end = route.end
         return Route((RouteStep(from_step, end.cell, end.fuel),))
     first = route.steps[index]
-    return Route((RouteStep(first.step, first.cell, first.fuel), *route.steps[index + 1:]))
+    return Route((RouteStep(first.step, first.cell, first.fuel), *route.steps[index + 1 :]))

@@ -136,27 +136,52 @@ def wind_field(world: World, step: int) -> np.ndarray | None:
     return None if index < 0 else world.wind.epochs[index].field
 
 
-def _move_targets(size: tuple[int, int, int]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per move: origin flat indices whose c' = c + u is inside the grid, c' flat indices, c' coordinates."""
-    found = _TARGETS.get(size)
+@dataclass(frozen=True)
+class _Geometry:
+    """Per grid size: flat cell coordinates and, per move, where c' = c + u lies (0 where off the grid)."""
+
+    coords: np.ndarray
+    """int64 (3, N): x, y, z of each flat index."""
+    inside: list[np.ndarray]
+    """Per move, bool (N,): c' is inside the grid."""
+    intended: list[np.ndarray]
+    """Per move, int64 (N,): the flat index of c' (0 where it is outside, masked by ``inside``)."""
+
+
+_GEOMETRY: dict[tuple[int, int, int], _Geometry] = {}
+_AGAINST = np.array([1.0, 0.0, -0.5])
+"""dw indexed by sign(u . w) + 1: +1 against the wind, 0 across it, -0.5 with it."""
+
+
+def geometry(size: tuple[int, int, int]) -> _Geometry:
+    """The cached index arithmetic for one grid size (shared by the batch outcomes and the heuristic)."""
+    found = _GEOMETRY.get(size)
     if found is None:
         nx, ny, nz = size
         coords = np.indices(size, dtype=np.int64).reshape(3, -1)
-        found = []
+        inside, intended = [], []
         for dx, dy, dz in MOVES:
             ix, iy, iz = coords[0] + dx, coords[1] + dy, coords[2] + dz
-            inside = np.flatnonzero((ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny) & (iz >= 0) & (iz < nz))
-            ix, iy, iz = ix[inside], iy[inside], iz[inside]
-            found.append((inside, (ix * ny + iy) * nz + iz, np.stack((ix, iy, iz))))
-        _TARGETS[size] = found
+            ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny) & (iz >= 0) & (iz < nz)
+            inside.append(ok)
+            intended.append(np.where(ok, (ix * ny + iy) * nz + iz, 0))
+        found = _Geometry(coords, inside, intended)
+        _GEOMETRY[size] = found
     return found
-
-
-_TARGETS: dict[tuple[int, int, int], list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
 
 
 def batch_outcomes(open_next: np.ndarray, field: np.ndarray | None, alpha: np.ndarray,
                    pads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`outcome` for every cell and action at once (cell-major: one row per cell, see below).
+
+    Same as :func:`batch_outcomes_by_action`, transposed to shape (X*Y*Z, 27).
+    """
+    landing, burned = batch_outcomes_by_action(open_next, field, alpha, pads)
+    return np.ascontiguousarray(landing.T), np.ascontiguousarray(burned.T)
+
+
+def batch_outcomes_by_action(open_next: np.ndarray, field: np.ndarray | None, alpha: np.ndarray,
+                             pads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`outcome` for every cell and action at once, for one open mask at t+1 and one wind field at t.
 
     Args:
@@ -166,41 +191,40 @@ def batch_outcomes(open_next: np.ndarray, field: np.ndarray | None, alpha: np.nd
         pads: bool (X, Y, Z), stations and safe zones.
 
     Returns:
-        ``(landing, burn)``, both of shape (X*Y*Z, 27) over flat cell indices ``(x * Y + y) * Z + z`` and
-        the columns of BATCH_ACTIONS: the flat index of c'' (-1 where the action is illegal) and its burn
-        (0 where illegal).
+        ``(landing, burn)``, both of shape (27, X*Y*Z): per action of BATCH_ACTIONS and flat cell index
+        ``(x * Y + y) * Z + z``, the flat index of c'' (-1 where the action is illegal) and its burn (0 where
+        illegal).
     """
     size = open_next.shape
     nx, ny, nz = size
     count = nx * ny * nz
+    geo = geometry(size)
+    xs, ys, zs = geo.coords
     open_flat = open_next.reshape(-1)
     alpha_flat = np.asarray(alpha, dtype=np.float64).reshape(-1)
-    wind_flat = None if field is None else field.reshape(-1, 3).astype(np.int64)
-    landing = np.full((count, len(BATCH_ACTIONS)), -1, dtype=np.int64)
-    burned = np.zeros((count, len(BATCH_ACTIONS)), dtype=np.float64)
-    for column, ((dx, dy, dz), (origin, intended, coords)) in enumerate(zip(MOVES, _move_targets(size),
-                                                                              strict=True)):
-        keep = open_flat[intended]
-        origin, intended = origin[keep], intended[keep]
+    winds = None if field is None else [field[..., k].reshape(-1).astype(np.int64) for k in range(3)]
+    landing = np.full((len(BATCH_ACTIONS), count), -1, dtype=np.int64)
+    burned = np.zeros((len(BATCH_ACTIONS), count), dtype=np.float64)
+    for column, (dx, dy, dz) in enumerate(MOVES):
+        intended = geo.intended[column]
+        ok = geo.inside[column] & open_flat[intended]
         climb = 1.0 + (1.0 if dz != 0 else 0.0)
-        if wind_flat is None:
-            landing[origin, column] = intended
-            burned[origin, column] = (climb + 0.0) * alpha_flat[intended]
-            continue
-        wind = wind_flat[intended]
-        ix, iy, iz = coords[:, keep]
-        lx = np.clip(ix + wind[:, 0], 0, nx - 1)
-        ly = np.clip(iy + wind[:, 1], 0, ny - 1)
-        lz = np.clip(iz + wind[:, 2], 0, nz - 1)
-        land = (lx * ny + ly) * nz + lz
-        ok = open_flat[land]  # c'' == c' is open already, so this is outcome()'s "blown-into-obstacle" test
-        dot = (dx * wind[:, 0] + dy * wind[:, 1] + dz * wind[:, 2])[ok]
-        against = np.where(dot < 0, 1.0, np.where(dot > 0, -0.5, 0.0))
-        land = land[ok]
-        landing[origin[ok], column] = land
-        burned[origin[ok], column] = (climb + against) * alpha_flat[land]
-    waits = np.flatnonzero(pads.reshape(-1) & open_flat)
-    landing[waits, len(MOVES)] = waits
+        if winds is None:
+            land = intended
+            cost = (climb + 0.0) * alpha_flat[land]
+        else:
+            wx, wy, wz = winds[0][intended], winds[1][intended], winds[2][intended]
+            lx = np.clip(xs + (dx + wx), 0, nx - 1)
+            ly = np.clip(ys + (dy + wy), 0, ny - 1)
+            lz = np.clip(zs + (dz + wz), 0, nz - 1)
+            land = (lx * ny + ly) * nz + lz
+            ok &= open_flat[land]  # c'' == c' is open already, so this is outcome()'s "blown-into-obstacle" test
+            against = _AGAINST[np.sign(dx * wx + dy * wy + dz * wz) + 1]
+            cost = (climb + against) * alpha_flat[land]
+        landing[column] = np.where(ok, land, -1)
+        burned[column] = np.where(ok, cost, 0.0)
+    waits = pads.reshape(-1) & open_flat
+    landing[len(MOVES)] = np.where(waits, np.arange(count), -1)
     return landing, burned
 
 

@@ -1,4 +1,4 @@
-"""Fleet planning for a loaded mission, and its results in the plan document's terms (for ``groundctl plan``)."""
+"""Fleet planning for a loaded mission, and its results as a plan document (for ``groundctl plan``)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,11 @@ def mission_tasks(mission: Mission) -> list[DroneTask]:
 
 def known_traffic(mission: Mission, step: int = 0) -> list[Traffic]:
     """Traffic the ground station knows of at ``step``: announced traffic events whose notice has come."""
-    return [e.traffic for e in mission.events
-            if e.kind == "traffic" and e.traffic is not None and e.announced and e.known_step <= step]
+    return [
+        e.traffic
+        for e in mission.events
+        if e.kind == "traffic" and e.traffic is not None and e.announced and e.known_step <= step
+    ]
 
 
 def plan_mission_fleet(mission: Mission, independent: bool = False, **options: Any) -> FleetPlan:
@@ -37,8 +40,13 @@ def plan_mission_fleet(mission: Mission, independent: bool = False, **options: A
         The FleetPlan.
     """
     run = mission.options
-    settings: dict[str, Any] = {"horizon": run.horizon, "objective": run.objective, "seed": run.seed,
-                                "traffic": known_traffic(mission), "coordinate": not independent}
+    settings: dict[str, Any] = {
+        "horizon": run.horizon,
+        "objective": run.objective,
+        "seed": run.seed,
+        "traffic": known_traffic(mission),
+        "coordinate": not independent,
+    }
     settings.update(options)
     return plan_fleet(mission.world, mission_tasks(mission), **settings)
 
@@ -68,7 +76,11 @@ def fleet_plan_document(mission: Mission, plan: FleetPlan) -> dict[str, Any]:
         if pad is not None:
             entry["parked"] = True
             entry["parked_at"] = [int(v) for v in pad]
-    doc["fleet"] = {"coordinated": plan.coordinated,
-                    "conflicts_resolved": plan.conflicts_resolved, "restarts": plan.restarts,
-                    "order": list(plan.order), "problems": list(plan.problems)}
+    doc["fleet"] = {
+        "coordinated": plan.coordinated,
+        "conflicts_resolved": plan.conflicts_resolved,
+        "restarts": plan.restarts,
+        "order": list(plan.order),
+        "problems": list(plan.problems),
+    }
     return doc

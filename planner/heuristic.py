@@ -29,15 +29,19 @@ component is consistent, the pair is consistent under lexicographic order.
 
 from __future__ import annotations
 
+import hashlib
+import math
+from array import array
+from collections import OrderedDict
 from dataclasses import dataclass
 from itertools import product
 from weakref import WeakKeyDictionary
 
 import numpy as np
 
-from planner.cost import burn
+from planner.cost import batch_outcomes_by_action, burn, geometry
 from planner.grid import World
-from planner.types import MOVES, Move, Wind
+from planner.types import MOVES, Cell, Move, Wind
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,8 +120,10 @@ _CACHE: WeakKeyDictionary[World, dict[int, Bounds]] = WeakKeyDictionary()
 
 
 def _winds_of(field: np.ndarray) -> set[Wind]:
-    flat = np.unique(field.reshape(-1, 3), axis=0)
-    return {(int(a), int(b), int(c)) for a, b, c in flat}
+    # A code per vector and a bincount: np.unique(axis=0) sorts rows and costs tens of ms on 30^3.
+    flat = field.reshape(-1, 3).astype(np.int64) + 1
+    present = np.flatnonzero(np.bincount(flat[:, 0] * 9 + flat[:, 1] * 3 + flat[:, 2], minlength=27))
+    return {(int(code // 9) - 1, int(code // 3 % 3) - 1, int(code % 3) - 1) for code in present}
 
 
 def world_bounds(world: World, step: int) -> Bounds:
@@ -155,3 +161,301 @@ def calm_fuel_to_go(move_costs_alpha: float, delta: Move) -> float:
     """The exact free-space fuel to go in calm air: alpha * (2|dz| + max(0, max(|dx|, |dy|) - |dz|))."""
     dx, dy, dz = (abs(v) for v in delta)
     return move_costs_alpha * (2 * dz + max(0, max(dx, dy) - dz))
+
+
+# --- per-goal table: backward Dijkstra over a relaxed graph -----------------------------------------------
+#
+# Proof that goal_table(world, goal, objective, s0) is admissible and consistent for every transition the
+# search takes at a step t >= s0. The relaxed graph G(s0) has the cells as nodes and an edge c -> c'' for every
+# move u and every field W in E(s0) = {the epochs in force at some step >= s0} (plus the calm field when s0
+# precedes the first epoch) whose outcome, computed by planner.cost.batch_outcomes with the open mask P(s0)
+# (not a static obstacle and not in an open-ended closure already active at s0 + 1), lands in c''. Its cost is
+# the minimum over those (u, W) of the true burn (1 + [dz != 0] + dw) * alpha(c''). A real move at t >= s0
+# uses the field in force at t, which is in E(s0); its c' and c'' are open at t + 1 >= s0 + 1, hence in P(s0)
+# (a cell outside P(s0) is closed at every step >= s0 + 1); so it is an edge of G(s0) with relaxed cost at most
+# its burn. Let h(c) be the shortest relaxed distance from c to the goal. For that move h(c) <= w(c, c'') +
+# h(c'') <= C + h(c'') (triangle inequality of shortest paths); a wait has c'' = c and C >= 0, so h(c) <= C +
+# h(c) trivially. h(goal) = 0. Hence h is consistent, and with h(goal) = 0 admissible; h(c) = inf only when no
+# real route exists. Fuel, time, reservations and temporary closures only remove real transitions, never edges.
+# For objective "steps" the same graph with unit costs (every action, waits included, costs one step) gives a
+# consistent step bound. The table does not depend on t, so it stays consistent from step to step; the maximum
+# with the closed-form bounds above (consistent too) is consistent.
+
+TABLE_MIN_CELLS = 4096
+"""plan_route uses goal tables from this many cells on (below it the closed-form bound is cheaper)."""
+
+_TABLE_BUDGET_CELLS = 16_000_000
+"""The goal-table LRU holds at most this many entries in total (8 bytes each)."""
+
+
+def _digest(array: np.ndarray) -> bytes:
+    return hashlib.blake2b(np.ascontiguousarray(array).tobytes(), digest_size=16).digest() + str(
+        (array.shape, array.dtype.str)).encode()
+
+
+_DIGESTS: WeakKeyDictionary[World, tuple[bytes, bytes, tuple[bytes, ...]]] = WeakKeyDictionary()
+
+
+def _world_digests(world: World) -> tuple[bytes, bytes, tuple[bytes, ...]]:
+    """Content digests of the obstacles, turbulence and wind fields (a new World from with_* shares them)."""
+    found = _DIGESTS.get(world)
+    if found is None:
+        alpha = world.alpha if world.alpha is not None else np.ones(world.size)
+        found = (_digest(world.blocked), _digest(alpha), tuple(_digest(e.field) for e in world.wind.epochs))
+        _DIGESTS[world] = found
+    return found
+
+
+def relaxed_key(world: World, from_step: int) -> tuple[object, ...]:
+    """What the relaxed graph G(from_step) depends on: equal keys, equal graphs (even across World objects)."""
+    blocked, alpha, fields = _world_digests(world)
+    first = world.wind.epoch_index(from_step)
+    permanent = sorted({cell for c in world.closures if c.to_step is None and c.from_step <= from_step + 1
+                        for cell in c.cells if world.in_bounds(cell)})
+    return (world.size, blocked, alpha, first < 0, fields[max(first, 0):], tuple(permanent))
+
+
+@dataclass(frozen=True, eq=False)
+class RelaxedGraph:
+    """G(from_step) transposed (row = landing, column = origin), for Dijkstra from the goal."""
+
+    fuel: object
+    """scipy.sparse csr_matrix of the minimum burns."""
+    positive: bool
+    """Every edge costs more than zero (scipy drops zero weights, so a zero-cost graph is not used)."""
+    edges: int
+
+
+_GRAPHS: OrderedDict[tuple[object, ...], RelaxedGraph] = OrderedDict()
+_GOALS: OrderedDict[tuple[object, ...], array] = OrderedDict()
+
+
+def relaxed_graph(world: World, from_step: int) -> RelaxedGraph:
+    """G(from_step) of the proof above, built once per relaxed key (LRU bounded by total edges).
+
+    A miss builds G for every later epoch suffix too (same permanent closures), from the last epoch back,
+    keeping a running minimum, because the search asks for them as its steps pass the epoch starts.
+
+    Args:
+        world: the world searched.
+        from_step: the earliest step a transition may be taken at.
+
+    Returns:
+        The transposed minimum-burn graph.
+    """
+    key = relaxed_key(world, from_step)
+    found = _GRAPHS.get(key)
+    if found is not None:
+        _GRAPHS.move_to_end(key)
+        return found
+    nx, ny, nz = world.size
+    count = nx * ny * nz
+    size, blocked, alpha_digest, _, _, permanent = key
+    open_perm = ~world.blocked
+    for cell in permanent:  # type: ignore[attr-defined]
+        open_perm[cell] = False
+    first = world.wind.epoch_index(from_step)
+    epochs = world.wind.epochs
+    digests = _world_digests(world)[2]
+    alpha = world.alpha if world.alpha is not None else np.ones(world.size)
+    no_pads = np.zeros(world.size, dtype=bool)
+    # Minimum burn per (displacement code, origin): one landing per origin per (field, move), so no clashes.
+    best = np.full(125 * count, np.inf)
+    suffixes: list[tuple[int, np.ndarray | None]] = [(i, epochs[i].field) for i in range(len(epochs) - 1,
+                                                                                        max(first, 0) - 1, -1)]
+    if first < 0:
+        suffixes.append((-1, None))
+    for index, field in suffixes:
+        _add_field(best, open_perm, field, alpha, no_pads)
+        if index < 0 or not epochs:
+            suffix_key = (size, blocked, alpha_digest, True, digests[max(first, 0):], permanent)
+        else:
+            suffix_key = (size, blocked, alpha_digest, False, digests[index:], permanent)
+        if suffix_key not in _GRAPHS or suffix_key == key:
+            _GRAPHS[suffix_key] = _to_graph(best, world.size)
+    if not suffixes:  # no epochs at all: calm for ever
+        _add_field(best, open_perm, None, alpha, no_pads)
+        _GRAPHS[key] = _to_graph(best, world.size)
+    found = _GRAPHS[key]
+    _GRAPHS.move_to_end(key)
+    while len(_GRAPHS) > 2 and sum(g.edges for g in _GRAPHS.values()) > _GRAPH_BUDGET_EDGES:
+        _GRAPHS.popitem(last=False)
+    return found
+
+
+_GRAPH_BUDGET_EDGES = 24_000_000
+"""The relaxed-graph LRU keeps at most this many edges in total (about 12 bytes each), but always two graphs."""
+
+
+def _add_field(best: np.ndarray, open_perm: np.ndarray, field: np.ndarray | None, alpha: np.ndarray,
+               no_pads: np.ndarray) -> None:
+    """Lower ``best`` (per displacement code and origin) to the burns of every move under ``field``."""
+    count = open_perm.size
+    origin = np.arange(count)
+    xs, ys, zs = geometry(open_perm.shape).coords
+    landing, burned = batch_outcomes_by_action(open_perm, field, alpha, no_pads)
+    for column in range(len(MOVES)):
+        land = landing[column]
+        ok = land >= 0
+        src, dst = origin[ok], land[ok]
+        code = ((xs[dst] - xs[src] + 2) * 25 + (ys[dst] - ys[src] + 2) * 5 + (zs[dst] - zs[src] + 2)) * count + src
+        best[code] = np.minimum(best[code], burned[column][ok])
+
+
+def _to_graph(best: np.ndarray, size: tuple[int, int, int]) -> RelaxedGraph:
+    """The transposed CSR graph of the finite entries of ``best``."""
+    from scipy.sparse import csr_matrix
+
+    _, ny, nz = size
+    count = size[0] * ny * nz
+    sources, targets, weights = [], [], []
+    for code in range(125):
+        dx, rest = divmod(code, 25)
+        dy, dz = divmod(rest, 5)
+        segment = best[code * count:(code + 1) * count]
+        src = np.flatnonzero(segment < np.inf)
+        if src.size:
+            # Landings lie inside the grid, so the flat offset of a displacement is the same for every origin.
+            sources.append(src)
+            targets.append(src + ((dx - 2) * ny + dy - 2) * nz + dz - 2)
+            weights.append(segment[src])
+    src = np.concatenate(sources) if sources else np.zeros(0, dtype=np.int64)
+    dst = np.concatenate(targets) if targets else np.zeros(0, dtype=np.int64)
+    weight = np.concatenate(weights) if weights else np.zeros(0)
+    graph = csr_matrix((weight, (dst, src)), shape=(count, count))
+    return RelaxedGraph(graph, bool(weight.size == 0 or float(weight.min()) > 0.0), int(weight.size))
+
+
+def goal_table(world: World, goal: Cell, objective: str, from_step: int) -> np.ndarray | None:
+    """Consistent cost-to-go of every cell to ``goal`` for transitions at ``from_step`` or later (see proof).
+
+    Cached per (relaxed graph, goal, objective) in an LRU, so replans and drones sharing a goal (and any World
+    with the same obstacles, turbulence, remaining wind and permanent closures) reuse it.
+
+    Args:
+        world: the world searched.
+        goal: the goal cell.
+        objective: "fuel" (minimum relaxed burn) or "steps" (minimum number of actions).
+        from_step: the earliest step a transition may be taken at.
+
+    Returns:
+        float64 array over flat cell indices ``(x * Y + y) * Z + z`` (inf: the goal cannot be reached from
+        there), or None when the relaxed graph has zero-cost edges (then use the closed-form bounds).
+    """
+    found = _goal_array(world, goal, objective, from_step)
+    return None if found is None else np.array(found, dtype=np.float64)
+
+
+def _goal_array(world: World, goal: Cell, objective: str, from_step: int) -> array | None:
+    """goal_table as an array('d') (fast scalar reads in the search's inner loop); None as there."""
+    from scipy.sparse.csgraph import dijkstra
+
+    key = (relaxed_key(world, from_step), tuple(goal), objective)
+    found = _GOALS.get(key)
+    if found is not None:
+        _GOALS.move_to_end(key)
+        return found
+    graph = relaxed_graph(world, from_step)
+    if not graph.positive:
+        return None
+    _, ny, nz = world.size
+    source = (goal[0] * ny + goal[1]) * nz + goal[2]
+    dist = dijkstra(graph.fuel, directed=True, indices=source, unweighted=objective == "steps")
+    found = array("d")
+    found.frombytes(np.ascontiguousarray(dist, dtype=np.float64).tobytes())
+    _GOALS[key] = found
+    limit = max(4, _TABLE_BUDGET_CELLS // max(1, len(found)))
+    while len(_GOALS) > limit:
+        _GOALS.popitem(last=False)
+    return found
+
+
+_WIND_AHEAD: WeakKeyDictionary[World, dict[int, bool]] = WeakKeyDictionary()
+
+
+def use_goal_table(world: World, from_step: int) -> bool:
+    """Whether plan_route uses a goal table: a grid of TABLE_MIN_CELLS or more with wind at or after from_step.
+
+    In calm air the closed-form bound is already exact in free space and costs nothing to set up, so a
+    Dijkstra per goal would only slow calm queries down (measured in planner.bench).
+    """
+    nx, ny, nz = world.size
+    if nx * ny * nz < TABLE_MIN_CELLS:
+        return False
+    per_world = _WIND_AHEAD.get(world)
+    if per_world is None:
+        per_world = {}
+        _WIND_AHEAD[world] = per_world
+    first = max(world.wind.epoch_index(from_step), 0)
+    found = per_world.get(first)
+    if found is None:
+        found = any(e.field.any() for e in world.wind.epochs[first:])
+        per_world[first] = found
+    return found
+
+
+_VIAS: OrderedDict[tuple[object, ...], array] = OrderedDict()
+
+
+def via_array(world: World, goal: Cell, from_step: int) -> array:
+    """Fuel-aware companion of the fuel goal table: min over stations s != goal of d(c, s) + d(s, goal).
+
+    Proof of consistency of h(c, f) = max(d(c), v(c)) if f < d(c) else d(c), with d the fuel goal table of
+    G(t) and v this array (both for transitions at t or later). A route from a state with f < d(c) burns at
+    least d(c) > f before the goal, so it must land on a station s other than the goal (the goal ends the
+    route) first: its cost is at least d(c, s) + d(s, goal) >= v(c), so h is admissible. For a transition
+    c -> c'' with burn C >= w(c, c''): if f >= d(c), h(c, f) = d(c) <= C + d(c'') <= C + h(c'', f'). If f < d(c)
+    and c'' is a station, v(c) <= w + d(c'') (take s = c''; if c'' is the goal, d(c'') = 0 and then
+    d(c) <= w <= C contradicts nothing since v(c) <= w + v... is not needed: h(c'') = 0 and v(c) <= d(c) would
+    be required) -- see the note below; if c'' is not a station, f' = f - C < d(c) - C <= d(c''), so
+    h(c'', f') >= v(c'') and v(c) <= C + v(c'') (v is a shortest-path distance). A wait keeps c, f or refuels
+    on a station (then c'' = c is a station, case above). Tables of later steps are pointwise larger (fewer
+    edges), which keeps it consistent as t grows.
+
+    Note on c'' = goal: the search never expands the goal (it is terminal), and h(goal) = 0 is only used for
+    the pop that ends the search, so the must-refuel bound of the predecessor is still a lower bound of its
+    true cost: arriving with f' >= 0 means f >= C >= d(c), i.e. the predecessor was not in the must-refuel case.
+
+    Args:
+        world: the world searched (needs stations).
+        goal: the goal cell.
+        from_step: the earliest step a transition may be taken at.
+
+    Returns:
+        array('d') over flat cell indices; inf where no station leads on to the goal.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    key = (relaxed_key(world, from_step), tuple(goal))
+    found = _VIAS.get(key)
+    if found is not None:
+        _VIAS.move_to_end(key)
+        return found
+    to_goal = _goal_array(world, goal, "fuel", from_step)
+    graph = relaxed_graph(world, from_step).fuel
+    count = graph.shape[0]
+    _, ny, nz = world.size
+    stations, offsets = [], []
+    for cell in sorted(world.stations):
+        if world.in_bounds(cell) and cell != goal:
+            idx = (cell[0] * ny + cell[1]) * nz + cell[2]
+            if to_goal is not None and 0.0 < to_goal[idx] < math.inf:
+                stations.append(idx)
+                offsets.append(to_goal[idx])
+    if not stations:
+        found = array("d", [math.inf]) * count
+    else:
+        # A super-source (index count) with an edge to each station weighted d(s, goal), on the reversed graph.
+        indptr = np.concatenate((graph.indptr, [graph.indptr[-1] + len(stations)]))
+        indices = np.concatenate((graph.indices, np.asarray(stations, dtype=graph.indices.dtype)))
+        data = np.concatenate((graph.data, np.asarray(offsets)))
+        augmented = csr_matrix((data, indices, indptr), shape=(count + 1, count + 1))
+        dist = dijkstra(augmented, directed=True, indices=count)[:count]
+        found = array("d")
+        found.frombytes(np.ascontiguousarray(dist, dtype=np.float64).tobytes())
+    _VIAS[key] = found
+    limit = max(4, _TABLE_BUDGET_CELLS // max(1, count))
+    while len(_VIAS) > limit:
+        _VIAS.popitem(last=False)
+    return found

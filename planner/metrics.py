@@ -39,7 +39,9 @@ class FleetMetrics:
     objective: Objective = "fuel"
 
 
-def compute_metrics(plan: FleetPlan, objective: Objective = "fuel", problems: list[str] | None = None) -> FleetMetrics:
+def compute_metrics(
+    plan: FleetPlan, objective: Objective = "fuel", problems: list[str] | None = None
+) -> FleetMetrics:
     """Table 1 metrics of ``plan``.
 
     Args:
@@ -93,7 +95,10 @@ def format_table1(metrics: FleetMetrics) -> str:
         (f"Optimality ratio ({unit})", f"{metrics.optimality_ratio:.4f}"),
         ("Average fuel burned", f"{metrics.average_fuel_burned:.2f} units"),
         ("Total number of refuels", f"{metrics.total_refuels}"),
-        ("Reached goal / parked / infeasible", f"{metrics.reached_goal} / {metrics.parked} / {metrics.infeasible}"),
+        (
+            "Reached goal / parked / infeasible",
+            f"{metrics.reached_goal} / {metrics.parked} / {metrics.infeasible}",
+        ),
         ("Conflicts resolved", f"{metrics.conflicts_resolved}"),
         ("Priority restarts", f"{metrics.restarts}"),
         ("Validator", "valid" if metrics.valid else f"INVALID ({len(metrics.problems)} problems)"),

@@ -1,11 +1,23 @@
-"""The fleet's priority rule and the restart orders tried when a drone cannot be placed (docs/fleet.md)."""
+"""Prioritized placement: the priority rule, one placement pass, and the ways out when a drone does not fit.
+
+Builds on the types of planner.coordination (docs/fleet.md); planner.coordination.plan_fleet runs the passes.
+"""
 
 from __future__ import annotations
 
 import random
+import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
-from planner.route import Route
+from planner.astar import plan_route
+from planner.coordination import DroneTask, FleetTable, hold_traffic, route_cost, task_query
+from planner.errors import InfeasiblePlan
+from planner.grid import World
+from planner.mission_model import Traffic
+from planner.reservations import neighbourhood
+from planner.route import Infeasible, Route
+from planner.types import Objective
 
 SLACK_BUCKET = 1.0
 """Fuel slack is compared in whole units: differences below a unit are noise, route length decides then."""
@@ -63,3 +75,101 @@ def restart_order(order: Sequence[str], failed: Sequence[str], attempt: int, rng
     if attempt > 1:
         rng.shuffle(rest)
     return promoted + rest
+
+
+MAX_LAUNCH_DELAY = 10
+"""Steps a drone that has not launched yet may stay on the ground when its start cell is held at take-off."""
+
+
+def delayed_launch(table: FleetTable, task: DroneTask, limit: int | None = None) -> DroneTask | None:
+    """``task`` taking off at the first step its start cell is free (None if free already or never soon).
+
+    Before its start step a drone is on the ground, not in the airspace; when another drone or traffic
+    holds its start cell at take-off, waiting on the ground a few steps is the cheapest way out.
+    """
+    if table.is_free(task.start, task.start_step):
+        return None
+    for delay in range(1, (MAX_LAUNCH_DELAY if limit is None else limit) + 1):
+        if table.is_free(task.start, task.start_step + delay):
+            return replace(task, start_step=task.start_step + delay)
+    return None
+
+
+@dataclass
+class Placement:
+    """One placement pass in one priority order: the routes placed, the drones left out, the table."""
+
+    order: list[str]
+    table: FleetTable
+    routes: dict[str, Route] = field(default_factory=dict)
+    failed: dict[str, Infeasible] = field(default_factory=dict)
+    repaired: int = 0
+    cost: float = 0.0
+
+    def score(self) -> tuple[int, float]:
+        return (len(self.failed), self.cost)
+
+
+def new_table(world: World, traffic: Sequence[Traffic], last_step: int) -> FleetTable:
+    table = FleetTable(world.separation)
+    hold_traffic(table, world, traffic, last_step)
+    return table
+
+
+def place(
+    world: World,
+    tasks: Mapping[str, DroneTask],
+    independent: Mapping[str, Route],
+    order: list[str],
+    horizon: int,
+    objective: Objective,
+    traffic: Sequence[Traffic],
+    last_step: int,
+    planning_ms: dict[str, float],
+    hold_starts: bool,
+) -> Placement:
+    """Place the drones of ``order`` one by one against the table of those placed before them.
+
+    A drone keeps its independent optimum when that fits the table (it is then also optimal against the
+    table, which only removes options); otherwise it is searched again against the table. With
+    ``hold_starts`` the start cells of drones not yet placed are held too (revised prioritized planning,
+    which makes placement complete on the class of cases in docs/fleet.md).
+    """
+    done = Placement(order, new_table(world, traffic, last_step))
+    table = done.table
+    if hold_starts:
+        for drone in order:
+            task = tasks[drone]
+            table._hold_cells(
+                f"start:{drone}",
+                [],
+                [],
+                [(near, task.start_step) for near in neighbourhood(task.start, table.radius)],
+            )
+    for drone in order:
+        began = time.perf_counter()
+        task = tasks[drone]
+        if hold_starts:
+            table.remove(f"start:{drone}")
+        route: Route | None = independent[drone]
+        if table.first_conflict(route) is not None:  # type: ignore[arg-type]
+            task = delayed_launch(table, task) or task
+            result = plan_route(world, task_query(task, horizon, objective), table)
+            route = result.route
+            if route is None:
+                done.failed[drone] = result.infeasible or Infeasible("blocked-by-traffic")
+            elif table.first_conflict(route) is not None:
+                raise InfeasiblePlan(
+                    [
+                        f"{drone}: the search returned a route that breaks the reservations "
+                        f"at step {table.first_conflict(route)}"
+                    ]
+                )
+            else:
+                done.repaired += 1
+        if route is not None:
+            table.add_route(drone, route)
+            done.routes[drone] = route
+            done.cost += route_cost(route, objective)[0]
+        planning_ms[drone] += (time.perf_counter() - began) * 1000.0
+    return done

@@ -12,7 +12,6 @@ from planner.coordination import (
     FleetPlan,
     FleetTable,
     check_plan,
-    delayed_launch,
     hold_traffic,
     park_route,
     route_tail,
@@ -22,9 +21,10 @@ from planner.cost import transition
 from planner.errors import InfeasiblePlan
 from planner.grid import Closure, World
 from planner.mission_model import Traffic
+from planner.priorities import delayed_launch
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteResult, RouteStep
-from planner.types import WAIT, Cell, Objective
+from planner.types import WAIT, Cell, Move, Objective
 from planner.validate import validate_route
 from planner.wind import WindEpoch
 
@@ -113,8 +113,16 @@ class FleetReplanner:
     fleet plan.
     """
 
-    def __init__(self, world: World, plan: FleetPlan, *, horizon: int = 200, objective: Objective = "fuel",
-                 traffic: Sequence[Traffic] = (), validation: str = "full") -> None:
+    def __init__(
+        self,
+        world: World,
+        plan: FleetPlan,
+        *,
+        horizon: int = 200,
+        objective: Objective = "fuel",
+        traffic: Sequence[Traffic] = (),
+        validation: str = "full",
+    ) -> None:
         """Start from ``plan`` in ``world``.
 
         Args:
@@ -177,21 +185,27 @@ class FleetReplanner:
 
         for drone, observed in states.items():
             if drone in routes:
-                jobs[drone] = _Job(drone, "deviation", Route((RouteStep(observed.step, observed.cell,
-                                                                        observed.fuel),)))
+                jobs[drone] = _Job(
+                    drone, "deviation", Route((RouteStep(observed.step, observed.cell, observed.fuel),))
+                )
         landed: dict[str, Infeasible] = {}
         for drone in goals:
             need(drone, "goal")
             if drone in routes and drone not in jobs:
-                landed[drone] = Infeasible("unreachable", f"landed at step {routes[drone].end.step}, before "
-                                           f"the goal change at step {now_step}")
+                landed[drone] = Infeasible(
+                    "unreachable",
+                    f"landed at step {routes[drone].end.step}, before the goal change at step {now_step}",
+                )
         for drone, step, reason in self._touched(world, changes, traffic, now_step):
             need(drone, reason, step)
         if everyone:
             for drone in routes:
                 need(drone, "replan")
-        retry = [d for d in plan.infeasible if (everyone or d in goals) and d in plan.tasks
-                 and plan.tasks[d].start_step >= now_step]
+        retry = [
+            d
+            for d in plan.infeasible
+            if (everyone or d in goals) and d in plan.tasks and plan.tasks[d].start_step >= now_step
+        ]
         new_goals = {**plan.goals, **{d: g for d, g in goals.items() if d not in landed}}
         for item in traffic:
             self.traffic.append(item)
@@ -208,8 +222,9 @@ class FleetReplanner:
 
     # --- what changed ----------------------------------------------------------------------------------
 
-    def _world_after(self, changes: Sequence[Change]) -> tuple[World, list[Traffic], dict[str, Cell],
-                                                              dict[str, StateChange], bool]:
+    def _world_after(
+        self, changes: Sequence[Change]
+    ) -> tuple[World, list[Traffic], dict[str, Cell], dict[str, StateChange], bool]:
         world = self.world
         traffic: list[Traffic] = []
         goals: dict[str, Cell] = {}
@@ -232,8 +247,9 @@ class FleetReplanner:
                 raise ValueError(f"unknown change {change!r}")
         return world, traffic, goals, states, everyone
 
-    def _touched(self, world: World, changes: Sequence[Change], traffic: Sequence[Traffic],
-                 now_step: int) -> list[tuple[str, int, str]]:
+    def _touched(
+        self, world: World, changes: Sequence[Change], traffic: Sequence[Traffic], now_step: int
+    ) -> list[tuple[str, int, str]]:
         """(drone, first step whose transition changes, reason) for every route a change breaks or alters.
 
         Only what a change can affect is looked at: a closure matters where a route enters one of its cells
@@ -247,16 +263,28 @@ class FleetReplanner:
         hold_traffic(track, world, traffic, self._horizon_end(now_step))
         found: list[tuple[str, int, str]] = []
         for drone, route in self.plan.routes.items():
-            hit = self._first_touch(world, route, now_step, closures, wind_from, track, drone in self.plan.parked)
+            hit = self._first_touch(
+                world, route, now_step, closures, wind_from, track, drone in self.plan.parked
+            )
             if hit is not None:
                 found.append((drone, *hit))
-            elif drone in self.plan.parked and any(route.end.cell in c.cells and (c.to_step is None or
-                                                   c.to_step > route.end.step) for c in closures):
+            elif drone in self.plan.parked and any(
+                route.end.cell in c.cells and (c.to_step is None or c.to_step > route.end.step)
+                for c in closures
+            ):
                 found.append((drone, max(now_step, route.end.step), "closure"))
         return found
 
-    def _first_touch(self, world: World, route: Route, now_step: int, closures: list[Closure],
-                     wind_from: int | None, track: FleetTable, parked: bool) -> tuple[int, str] | None:
+    def _first_touch(
+        self,
+        world: World,
+        route: Route,
+        now_step: int,
+        closures: list[Closure],
+        wind_from: int | None,
+        track: FleetTable,
+        parked: bool,
+    ) -> tuple[int, str] | None:
         """The step from which ``route`` must change, and why, or None when the changes leave it as it is.
 
         The entry at ``now_step`` is the drone's present: if a new closure or traffic buffer covers it, the
@@ -268,12 +296,16 @@ class FleetReplanner:
             here = route.cell_at(now_step)
             if here is None and parked and now_step > route.end.step:
                 here = route.end.cell
-            if here is not None and (not track.is_free(here, now_step) or any(
-                    c.active(now_step) and here in c.cells for c in closures)):
+            if here is not None and (
+                not track.is_free(here, now_step)
+                or any(c.active(now_step) and here in c.cells for c in closures)
+            ):
                 return now_step, "traffic" if not track.is_free(here, now_step) else "closure"
         first = steps[0]
-        if first.step > now_step and (not track.is_free(first.cell, first.step) or any(
-                c.active(first.step) and first.cell in c.cells for c in closures)):
+        if first.step > now_step and (
+            not track.is_free(first.cell, first.step)
+            or any(c.active(first.step) and first.cell in c.cells for c in closures)
+        ):
             # Not launched yet and its take-off cell is now held: it must launch differently or later.
             return first.step, "traffic" if not track.is_free(first.cell, first.step) else "closure"
         for prev, cur in zip(steps, steps[1:], strict=False):
@@ -282,13 +314,17 @@ class FleetReplanner:
             if cur.action is None or cur.action == WAIT:
                 intended = cur.cell
             else:
-                intended = Cell(prev.cell[0] + cur.action[0], prev.cell[1] + cur.action[1],  # type: ignore[index]
-                                prev.cell[2] + cur.action[2])  # type: ignore[index]
+                move: Move = cur.action
+                intended = Cell(prev.cell[0] + move[0], prev.cell[1] + move[1], prev.cell[2] + move[2])
             for closure in closures:
                 if closure.active(cur.step) and (intended in closure.cells or cur.cell in closure.cells):
                     return prev.step, "closure"
-            if (wind_from is not None and prev.step >= wind_from and cur.action != WAIT
-                    and tuple(world.wind_at(intended, prev.step)) != tuple(cur.wind or (0, 0, 0))):
+            if (
+                wind_from is not None
+                and prev.step >= wind_from
+                and cur.action != WAIT
+                and tuple(world.wind_at(intended, prev.step)) != tuple(cur.wind or (0, 0, 0))
+            ):
                 return prev.step, "wind"
             if track.cells and not track.is_free(cur.cell, cur.step):
                 return prev.step, "traffic"
@@ -299,9 +335,10 @@ class FleetReplanner:
                     return max(now_step, end.step), "traffic"
         return None
 
-    def _prefix(self, world: World, drone: str, route: Route, now_step: int, keep_step: int,
-                break_step: int | None) -> Route | None:
-        """The part of ``route`` kept: up to ``keep_step``, or to ``break_step`` if the change breaks it sooner.
+    def _prefix(
+        self, world: World, drone: str, route: Route, now_step: int, keep_step: int, break_step: int | None
+    ) -> Route | None:
+        """The part of ``route`` kept: up to ``keep_step``, or ``break_step`` if the change breaks it sooner.
 
         A route that ends before the keep step is extended by waiting on its pad when it is parked there;
         a route that already landed has nothing left to replan (None).
@@ -329,8 +366,16 @@ class FleetReplanner:
 
     # --- replanning ------------------------------------------------------------------------------------
 
-    def _replan(self, world: World, plan: FleetPlan, routes: dict[str, Route], jobs: dict[str, _Job],
-                retry: list[str], goals: dict[str, Cell], now_step: int) -> ReplanResult:
+    def _replan(
+        self,
+        world: World,
+        plan: FleetPlan,
+        routes: dict[str, Route],
+        jobs: dict[str, _Job],
+        retry: list[str],
+        goals: dict[str, Cell],
+        now_step: int,
+    ) -> ReplanResult:
         table = self._table
         rank = {d: i for i, d in enumerate(plan.order)}
         parked = {d: c for d, c in plan.parked.items()}
@@ -345,20 +390,32 @@ class FleetReplanner:
             table.add_route(job.drone, job.prefix)
         for drone in retry:
             base = plan.tasks[drone]
-            jobs[drone] = _Job(drone, "retry", Route((RouteStep(base.start_step, base.start,
-                                                                world.fuel.capacity if base.fuel is None
-                                                                else base.fuel),)))
+            jobs[drone] = _Job(
+                drone,
+                "retry",
+                Route(
+                    (
+                        RouteStep(
+                            base.start_step,
+                            base.start,
+                            world.fuel.capacity if base.fuel is None else base.fuel,
+                        ),
+                    )
+                ),
+            )
         queue = sorted(jobs, key=lambda d: rank.get(d, len(rank)))
         while queue:
             drone = queue.pop(0)
             job = jobs[drone]
             began = time.perf_counter()
             table.remove(drone)
-            arrived = next((i for i, e in enumerate(job.prefix.steps)
-                            if e.step >= now_step and e.cell == goals[drone]), None)
+            arrived = next(
+                (i for i, e in enumerate(job.prefix.steps) if e.step >= now_step and e.cell == goals[drone]),
+                None,
+            )
             if arrived is not None and drone in goals:
                 # The kept part already reaches the (new) goal: it lands there.
-                job.prefix = Route(job.prefix.steps[:arrived + 1])
+                job.prefix = Route(job.prefix.steps[: arrived + 1])
             start = job.prefix.end
             task = DroneTask(drone, start.cell, goals[drone], start.step, start.fuel)
             if len(job.prefix.steps) == 1 and start.step > now_step and drone not in parked:
@@ -374,7 +431,11 @@ class FleetReplanner:
                 else:
                     result = plan_route(world, task_query(task, self.horizon, self.objective), table)
                 route = result.route
-                if route is None and result.infeasible is not None and result.infeasible.reason == "blocked-by-traffic":
+                if (
+                    route is None
+                    and result.infeasible is not None
+                    and result.infeasible.reason == "blocked-by-traffic"
+                ):
                     route, pushed = self._push(world, task, routes, jobs, rank, now_step)
                     for other in pushed:
                         conflicts += 1
@@ -399,12 +460,15 @@ class FleetReplanner:
                         goals[drone] = plan.goals[drone]
                         table.add_route(drone, merged, parked=drone in parked)
                         why = result.infeasible or Infeasible("blocked-by-traffic")
-                        failed[drone] = Infeasible(why.reason, f"replanning at step {start.step}: {why.detail}; "
-                                                   "kept its previous route")
+                        failed[drone] = Infeasible(
+                            why.reason,
+                            f"replanning at step {start.step}: {why.detail}; kept its previous route",
+                        )
                     else:
                         why = result.infeasible or Infeasible("blocked-by-traffic")
                         failed[drone] = infeasible[drone] = Infeasible(
-                            why.reason, f"replanning at step {start.step}: {why.detail}; no reachable pad")
+                            why.reason, f"replanning at step {start.step}: {why.detail}; no reachable pad"
+                        )
                         parked.pop(drone, None)
             if merged is not None:
                 routes[drone] = merged
@@ -413,10 +477,19 @@ class FleetReplanner:
             replanned[drone] = job.reason
             planning_ms[drone] = planning_ms.get(drone, 0.0) + (time.perf_counter() - began) * 1000.0
         tasks = {d: replace(t, goal=goals[d]) if d in goals else t for d, t in plan.tasks.items()}
-        new_plan = FleetPlan(routes=routes, goals=goals, parked=parked, infeasible=infeasible,
-                             conflicts_resolved=conflicts, planning_ms=planning_ms, order=list(plan.order),
-                             independent=plan.independent, elapsed_ms=plan.elapsed_ms, restarts=plan.restarts,
-                             tasks=tasks)
+        new_plan = FleetPlan(
+            routes=routes,
+            goals=goals,
+            parked=parked,
+            infeasible=infeasible,
+            conflicts_resolved=conflicts,
+            planning_ms=planning_ms,
+            order=list(plan.order),
+            independent=plan.independent,
+            elapsed_ms=plan.elapsed_ms,
+            restarts=plan.restarts,
+            tasks=tasks,
+        )
         return ReplanResult(new_plan, world, replanned, newly_parked, failed, 0.0)
 
     def _still_good(self, world: World, drone: str, now_step: int, reason: str) -> bool:
@@ -428,21 +501,43 @@ class FleetReplanner:
         if tail is None:
             return False
         goal = None if drone in self.plan.parked else self.plan.goals.get(drone)
-        return not validate_route(world, tail, start=tail.start.cell, goal=goal, start_step=tail.start.step,
-                                  start_fuel=tail.start.fuel, reservations=self._table) and \
-            self._table.first_conflict(tail, parked=drone in self.plan.parked) is None
+        return (
+            not validate_route(
+                world,
+                tail,
+                start=tail.start.cell,
+                goal=goal,
+                start_step=tail.start.step,
+                start_fuel=tail.start.fuel,
+                reservations=self._table,
+            )
+            and self._table.first_conflict(tail, parked=drone in self.plan.parked) is None
+        )
 
-    def _push(self, world: World, task: DroneTask, routes: dict[str, Route], jobs: dict[str, _Job],
-              rank: dict[str, int], now_step: int) -> tuple[Route | None, list[str]]:
-        """Let lower-priority drones yield: plan ``task`` ignoring them, then replan those it now clashes with.
+    def _push(
+        self,
+        world: World,
+        task: DroneTask,
+        routes: dict[str, Route],
+        jobs: dict[str, _Job],
+        rank: dict[str, int],
+        now_step: int,
+    ) -> tuple[Route | None, list[str]]:
+        """Lower-priority drones yield: plan ``task`` ignoring them, then replan those it now clashes with.
 
         Returns the route (None if even that fails) and the drones pushed to replan, as few as the route
         needs: only those whose remaining route actually conflicts with it.
         """
         table = self._table
         mine = rank.get(task.id, len(rank))
-        lower = [d for d in table.owners() if d in routes and d not in jobs and rank.get(d, len(rank)) > mine
-                 and (routes[d].end.step >= task.start_step or d in self.plan.parked)]
+        lower = [
+            d
+            for d in table.owners()
+            if d in routes
+            and d not in jobs
+            and rank.get(d, len(rank)) > mine
+            and (routes[d].end.step >= task.start_step or d in self.plan.parked)
+        ]
         lifted = {d: routes[d] for d in lower}
         for drone in lower:
             table.remove(drone)
@@ -455,8 +550,12 @@ class FleetReplanner:
         mine_table.add_route(task.id, result.route)
         pushed: list[str] = []
         for drone in lower:
-            if mine_table.first_conflict(routes[drone], from_step=task.start_step,
-                                         parked=drone in self.plan.parked) is not None:
+            if (
+                mine_table.first_conflict(
+                    routes[drone], from_step=task.start_step, parked=drone in self.plan.parked
+                )
+                is not None
+            ):
                 keep = max(task.start_step, now_step)
                 prefix = self._prefix(world, drone, routes[drone], now_step, keep, None)
                 if prefix is None or mine_table.first_conflict(prefix, from_step=task.start_step) is not None:
@@ -466,8 +565,12 @@ class FleetReplanner:
                 table.remove(drone)
                 table.add_route(drone, prefix)
                 pushed.append(drone)
-        if any(mine_table.first_conflict(routes[d], from_step=task.start_step, parked=d in self.plan.parked)
-               is not None for d in lower if d not in pushed):
+        if any(
+            mine_table.first_conflict(routes[d], from_step=task.start_step, parked=d in self.plan.parked)
+            is not None
+            for d in lower
+            if d not in pushed
+        ):
             return None, pushed
         return result.route, pushed
 
@@ -512,11 +615,25 @@ class FleetReplanner:
                     if tail is not None:
                         goal = None if drone in plan.parked else plan.goals.get(drone)
                         with self._table.excused(tail.start.cell, tail.start.step):
-                            problems += [f"{drone}: {p}" for p in validate_route(
-                                world, tail, start=tail.start.cell, goal=goal, start_step=tail.start.step,
-                                start_fuel=tail.start.fuel, reservations=self._table)]
-                            if drone in plan.parked and self._table.first_conflict(tail, parked=True) is not None:
-                                problems.append(f"{drone}: parked cell {tuple(tail.end.cell)} is not free for good")
+                            problems += [
+                                f"{drone}: {p}"
+                                for p in validate_route(
+                                    world,
+                                    tail,
+                                    start=tail.start.cell,
+                                    goal=goal,
+                                    start_step=tail.start.step,
+                                    start_fuel=tail.start.fuel,
+                                    reservations=self._table,
+                                )
+                            ]
+                            if (
+                                drone in plan.parked
+                                and self._table.first_conflict(tail, parked=True) is not None
+                            ):
+                                problems.append(
+                                    f"{drone}: parked cell {tuple(tail.end.cell)} is not free for good"
+                                )
                 finally:
                     self._table.add_route(drone, route, parked=drone in plan.parked)
         if problems:

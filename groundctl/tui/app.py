@@ -66,21 +66,25 @@ class GroundctlApp(App[int]):
         Binding("ctrl+c", "request_quit", "Quit", show=False),
     ]
 
-    def __init__(self, engine: FleetEngine, *, refresh_hz: float = REFRESH_HZ, fly: bool = True) -> None:
-        """
+    def __init__(self, engine: FleetEngine, *, refresh_hz: float = REFRESH_HZ, fly: bool = True,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """Build the app around a controller; nothing runs until the app is.
+
         Args:
             engine: The controller to drive.
             refresh_hz: Redraw rate cap.
-            fly: Start ``engine.run()`` on mount (False: only show ``engine.snapshot()``, for screenshots).
+            fly: Start ``engine.run()`` on mount (False: only show ``engine.snapshot()``).
+            clock: Monotonic seconds, for the quiet-controller poll.
         """
         super().__init__()
         self.engine = engine
+        self._clock = clock
         self.refresh_hz = refresh_hz
         self._fly = fly
         self._latest: FleetSnapshot | None = None
         self._shown: FleetSnapshot | None = None
         self._pending: list[EventRecord] = []
-        self._news_s = time.monotonic()
+        self._news_s = clock()
         self.report: object | None = None
         """What ``engine.run()`` returned, once it has."""
         self.flight_done = False
@@ -114,7 +118,7 @@ class GroundctlApp(App[int]):
     def _on_snapshot(self, snapshot: FleetSnapshot) -> None:
         # Called on this loop by the controller, possibly many times per frame: only remember the newest.
         self._latest = snapshot
-        self._news_s = time.monotonic()
+        self._news_s = self._clock()
 
     def _on_event(self, event: EventRecord) -> None:
         self._pending.append(event)
@@ -123,12 +127,12 @@ class GroundctlApp(App[int]):
         """Take a fresh snapshot now (after an operator command, so its effect shows in the next frame even
         if the controller publishes nothing new, e.g. while paused)."""
         self._latest = self.engine.snapshot()
-        self._news_s = time.monotonic()
+        self._news_s = self._clock()
 
     def flush(self) -> None:
         """Push what arrived since the last frame to the screen (the refresh timer calls it)."""
         screen = self.main
-        if not self.flight_done and time.monotonic() - self._news_s > QUIET_POLL_S:
+        if not self.flight_done and self._clock() - self._news_s > QUIET_POLL_S:
             self.poll_engine()
         if self._pending:
             events, self._pending = tuple(self._pending), []

@@ -83,6 +83,7 @@ def test_dynamic_scenario_under_loss_and_a_silent_vehicle(tmp_path: Path) -> Non
     assert any(r.kind == "airspace" and "obstacle reported at (4, 11, 2)" in r.message
                for r in controller.events.records), summary
     assert any(r.kind == "airspace" and "traffic TFC01" in r.message for r in controller.events.records)
+    assert any(r.kind == "conflict" for r in controller.events.records)  # the traffic's predicted conflict
     lost = [r for r in controller.events.records if r.kind == "link-lost" and r.drone == "e"]
     assert lost, summary
     assert controller.drones["c"].goal == (13, 12, 2)

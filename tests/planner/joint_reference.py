@@ -1,9 +1,10 @@
 """Exhaustive joint search for tiny fleets: the optimal collision-free sum of costs, or proof there is none.
 
-A* (consistent, exact per-drone cost-to-go summed) over the joint state (step, per drone: cell, fuel, landed?) with every combination of the drones'
-actions, using only planner.cost.transition for the physics and the collision rules of docs/fleet.md: a
-drone occupies its cell from its start step to its arrival step inclusive, then it is gone; no two present
-drones share a cell, none swap, and with separation 1 none are within Chebyshev distance 1. The cost is the
+A* (the summed exact per-drone cost-to-go is a consistent heuristic) over the joint state (step, per drone:
+cell, fuel, landed?) with every combination of the drones' actions, using only planner.cost for the physics
+and the collision rules of docs/fleet.md: a drone occupies its cell from its start step to its arrival step
+inclusive, then it is gone; no two present drones share a cell, none swap, and with separation 1 none are
+within Chebyshev distance 1. The cost is the
 pair (sum of burns, sum of steps flown) for "fuel", (sum of steps, sum of burns) for "steps". Only usable on
 tiny grids with 2-3 drones.
 """
@@ -90,12 +91,17 @@ def single_table(physics: _Physics, start: Cell, goal: Cell, horizon: int, objec
     return table
 
 
-def _options(physics: _Physics, drone: Drone, goal: Cell, step: int, alive: Single) -> list[tuple[Drone, float]]:
+def _options(
+    physics: _Physics, drone: Drone, goal: Cell, step: int, alive: Single
+) -> list[tuple[Drone, float]]:
     cell, fuel, landed = drone
     if landed:
         return [(drone, 0.0)]
-    return [((landing, left, landing == goal), burned) for landing, left, burned in physics.moves(cell, fuel, step)
-            if (landing, left, step + 1) in alive]
+    return [
+        ((landing, left, landing == goal), burned)
+        for landing, left, burned in physics.moves(cell, fuel, step)
+        if (landing, left, step + 1) in alive
+    ]
 
 
 def _clash(world: World, before: tuple[Drone, ...], after: tuple[Drone, ...]) -> bool:
@@ -112,8 +118,14 @@ def _clash(world: World, before: tuple[Drone, ...], after: tuple[Drone, ...]) ->
     return False
 
 
-def joint_optimum(world: World, starts: list[Cell], goals: list[Cell], horizon: int,
-                  objective: str = "fuel", max_states: int = 400_000) -> tuple[float, float] | None:
+def joint_optimum(
+    world: World,
+    starts: list[Cell],
+    goals: list[Cell],
+    horizon: int,
+    objective: str = "fuel",
+    max_states: int = 400_000,
+) -> tuple[float, float] | None:
     """The least joint cost for all drones (start step 0, full tanks) to reach their goals by ``horizon``.
 
     Args:
@@ -142,7 +154,8 @@ def joint_optimum(world: World, starts: list[Cell], goals: list[Cell], horizon: 
         return None
     h0 = estimate(first, 0)
     heap: list[tuple[tuple[float, float], tuple[float, float], int, int, tuple[Drone, ...]]] = [
-        ((round(h0[0], 6), round(h0[1], 6)), (0.0, 0.0), 0, 0, first)]
+        ((round(h0[0], 6), round(h0[1], 6)), (0.0, 0.0), 0, 0, first)
+    ]
     seen: set[tuple[int, tuple[Drone, ...]]] = set()
     counter = 1
     while heap:
@@ -168,6 +181,8 @@ def joint_optimum(world: World, starts: list[Cell], goals: list[Cell], horizon: 
             else:
                 new = (cost[0] + flying, round(cost[1] + burned, 6))
             h = estimate(after, step + 1)
-            heappush(heap, ((round(new[0] + h[0], 6), round(new[1] + h[1], 6)), new, step + 1, counter, after))
+            heappush(
+                heap, ((round(new[0] + h[0], 6), round(new[1] + h[1], 6)), new, step + 1, counter, after)
+            )
             counter += 1
     return None

@@ -166,3 +166,43 @@ def test_partial_start_fuel_is_used() -> None:
 def test_bad_queries_raise_value_error(query: RouteQuery) -> None:
     with pytest.raises(ValueError):
         plan_route(empty_world((2, 1, 1)), query)
+
+
+# --- the goal-table heuristic, forced on for small worlds --------------------------------------------------
+
+import numpy as np  # noqa: E402
+
+import planner.heuristic as heuristic  # noqa: E402
+from tests.planner.reference import reference_cost  # noqa: E402
+from tests.planner.worlds import random_case  # noqa: E402
+
+
+@pytest.mark.parametrize("first", range(0, 240, 60))
+def test_goal_tables_keep_the_optimum(first: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With goal tables (and the fuel-aware station bound) on every world: the reference's optimum, verdict
+    and a valid route, for both objectives, some queries against another drone's reservations."""
+    monkeypatch.setattr(heuristic, "TABLE_MIN_CELLS", 0)
+    tabled = 0
+    for seed in range(first, first + 60):
+        case = random_case(seed)
+        tabled += heuristic.use_goal_table(case.world, case.start_step)
+        objective = "fuel" if seed % 2 == 0 else "steps"
+        held = None
+        if seed % 3 == 0:
+            rng = np.random.default_rng(seed)
+            free = [c for c in case.world.cells() if not case.world.blocked[c]]
+            held = Reservations()
+            held.hold_path([(case.start_step + k, free[int(i)]) for k, i in enumerate(rng.integers(len(free), size=6))])
+        query = RouteQuery(case.start, case.goal, case.start_step, None, case.horizon, objective)  # type: ignore[arg-type]
+        result = plan_route(case.world, query, held)
+        expected = reference_cost(case.world, case.start, case.goal, case.start_step, case.world.fuel.capacity,
+                                  case.start_step + case.horizon, objective, held)
+        if expected is None:
+            assert result.route is None and result.infeasible is not None, f"seed {seed}"
+            continue
+        assert result.route is not None, f"seed {seed}: planner says {result.infeasible}, reference {expected}"
+        burned, steps = round(result.route.fuel_burned, 6), result.route.length
+        got = (burned, steps) if objective == "fuel" else (steps, burned)
+        assert got == expected, f"seed {seed} ({objective}): planner {got}, reference {expected}"
+        _valid(case.world, query, result, held)
+    assert tabled >= 50  # nearly every random world has wind ahead, so the tables were really in use

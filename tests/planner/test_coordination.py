@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import coordination
+from planner import priorities
 from planner.coordination import DroneTask, FleetPlan, FleetTable, check_plan, plan_fleet
 from planner.fleet_io import fleet_plan_document, plan_mission_fleet
 from planner.grid import World, empty_world
@@ -40,7 +40,7 @@ def min_gap(plan: FleetPlan) -> int:
     for step in range(last + 1):
         cells = [c for c in (present(plan.routes[n], step) for n in names) if c is not None]
         for i, a in enumerate(cells):
-            for b in cells[i + 1:]:
+            for b in cells[i + 1 :]:
                 best = min(best, max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2])))
     return best
 
@@ -49,8 +49,11 @@ def assert_no_swaps(plan: FleetPlan) -> None:
     routes = list(plan.routes.values())
     last = max(r.end.step for r in routes)
     for step in range(last):
-        moves = {(r.cell_at(step), r.cell_at(step + 1)) for r in routes
-                 if r.cell_at(step) is not None and r.cell_at(step + 1) is not None}
+        moves = {
+            (r.cell_at(step), r.cell_at(step + 1))
+            for r in routes
+            if r.cell_at(step) is not None and r.cell_at(step + 1) is not None
+        }
         for a, b in moves:
             assert a == b or (b, a) not in moves, f"swap {a} <-> {b} at step {step}"
 
@@ -77,8 +80,12 @@ def test_independent_mode_keeps_the_collision_and_reports_it() -> None:
 
 def test_crossing_fleet_is_collision_free_and_every_route_optimal_for_its_priority() -> None:
     world = empty_world((6, 6, 2))
-    tasks = [DroneTask("a", C(0, 0), C(5, 5)), DroneTask("b", C(5, 5), C(0, 0)),
-             DroneTask("c", C(0, 5), C(5, 0)), DroneTask("d", C(5, 0), C(0, 5))]
+    tasks = [
+        DroneTask("a", C(0, 0), C(5, 5)),
+        DroneTask("b", C(5, 5), C(0, 0)),
+        DroneTask("c", C(0, 5), C(5, 0)),
+        DroneTask("d", C(5, 0), C(0, 5)),
+    ]
     plan = plan_fleet(world, tasks)
     assert len(plan.routes) == 4
     assert min_gap(plan) >= 1
@@ -90,7 +97,11 @@ def test_crossing_fleet_is_collision_free_and_every_route_optimal_for_its_priori
 
 def test_separation_one_keeps_a_free_cell_between_drones() -> None:
     world = replace(empty_world((7, 7, 1)), separation=1)
-    tasks = [DroneTask("a", C(0, 3), C(6, 3)), DroneTask("b", C(3, 0), C(3, 6)), DroneTask("c", C(6, 6), C(0, 0))]
+    tasks = [
+        DroneTask("a", C(0, 3), C(6, 3)),
+        DroneTask("b", C(3, 0), C(3, 6)),
+        DroneTask("c", C(6, 6), C(0, 0)),
+    ]
     plan = plan_fleet(world, tasks)
     assert len(plan.routes) == 3
     assert min_gap(plan) >= 2
@@ -158,8 +169,10 @@ def test_late_starter_in_the_way_waits_on_the_ground() -> None:
     assert plan.routes["b"].start.step == 3 and plan.routes["b"].start.cell == C(2, 0)
 
 
-def test_late_starter_that_may_not_wait_is_placed_by_a_priority_restart(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(coordination, "MAX_LAUNCH_DELAY", 0)
+def test_late_starter_that_may_not_wait_is_placed_by_a_priority_restart(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(priorities, "MAX_LAUNCH_DELAY", 0)
     world, tasks = corridor_with_late_starter()
     plan = plan_fleet(world, tasks)
     assert plan.restarts >= 1
@@ -214,7 +227,9 @@ def test_metrics_and_table1_on_a_small_fleet() -> None:
     assert metrics.optimality_ratio == pytest.approx(fleet / alone)
     assert metrics.optimality_ratio >= 1.0
     assert metrics.average_optimal_length == pytest.approx(2.0)
-    assert metrics.valid and metrics.reached_goal == 2 and metrics.conflicts_resolved == plan.conflicts_resolved
+    assert (
+        metrics.valid and metrics.reached_goal == 2 and metrics.conflicts_resolved == plan.conflicts_resolved
+    )
     text = format_table1(metrics)
     assert "Optimality ratio" in text and "valid" in text
 

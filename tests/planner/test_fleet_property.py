@@ -24,8 +24,9 @@ from planner.validate import validate_fleet
 from planner.wind import WindEpoch
 from tests.planner.worlds import random_world
 
-SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 def fleet_case(seed: int, drones: int, separation: int) -> tuple[World, list[DroneTask], int]:
@@ -94,10 +95,15 @@ def random_change(world: World, plan: FleetPlan, rng: np.random.Generator, now: 
 
 
 @SETTINGS
-@given(seed=st.integers(0, 10_000), drones=st.integers(2, 4), lead=st.integers(0, 3),
-       validation=st.sampled_from(["full", "incremental"]))
-def test_replans_on_random_worlds_stay_valid_and_touch_only_what_changed(seed: int, drones: int, lead: int,
-                                                                         validation: str) -> None:
+@given(
+    seed=st.integers(0, 10_000),
+    drones=st.integers(2, 4),
+    lead=st.integers(0, 3),
+    validation=st.sampled_from(["full", "incremental"]),
+)
+def test_replans_on_random_worlds_stay_valid_and_touch_only_what_changed(
+    seed: int, drones: int, lead: int, validation: str
+) -> None:
     world, tasks, horizon = fleet_case(seed, drones, 0)
     plan = plan_fleet(world, tasks, horizon=horizon)
     rng = np.random.default_rng(seed + 99)
@@ -111,7 +117,9 @@ def test_replans_on_random_worlds_stay_valid_and_touch_only_what_changed(seed: i
             assert new.routes[drone] is route
         elif drone in new.routes and result.replanned[drone] != "deviation":
             # The already-flown part (up to now) is never rewritten.
-            assert all(new.routes[drone].cell_at(s) == route.cell_at(s) for s in range(route.start.step, now + 1))
+            assert all(
+                new.routes[drone].cell_at(s) == route.cell_at(s) for s in range(route.start.step, now + 1)
+            )
     for drone in result.failed:
         # A drone that could not be replanned either keeps its old route (still valid) or loses it.
         assert drone not in new.routes or new.routes[drone] is plan.routes[drone]

@@ -67,14 +67,22 @@ def gap_figures(seeds: range, drones: int) -> dict[str, float]:
         both += 1
         mine = fleet_cost(plan, "fuel")
         # The joint optimum is a lower bound of every collision-free plan.
-        assert mine[0] > joint[0] + 1e-6 or (abs(mine[0] - joint[0]) <= 1e-6 and mine[1] >= joint[1]), \
-            (seed, mine, joint)
+        assert mine[0] > joint[0] + 1e-6 or (abs(mine[0] - joint[0]) <= 1e-6 and mine[1] >= joint[1]), (
+            seed,
+            mine,
+            joint,
+        )
         ratios.append(mine[0] / joint[0] if joint[0] > 0 else 1.0)
-    return {"cases": len(seeds), "solvable": solvable, "missed": missed,
-            "miss_rate": missed / solvable if solvable else 0.0,
-            "mean_gap": (sum(ratios) / len(ratios)) if ratios else 1.0, "max_gap": max(ratios, default=1.0),
-            "optimal_share": sum(1 for r in ratios if r <= 1.0 + 1e-9) / len(ratios) if ratios else 1.0,
-            "compared": both}
+    return {
+        "cases": len(seeds),
+        "solvable": solvable,
+        "missed": missed,
+        "miss_rate": missed / solvable if solvable else 0.0,
+        "mean_gap": (sum(ratios) / len(ratios)) if ratios else 1.0,
+        "max_gap": max(ratios, default=1.0),
+        "optimal_share": sum(1 for r in ratios if r <= 1.0 + 1e-9) / len(ratios) if ratios else 1.0,
+        "compared": both,
+    }
 
 
 @pytest.mark.parametrize(("drones", "seeds"), [(2, range(0, 80)), (3, range(1000, 1060))])
@@ -92,15 +100,18 @@ def guaranteed_case(seed: int, drones: int) -> tuple[World, list[DroneTask], int
     starting on a pad at step 0 with a full tank, each drone able to reach its goal alone with every other
     start cell blocked, and a horizon of at least the sum of those routes' step counts.
     """
-    base = random_world(seed, min_size=(4, 3, 1), max_size=(5, 4, 2), capacity_range=(4, 8),
-                        obstacle_density=0.1)
+    base = random_world(
+        seed, min_size=(4, 3, 1), max_size=(5, 4, 2), capacity_range=(4, 8), obstacle_density=0.1
+    )
     first = base.wind.epochs[:1]
-    world = replace(base, closures=(), wind=WindSchedule(base.size, tuple(replace(e, from_step=0) for e in first)))
+    world = replace(
+        base, closures=(), wind=WindSchedule(base.size, tuple(replace(e, from_step=0) for e in first))
+    )
     rng = np.random.default_rng(seed + 5)
     free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
     order = [free[int(i)] for i in rng.permutation(len(free))]
     starts = order[:drones]
-    goals = order[drones:2 * drones]
+    goals = order[drones : 2 * drones]
     world = replace(world, safe_zones=world.safe_zones | frozenset(starts))
     total = 0
     for index, (start, goal) in enumerate(zip(starts, goals, strict=True)):

@@ -1,4 +1,4 @@
-"""Incremental replanning: each kind of change, the kept prefix, untouched routes, parking, conflict pushes."""
+"""Incremental replanning: each kind of change, the kept prefix, untouched routes, parking, pushes."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
+from planner.cost import transition
 from planner.grid import Closure, World, empty_world
 from planner.mission_model import Traffic
 from planner.replan import (
@@ -17,7 +18,6 @@ from planner.replan import (
     TrafficChange,
     WindChange,
 )
-from planner.cost import transition
 from planner.route import Route, RouteStep
 from planner.types import Cell
 from planner.wind import WindEpoch, field_from_cells
@@ -32,7 +32,11 @@ def lanes() -> tuple[World, FleetPlan]:
     blocked = np.zeros((10, 8, 2), dtype=bool)
     blocked[:, [2, 5], :] = True
     world = World(size=(10, 8, 2), blocked=blocked, safe_zones=frozenset({C(0, 4)}))
-    tasks = [DroneTask("a", C(0, 0), C(9, 0)), DroneTask("b", C(0, 3), C(9, 3)), DroneTask("c", C(0, 6), C(9, 6))]
+    tasks = [
+        DroneTask("a", C(0, 0), C(9, 0)),
+        DroneTask("b", C(0, 3), C(9, 3)),
+        DroneTask("c", C(0, 6), C(9, 6)),
+    ]
     plan = plan_fleet(world, tasks)
     assert plan.conflicts_resolved == 0
     return world, plan
@@ -66,7 +70,9 @@ def test_wind_change_replans_the_routes_whose_transitions_change() -> None:
     world, plan = lanes()
     size = world.size
     # A headwind over the middle of lane b only, from step 3 on.
-    field = field_from_cells(size, [(x, y, z, -1, 0, 0) for x in range(3, 8) for y in (3, 4) for z in range(2)])
+    field = field_from_cells(
+        size, [(x, y, z, -1, 0, 0) for x in range(3, 8) for y in (3, 4) for z in range(2)]
+    )
     result = FleetReplanner(world, plan).apply([WindChange(WindEpoch(3, field))], now_step=1, lead_steps=2)
     assert result.replanned == {"b": "wind"}
     assert result.plan.routes["a"] is plan.routes["a"]
@@ -133,7 +139,9 @@ def straight(world: World, start: Cell, move: tuple[int, int, int], count: int) 
         last = steps[-1]
         moved = transition(world, last.cell, last.fuel, last.step, move)
         assert not isinstance(moved, str)
-        steps.append(RouteStep(moved.step, moved.cell, moved.fuel, move, moved.outcome.wind, moved.outcome.burn))
+        steps.append(
+            RouteStep(moved.step, moved.cell, moved.fuel, move, moved.outcome.wind, moved.outcome.burn)
+        )
     return Route(tuple(steps))
 
 
@@ -146,7 +154,9 @@ def test_drone_that_cannot_find_room_pushes_a_lower_priority_drone() -> None:
     tasks = {d: DroneTask(d, routes[d].start.cell, goals[d]) for d in routes}
     plan = FleetPlan(routes, goals, {}, {}, 0, {"a": 0.0, "b": 0.0}, ["a", "b"], dict(routes), tasks=tasks)
     replanner = FleetReplanner(world, plan, horizon=3)
-    result = replanner.apply([ClosureChange(Closure(3, None, frozenset({C(3, 0)})))], now_step=2, lead_steps=0)
+    result = replanner.apply(
+        [ClosureChange(Closure(3, None, frozenset({C(3, 0)})))], now_step=2, lead_steps=0
+    )
     assert result.replanned == {"a": "closure", "b": "conflict"}
     assert result.plan.routes["a"].cell_at(3) == C(3, 1)
     assert result.plan.routes["b"].end.cell == C(4, 1) and result.plan.routes["b"].end.step <= 5

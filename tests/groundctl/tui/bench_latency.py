@@ -56,11 +56,12 @@ async def press_latencies(app: GroundctlApp, pilot: Any, presses: int, gap_s: fl
 
 
 async def measure(engine: FleetEngine, presses: int, warmup_step: int, timeout_s: float,
-                  during_planning: bool = False) -> dict[str, dict[str, float]]:
+                  during_planning: bool = False, label: str = "real") -> dict[str, dict[str, float]]:
     """Latency figures by phase: "flying" (from ``warmup_step`` on) and, if asked, "planning" (the drones
     are up but mission step 0 has not come: the controller is planning in its worker thread)."""
     app = GroundctlApp(engine)
     results: dict[str, dict[str, float]] = {}
+    states: dict[str, int] = {}
     async with app.run_test(size=TERMINAL) as pilot:
         deadline = time.monotonic() + timeout_s
 
@@ -77,8 +78,13 @@ async def measure(engine: FleetEngine, presses: int, warmup_step: int, timeout_s
         if during_planning:
             await wait_for(snap_ok(lambda s: s.step < 0), "bring-up")
             results["planning"] = await phase(app, pilot, presses, lambda: app.main.snapshot.step < 0)
+            show(f"{label} planning", results["planning"])
         await wait_for(snap_ok(lambda s: s.step >= warmup_step), f"step {warmup_step}")
         results["flying"] = await phase(app, pilot, presses, lambda: True)
+        show(f"{label} flying", results["flying"])
+        for drone in app.main.snapshot.drones:
+            states[drone.state] = states.get(drone.state, 0) + 1
+        print(f"{label} drone states at the end of the presses: {states}", flush=True)
         engine.shutdown(False)
         end = time.monotonic() + 60
         while not app.flight_done and time.monotonic() < end:
@@ -102,6 +108,7 @@ async def phase(app: GroundctlApp, pilot: Any, presses: int, still: Callable[[],
         "presses": float(len(latencies)),
         "drones": float(len(snap.drones)),
         "flying": float(sum(d.state == "flying" for d in snap.drones)),
+        "step": float(snap.step),
         "p50_ms": statistics.median(latencies),
         "p95_ms": ordered[max(0, round(0.95 * len(ordered)) - 1)],
         "max_ms": ordered[-1],
@@ -111,11 +118,12 @@ async def phase(app: GroundctlApp, pilot: Any, presses: int, still: Callable[[],
 
 
 def show(name: str, figures: dict[str, float]) -> None:
-    print(f"{name:14} {figures['presses']:.0f} presses  drones {figures['drones']:.0f} "
-          f"(flying {figures['flying']:.0f})  "
+    # Printed as soon as measured (flushed): a long run still reports what it has if it is cut short.
+    print(f"{name:14} {figures['presses']:.0f} presses  step {figures['step']:.0f}  "
+          f"drones {figures['drones']:.0f} (flying {figures['flying']:.0f})  "
           f"latency p50 {figures['p50_ms']:.1f} ms  p95 {figures['p95_ms']:.1f} ms  "
           f"max {figures['max_ms']:.1f} ms  "
-          f"steps/s {figures['steps_per_s']:.1f}  frames/s {figures['frames_per_s']:.1f}")
+          f"steps/s {figures['steps_per_s']:.1f}  frames/s {figures['frames_per_s']:.1f}", flush=True)
 
 
 def main() -> None:
@@ -124,24 +132,23 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=10.0)
     parser.add_argument("--presses", type=int, default=40)
     parser.add_argument("--no-real", action="store_true", help="only the peer run")
+    parser.add_argument("--out", default=None, help="keep the flight's records here (default: a temp dir)")
     parser.add_argument("--timeout-s", type=float, default=900.0, help="limit for bring-up and planning")
     args = parser.parse_args()
 
     fake = FakeController(100, step_interval_s=1.0 / args.rate, endless=True)
-    peer = asyncio.run(measure(fake, args.presses, 2, 30))["flying"]
-    show("peer flying", peer)
+    peer = asyncio.run(measure(fake, args.presses, 2, 30, label="peer"))["flying"]
     if args.no_real:
         return
     from groundctl.controller import FleetController
     from planner.mission import load_mission
 
     mission = load_mission(Path(args.mission))
-    with tempfile.TemporaryDirectory(prefix="groundctl-tui-bench-") as out:
-        controller = FleetController(mission, out_dir=Path(out), rate=args.rate)
+    with tempfile.TemporaryDirectory(prefix="groundctl-tui-bench-") as scratch:
+        out = Path(args.out) if args.out else Path(scratch)
+        controller = FleetController(mission, out_dir=out, rate=args.rate)
         phases = asyncio.run(measure(controller, args.presses, 3, args.timeout_s, during_planning=True))
-    show("real planning", phases["planning"])
     real = phases["flying"]
-    show("real flying", real)
     print(f"ratio real/peer: p50 {real['p50_ms'] / peer['p50_ms']:.2f}  "
           f"p95 {real['p95_ms'] / peer['p95_ms']:.2f}")
 

@@ -1,0 +1,164 @@
+"""The fleet's links for the controller: bring-up, flight streams, MAVLink operations with endpoint timing.
+
+The bundled emulator is reached over loopback, so its protocol timeouts are shorter than the spec's
+defaults that real endpoints get (docs/flight.md).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from groundctl import bringup, commands
+from groundctl import mission as mission_client
+from groundctl.emulator import EmulatorProcess
+from groundctl.errors import GroundctlError, LinkError, LinkTimeout
+from groundctl.link import VehicleLink
+from groundctl.mission import MissionItem
+from groundctl.report import referee_counts
+from groundctl.telemetry import VehicleTelemetry
+from groundctl.tracking import DroneTrack
+from groundctl.vehicle_runtime import DroneRuntime
+from planner.types import Cell
+
+if TYPE_CHECKING:
+    from groundctl.controller import FleetController
+
+READY_TIMEOUT_S = 60.0
+UP_TIMEOUT_S = 15.0
+STREAM_ATTEMPTS = 4
+"""Stream requests are retried (each already resends 3 times): 20% loss must not fail a bring-up."""
+
+
+# --- MAVLink operations with timeouts fitted to the endpoint ------------------------------------------------
+
+LOOPBACK_TIMEOUTS = {"timeout_s": 0.4, "item_timeout_s": 0.1, "retries": 15}
+"""Mission protocol timeouts towards the bundled emulator (loopback, sub-millisecond round trips): a lost
+datagram costs 0.1 s instead of the spec's 0.25 s (1.5 s for COUNT and ACK), with the same total patience.
+Real endpoints get the spec's defaults (groundctl.mission)."""
+LOOPBACK_COMMAND = {"timeout_s": 0.3, "retries": 10}
+"""COMMAND_LONG retry timing towards the emulator (real endpoints: 1 s, 3 retries)."""
+
+
+async def set_mode(drone: DroneRuntime, mode: str) -> None:
+    if not drone.fast:
+        await commands.set_mode(drone.link, mode)
+        return
+    await commands.command_long(drone.link, mavlink2.MAV_CMD_DO_SET_MODE,
+                                (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, commands.COPTER_MODES[mode]),
+                                **LOOPBACK_COMMAND)  # type: ignore[arg-type]
+
+
+async def arm(drone: DroneRuntime) -> None:
+    if not drone.fast:
+        await commands.arm(drone.link)
+        return
+    await commands.command_long(drone.link, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0),
+                                **LOOPBACK_COMMAND)  # type: ignore[arg-type]
+
+
+async def upload(drone: DroneRuntime, items: list[MissionItem]) -> None:
+    await mission_client.upload(drone.link, items, **(LOOPBACK_TIMEOUTS if drone.fast else {}))  # type: ignore[arg-type]
+
+
+async def set_current(drone: DroneRuntime, seq: int) -> None:
+    timing = {"timeout_s": LOOPBACK_TIMEOUTS["timeout_s"], "retries": LOOPBACK_TIMEOUTS["retries"]}
+    await mission_client.set_current(drone.link, seq, **(timing if drone.fast else {}))  # type: ignore[arg-type]
+
+
+async def change_speed(drone: DroneRuntime, speed_m_s: float) -> None:
+    """Best effort: the emulator flies one cell per step whatever it is told; a real copter needs it."""
+    with contextlib.suppress(LinkError, GroundctlError):
+        await commands.change_speed(drone.link, speed_m_s)
+
+
+# --- links ------------------------------------------------------------------------------------------------
+
+
+async def open_links(ctl: FleetController) -> None:
+    """Start the emulator if needed, connect every vehicle, ask for its streams and wait until it is ready."""
+    mission = ctl.mission
+    endpoints: list[str | None] = [d.endpoint for d in mission.drones]
+    if ctl.use_emulator:
+        extra = list(ctl.emulator_args) + (["--loss", repr(ctl.loss)] if ctl.loss > 0 else [])
+        emulator = EmulatorProcess(mission.path, len(mission.drones), rate=ctl.rate, boot_s=ctl.boot_s,
+                                   extra_args=extra, workdir=ctl.out_dir / "emulator",
+                                   summary_path=ctl.out_dir / "referee.json")
+        ctl._emulator = emulator
+        emulator.start()
+        await emulator.wait_heard()
+        endpoints = [e or emulator.endpoints[i] for i, e in enumerate(endpoints)]
+        ctl._emit("info", None, f"emulator up on {emulator.endpoints[0]} (+{len(endpoints) - 1})")
+    for index, spec in enumerate(mission.drones):
+        endpoint = endpoints[index]
+        assert endpoint is not None
+        link = VehicleLink(endpoint, name=spec.id, target_system=index + 1 if spec.endpoint is None else None,
+                           tlog=ctl._tlog)
+        telemetry = VehicleTelemetry()
+        telemetry.attach(link)
+        drone = DroneRuntime(spec, link, telemetry, Cell(*spec.goal), DroneTrack(spec.id))
+        link.add_listener(lambda msg, d=drone: d.on_message(ctl, msg))
+        ctl.drones[spec.id] = drone
+    await asyncio.gather(*(_bring_up(ctl, d) for d in ctl.drones.values()))
+    failed = [d.id for d in ctl.drones.values() if d.state == "failed"]
+    if len(failed) == len(ctl.drones):
+        raise GroundctlError("no vehicle came up: " + ", ".join(failed))
+
+
+async def _request(drone: DroneRuntime, rate_hz: float, messages: tuple[int, ...]) -> None:
+    for attempt in range(STREAM_ATTEMPTS):
+        try:
+            await bringup.request_streams(drone.link, rate_hz, messages)
+            return
+        except LinkTimeout:
+            if attempt + 1 == STREAM_ATTEMPTS:
+                raise
+
+
+async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
+    try:
+        await drone.link.start()
+        await drone.link.wait_state("up", UP_TIMEOUT_S)
+        # Only what readiness needs for now: the flight streams start at launch, so that planning (a worker
+        # thread) does not compete with 100 vehicles' telemetry for the interpreter.
+        await _request(drone, 2.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                    mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
+        await bringup.wait_ready(drone.link, drone.telemetry, READY_TIMEOUT_S)
+        drone.state = "ready"
+        ctl._emit("info", drone.id, f"ready on {drone.link.name}")
+    except (LinkError, GroundctlError) as exc:
+        drone.state, drone.ended, drone.status = "failed", True, "failed"
+        ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
+
+
+async def start_streams(ctl: FleetController, drone: DroneRuntime) -> None:
+    """The flight telemetry: position and battery at twice the step rate (every step seen, stamped)."""
+    steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
+    await _request(drone, max(2.0, 2.0 * steps_hz), (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                                    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS,
+                                                    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
+    await _request(drone, max(1.0, steps_hz), (mavlink2.MAVLINK_MSG_ID_WIND,
+                                              mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE))
+    await _request(drone, 1.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
+
+
+async def close_links(ctl: FleetController) -> dict[str, object] | None:
+    """Close every link, stop the emulator (it writes the referee summary) and return its counts."""
+    for drone in ctl.drones.values():
+        with contextlib.suppress(Exception):
+            await drone.link.close()
+    emulator = ctl._emulator
+    if not isinstance(emulator, EmulatorProcess):
+        return None
+    await asyncio.to_thread(emulator.stop)
+    try:
+        summary = emulator.read_summary()
+    except GroundctlError as exc:
+        ctl._emit("error", None, str(exc))
+        return None
+    ctl.referee_vehicles = summary.get("vehicles", {})  # type: ignore[attr-defined]
+    return referee_counts(summary)
