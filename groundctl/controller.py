@@ -334,13 +334,19 @@ class FleetController(ReplanningMixin):
                     if now >= 0 and self._all_done(now):
                         break
                 with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(self._stop.wait(), self._wall_step_s() / 4)
+                    await asyncio.wait_for(self._stop.wait(), self._until_next_step_s())
         finally:
             worker.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await worker
         if self._land_all:
             await self._all(lambda d: commands.land(d.link))
+
+    def _until_next_step_s(self) -> float:
+        """Wall seconds until the next step begins by the clock (a little after it), at most a quarter step."""
+        wall_step = self._wall_step_s()
+        into = self.clock.time_s() / self.step_s
+        return min(wall_step / 4, max(0.001, (math.floor(into) + 1 - into) * wall_step + 0.002))
 
     def _wall_step_s(self) -> float:
         return self.step_s / self.rate if isinstance(self.clock, TelemetryClock) else self.step_s

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass
 from heapq import heappop, heappush
@@ -17,6 +18,11 @@ from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
 from planner.types import MOVES, WAIT, Action, Cell
 
 _ACTIONS: tuple[Action, ...] = BATCH_ACTIONS
+
+TABLE_EPOCHS = 2
+"""Goal tables follow the wind epochs for this many epoch starts after the start step, then jump to the final
+one (each later table is tighter but costs a Dijkstra: on the bench every epoch halves the worst query's
+expansions, on fleet100 1 is fastest in total; 2 is the compromise, see docs/search.md)."""
 
 Row = list[tuple[int, Cell, float, bool, int]]
 """Legal actions from one cell under one phase pair: (landing index, landing, burn, station?, action column)."""
@@ -107,10 +113,41 @@ def warm(world: World, rows: bool = False) -> None:
                     _row(tables, pair, idx)
 
 
+def reachable(world: World, start: Cell, start_step: int, goal: Cell) -> bool:
+    """Whether any sequence of legal actions leads from ``start`` at ``start_step`` to ``goal``, ignoring
+    fuel, the horizon and reservations (the "unreachable" verdict), by vectorized forward sets of cells.
+
+    Before the last change the set is stepped one step at a time; after it the world is time-invariant, so the
+    closure of that set under the final phase pair decides. About a hundred ms on 30^3, so the search calls it
+    only once it has expanded CHECK_REACH_AFTER states.
+    """
+    tables = _tables(world)
+    goal_idx, last = _index(world, goal), world.last_change_step
+    current = np.zeros(len(tables.cells), dtype=bool)
+    current[_index(world, start)] = True
+    step = start_step
+    while True:
+        if current[goal_idx]:
+            return True
+        landing = _pair(world, tables, min(step, last)).landing[current].reshape(-1)
+        after = np.zeros_like(current)
+        after[landing[landing >= 0]] = True
+        if step >= last:  # time-invariant from here: grow the union to its closure
+            after |= current
+            if np.array_equal(after, current):
+                return False
+        current, step = after, step + 1
+
+
+CHECK_REACH_AFTER = 20_000
+"""Expansions after which a failing-looking search first checks reachability (so "unreachable" is fast)."""
+
+
 @dataclass
 class _Found:
     node: tuple[object, ...] | None
     expansions: int
+    unreachable: bool = False
 
 
 def _search(world: World, query: RouteQuery, reservations: Reservations | None, start_fuel: float,
@@ -137,6 +174,10 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     bounds_by_step: dict[int, Bounds] = {}
     tabled = use_goal_table(world, start_step)
     tables_by_step: dict[int, object] = {}
+    # Tables per epoch suffix for the first TABLE_EPOCHS epoch starts after the start step, then the one of
+    # the cap step until the last change, then the final one: a nondecreasing choice in t, so consistent.
+    later = [e.from_step for e in world.wind.epochs if e.from_step > start_step]
+    cap_step = later[TABLE_EPOCHS - 1] if len(later) >= TABLE_EPOCHS else last_change
     vias_by_step: dict[int, object] = {}
     inf = math.inf
     phase = world.phase
@@ -169,6 +210,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         expansions += 1
         if idx == goal_idx:
             return _Found(node, expansions)
+        if expansions == CHECK_REACH_AFTER and not reachable(world, start, start_step, query.goal):
+            return _Found(None, expansions, unreachable=True)
         if timed and step >= limit_step:  # type: ignore[operator]
             continue
         t = step if step < last_change else last_change  # type: ignore[operator]
@@ -187,7 +230,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         nfold = nstep if nstep < fold else fold
         table = None
         if tabled:  # h(c, t) = goal table of G(t): nondecreasing in t, hence consistent (planner.heuristic)
-            tkey = nstep if nstep < last_change else last_change
+            tkey = nstep if nstep < cap_step else (cap_step if nstep < last_change else last_change)
             table = tables_by_step.get(tkey)  # type: ignore[assignment]
             if table is None and tkey not in tables_by_step:
                 table = _goal_array(world, query.goal, query.objective, tkey)
@@ -218,7 +261,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
             else:
                 n1 = g1 + 1.0  # type: ignore[operator]
                 n2 = g2 + cost if exact else round(g2 + cost, FUEL_DIGITS)  # type: ignore[operator]
-            if fuel_aware and nfuel < ht:  # too little fuel to reach the goal without refuelling first
+            if fuel_aware and table is not None and nfuel < ht:  # too little fuel to reach the goal without refuelling first
                 if via is None:
                     via = via_array(world, query.goal, tkey)
                     vias_by_step[tkey] = via
@@ -333,6 +376,20 @@ def plan_route(world: World, query: RouteQuery, reservations: Reservations | Non
     _check(world, query)
     if reservations is not None and not (reservations.cells or reservations.swaps or reservations.forever):
         reservations = None
+    # The search allocates many small tuples that are never cyclic garbage; the collector's generation scans
+    # over them took up to half of a windy query (measured in planner.bench), so it pauses while we search.
+    collecting = gc.isenabled()
+    if collecting:
+        gc.disable()
+    try:
+        return _plan(world, query, reservations)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _plan(world: World, query: RouteQuery, reservations: Reservations | None) -> RouteResult:
+    """plan_route after the input checks (see there)."""
     capacity = world.fuel.capacity
     start_fuel = capacity if query.fuel is None else round(float(query.fuel), FUEL_DIGITS)
     limit = query.start_step + query.horizon
@@ -340,6 +397,9 @@ def plan_route(world: World, query: RouteQuery, reservations: Reservations | Non
     total = found.expansions
     if found.node is not None:
         return RouteResult(_route(world, found.node), None, total)
+    if found.unreachable:
+        return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
+                                            f"{tuple(query.goal)} even ignoring fuel and time"), total)
     if reservations is not None:
         free = _search(world, query, None, start_fuel, capacity, limit)
         total += free.expansions
@@ -348,7 +408,7 @@ def plan_route(world: World, query: RouteQuery, reservations: Reservations | Non
                                                 "a route exists without the other drones' reservations"), total)
     relaxed = _search(world, query, None, math.inf, math.inf, None)
     total += relaxed.expansions
-    if relaxed.node is None:
+    if relaxed.node is None or relaxed.unreachable:
         return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
                                             f"{tuple(query.goal)} even ignoring fuel and time"), total)
     untimed = _search(world, query, None, start_fuel, capacity, None)

@@ -14,6 +14,7 @@ import numpy as np
 
 from planner.astar import plan_route, warm
 from planner.grid import FuelParams, World
+from planner.heuristic import clear_goal_tables, goal_table, relaxed_graph
 from planner.route import RouteQuery
 from planner.types import MOVES, Cell
 from planner.wind import seeded_schedule
@@ -71,7 +72,7 @@ def _summary(label: str, times_ms: list[float], expansions: list[int] | None, ex
             f"{exp}{extra}")
 
 
-def single(queries: int = 100, seed: int = 7, full_queries: int = 10) -> int:
+def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budget_s: float = 60.0) -> int:
     """The single-drone benchmark (see docs/search.md); returns a process exit code."""
     import networkx as nx
 
@@ -79,8 +80,10 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 10) -> int:
     pairs = bench_pairs(world, queries, seed + 1)
     build_ms, graph = _timed(lambda: nx_graph(world))
     warm_ms, _ = _timed(lambda: warm(world))
+    rows_ms, _ = _timed(lambda: warm(world, rows=True))
     print(f"world 30^3, 15% obstacles, {queries} queries, seed {seed}; calm, unlimited fuel, cost 1 (2 if dz != 0)")
-    print(f"setup: networkx graph {build_ms:.0f} ms, planner outcome table {warm_ms:.0f} ms (both excluded below)")
+    print(f"setup: networkx graph {build_ms:.0f} ms, planner outcome arrays {warm_ms:.0f} ms + per-cell rows "
+          f"{rows_ms:.0f} ms (all excluded below)")
 
     ours_ms: list[float] = []
     ours_exp: list[int] = []
@@ -131,18 +134,32 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 10) -> int:
     free = [Cell(*map(int, c)) for c in np.argwhere(~full.blocked)]
     stations = frozenset(free[int(i)] for i in rng.choice(len(free), size=150, replace=False))
     full = World(size=full.size, blocked=full.blocked, stations=stations, wind=full.wind, fuel=full.fuel)
+    print("full model: 6 wind epochs of 5 steps, fuel 20, refuel 10, 150 stations, horizon 200")
+    table_ms, _ = _timed(lambda: warm(full))
+    graph_ms, _ = _timed(lambda: relaxed_graph(full, 0))
+    goal_ms = [_timed(lambda g=goal: goal_table(full, g, "fuel", 0))[0] for _, goal in pairs[:20]]
+    # Calm world, same obstacles: what a goal table would cost there (why calm queries keep the closed form).
+    calm_goal_ms = [_timed(lambda g=goal: goal_table(world, g, "fuel", 0))[0] for _, goal in pairs[:5]]
+    print(f"setup: outcome arrays (11 phase pairs) {table_ms:.0f} ms; relaxed graphs (all 6 epoch suffixes) "
+          f"{graph_ms:.0f} ms; per-goal Dijkstra median {statistics.median(goal_ms):.1f} ms "
+          f"(p95 {_percentile(goal_ms, 0.95):.1f}; calm world {statistics.median(calm_goal_ms):.1f} ms vs a calm "
+          f"query's {statistics.median(ours_ms):.2f} ms)")
+    clear_goal_tables()  # the queries below pay for their own tables (included in their times)
     full_ms: list[float] = []
     full_exp: list[int] = []
     verdicts: dict[str, int] = {}
+    began = time.perf_counter()
     for start, goal in pairs[:full_queries]:
+        if time.perf_counter() - began > full_budget_s:
+            break
         elapsed, result = _timed(lambda s=start, g=goal: plan_route(full, RouteQuery(s, g, horizon=200)))
         full_ms.append(elapsed)
         full_exp.append(result.expansions)  # type: ignore[attr-defined]
         info = result.infeasible  # type: ignore[attr-defined]
         verdict = "ok" if info is None else info.reason
         verdicts[verdict] = verdicts.get(verdict, 0) + 1
-    print(f"full model, first {full_queries} queries: 6 wind epochs of 5 steps, fuel 20, refuel 10, 150 stations, "
-          "horizon 200 (cold outcome cache: lazily filled, included)")
+    cut = "" if len(full_ms) == full_queries else f" (stopped after {full_budget_s:.0f} s)"
+    print(f"full model, {len(full_ms)} of {full_queries} queries{cut}, goal tables included:")
     print(_summary("planner.astar (full)", full_ms, full_exp, f"  verdicts {verdicts}"))
     if mismatches:
         print(f"FAIL: optimal costs differ on queries {mismatches}", file=sys.stderr)

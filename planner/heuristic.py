@@ -273,9 +273,6 @@ def relaxed_graph(world: World, from_step: int) -> RelaxedGraph:
             suffix_key = (size, blocked, alpha_digest, False, digests[index:], permanent)
         if suffix_key not in _GRAPHS or suffix_key == key:
             _GRAPHS[suffix_key] = _to_graph(best, world.size)
-    if not suffixes:  # no epochs at all: calm for ever
-        _add_field(best, open_perm, None, alpha, no_pads)
-        _GRAPHS[key] = _to_graph(best, world.size)
     found = _GRAPHS[key]
     _GRAPHS.move_to_end(key)
     while len(_GRAPHS) > 2 and sum(g.edges for g in _GRAPHS.values()) > _GRAPH_BUDGET_EDGES:
@@ -400,21 +397,18 @@ _VIAS: OrderedDict[tuple[object, ...], array] = OrderedDict()
 def via_array(world: World, goal: Cell, from_step: int) -> array:
     """Fuel-aware companion of the fuel goal table: min over stations s != goal of d(c, s) + d(s, goal).
 
-    Proof of consistency of h(c, f) = max(d(c), v(c)) if f < d(c) else d(c), with d the fuel goal table of
-    G(t) and v this array (both for transitions at t or later). A route from a state with f < d(c) burns at
-    least d(c) > f before the goal, so it must land on a station s other than the goal (the goal ends the
-    route) first: its cost is at least d(c, s) + d(s, goal) >= v(c), so h is admissible. For a transition
-    c -> c'' with burn C >= w(c, c''): if f >= d(c), h(c, f) = d(c) <= C + d(c'') <= C + h(c'', f'). If f < d(c)
-    and c'' is a station, v(c) <= w + d(c'') (take s = c''; if c'' is the goal, d(c'') = 0 and then
-    d(c) <= w <= C contradicts nothing since v(c) <= w + v... is not needed: h(c'') = 0 and v(c) <= d(c) would
-    be required) -- see the note below; if c'' is not a station, f' = f - C < d(c) - C <= d(c''), so
-    h(c'', f') >= v(c'') and v(c) <= C + v(c'') (v is a shortest-path distance). A wait keeps c, f or refuels
-    on a station (then c'' = c is a station, case above). Tables of later steps are pointwise larger (fewer
-    edges), which keeps it consistent as t grows.
-
-    Note on c'' = goal: the search never expands the goal (it is terminal), and h(goal) = 0 is only used for
-    the pop that ends the search, so the must-refuel bound of the predecessor is still a lower bound of its
-    true cost: arriving with f' >= 0 means f >= C >= d(c), i.e. the predecessor was not in the must-refuel case.
+    Proof that h(c, f) = max(d(c), v(c)) if f < d(c) else d(c) is admissible and consistent, with d the fuel
+    goal table of G(t) and v this array (both for transitions at t or later). Admissible: a route from a
+    state with f < d(c) burns at least d(c) > f before the goal, so it must land on a station s other than
+    the goal first (the goal ends the route); its cost is at least d(c, s) + d(s, goal) >= v(c). Consistent,
+    for a legal transition c -> c'' with burn C >= w(c, c''): if f >= d(c), h(c, f) = d(c) <= C + d(c'') <=
+    C + h(c'', f'). If f < d(c) and c'' is a station, v(c) <= w + d(c'') (take s = c''); c'' cannot be the
+    goal, since then d(c) <= w <= C <= f. If c'' is not a station, f' = f - C < d(c) - C <= d(c''), so
+    h(c'', f') >= v(c'') and v(c) <= w + v(c'') (v is a shortest-path distance). A wait keeps c and f, or
+    stands on a station (the station case). The tables of later steps are pointwise no smaller (fewer
+    edges), so this stays consistent as t grows. The search enables it only with exact (dyadic) fuel
+    arithmetic, where f' = f - C holds exactly; and since h now depends on fuel, its dominance test also
+    compares costs.
 
     Args:
         world: the world searched (needs stations).
@@ -459,3 +453,9 @@ def via_array(world: World, goal: Cell, from_step: int) -> array:
     while len(_VIAS) > limit:
         _VIAS.popitem(last=False)
     return found
+
+
+def clear_goal_tables() -> None:
+    """Forget every cached goal table and station array (benchmarks; the relaxed graphs are kept)."""
+    _GOALS.clear()
+    _VIAS.clear()

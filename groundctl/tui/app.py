@@ -38,6 +38,21 @@ class FleetEngine(OperatorCommands, Protocol):
                      on_snapshot: Callable[[FleetSnapshot], None] | None = None) -> None: ...
 
 
+def prepare_child_processes() -> None:
+    """Start multiprocessing's resource tracker while the real stderr is still in place.
+
+    The controller may run its planner in a spawned process. The first spawn starts the resource tracker
+    and hands it ``sys.stderr.fileno()``; inside a running Textual app stderr is Textual's capture, whose
+    fileno() is -1, and the spawn fails ("bad value(s) in fds_to_keep"). Started before the app runs, the
+    tracker is reused by every later spawn.
+    """
+    try:
+        from multiprocessing import resource_tracker
+    except ImportError:  # platforms without it (Windows) spawn without a tracker
+        return
+    resource_tracker.ensure_running()
+
+
 def report_exit_code(report: object) -> int:
     """The exit code a flight report asks for: its ``exit_code`` attribute (or method), else 0 when it says
     ``ok`` and 1 otherwise; 1 when there is no report at all (the flight failed before it ended)."""
@@ -77,6 +92,8 @@ class GroundctlApp(App[int]):
             clock: Monotonic seconds, for the quiet-controller poll.
         """
         super().__init__()
+        if fly:
+            prepare_child_processes()
         self.engine = engine
         self._clock = clock
         self.refresh_hz = refresh_hz

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from planner.astar import plan_route
@@ -206,3 +208,30 @@ def test_goal_tables_keep_the_optimum(first: int, monkeypatch: pytest.MonkeyPatc
         assert got == expected, f"seed {seed} ({objective}): planner {got}, reference {expected}"
         _valid(case.world, query, result, held)
     assert tabled >= 50  # nearly every random world has wind ahead, so the tables were really in use
+
+
+@pytest.mark.parametrize("first", range(0, 120, 40))
+def test_early_reachability_check_gives_the_same_verdicts(first: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """reachable() agrees with the reference ignoring fuel and time; checked from the first expansion on, the
+    verdicts and optima are unchanged."""
+    from planner import astar
+
+    monkeypatch.setattr(astar, "CHECK_REACH_AFTER", 1)
+    unreachable = 0
+    for seed in range(first, first + 40):
+        case = random_case(seed)
+        steps_bound = case.start_step + 4 * case.world.size[0] * case.world.size[1] * case.world.size[2]
+        relaxed = reference_cost(case.world, case.start, case.goal, case.start_step, math.inf,
+                                 min(steps_bound, case.world.last_change_step + 60))
+        assert astar.reachable(case.world, case.start, case.start_step, case.goal) == (relaxed is not None), seed
+        unreachable += relaxed is None
+        query = RouteQuery(case.start, case.goal, case.start_step, None, case.horizon)
+        result = plan_route(case.world, query)
+        expected = reference_cost(case.world, case.start, case.goal, case.start_step, case.world.fuel.capacity,
+                                  case.start_step + case.horizon)
+        assert (result.route is None) == (expected is None), seed
+        if relaxed is None:
+            assert result.infeasible is not None and result.infeasible.reason == "unreachable", seed
+        elif expected is not None:
+            assert result.route is not None and (round(result.route.fuel_burned, 6), result.route.length) == expected
+    assert unreachable >= 1

@@ -1,15 +1,18 @@
 """Key-press-to-redraw latency of the terminal UI while a fleet flies.
 
-    python -m tests.groundctl.tui.bench_latency [--mission missions/fleet100.yaml] [--rate 10] [--presses 40]
+    python -m tests.groundctl.tui.bench_latency [--mission missions/fleet100.yaml] [--rate 10] [--out DIR]
 
 Two runs in one process, so the figures compare like with like on this machine at this moment:
-- peer: the UI alone, driven by the fake controller with as many drones at the same step rate (the cost
+- peer: the UI alone, driven by the fake controller with 100 drones flying at the same step rate (the cost
   of the widgets themselves);
-- real: the UI driving the real FleetController on the bundled emulator (the controller shares the
-  app's asyncio loop, so its per-step work delays key handling: that is what this measures).
+- real: the UI driving the real FleetController on the bundled emulator. The controller shares the
+  app's asyncio loop, so its work delays key handling: that is what this measures. Keys are pressed
+  from bring-up to the end of the flight and each press is filed under the phase it fell in: planning
+  (drones up, the fleet being planned in the controller's worker thread), launch (uploads, arming,
+  take-off, before mission step 0), flying (mission steps with drones in the air).
 
 The latency of one press is the time from handing the key to the app (as the terminal driver does)
-until the map's strips for the new altitude are drawn inside the compositor's frame (the first entry of
+until the compositor first draws the map for the new altitude (the first entry of
 AirspaceMap.render_log after the press). The terminal write is skipped in headless mode; the tmux check
 covers a real terminal.
 """
@@ -21,7 +24,6 @@ import asyncio
 import statistics
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -30,114 +32,91 @@ from groundctl.tui.app import FleetEngine, GroundctlApp
 from tests.groundctl.tui.fake_controller import FakeController
 
 TERMINAL = (160, 50)
+GAP_S = 0.05
+"""Pause between presses (plus a varying part, so presses fall at every phase of the refresh timer)."""
 
 
-async def press_latencies(app: GroundctlApp, pilot: Any, presses: int, gap_s: float) -> list[float]:
-    """Press + and - alternately ``presses`` times; return each press's latency in milliseconds."""
+async def press_once(app: GroundctlApp, pilot: Any, index: int) -> float:
+    """Press + or - once; return the latency in milliseconds."""
     amap = app.main.airspace_map
-    latencies: list[float] = []
-    for i in range(presses):
-        up = (i % 2 == 0) if amap.altitude < amap.max_altitude else False
-        target = min(amap.max_altitude, max(0, amap.altitude + (1 if up else -1)))
-        start = time.perf_counter()
-        await pilot.press("plus" if up else "minus")
-        deadline = start + 5.0
-        while True:
-            drawn = [t for settings, t in amap.render_log if t >= start and settings[0] == target]
-            if drawn:
-                break
-            if time.perf_counter() > deadline:
-                raise RuntimeError(f"press {i}: the map never redrew at z={target}")
-            await asyncio.sleep(0.0005)
-        latencies.append((drawn[0] - start) * 1000.0)
-        # Spread the presses over the refresh timer's phase, as a person's would be.
-        await asyncio.sleep(gap_s + (i % 7) * 0.013)
-    return latencies
+    up = index % 2 == 0 and amap.altitude < amap.max_altitude or amap.altitude == 0
+    target = amap.altitude + (1 if up else -1)
+    start = time.perf_counter()
+    await pilot.press("plus" if up else "minus")
+    while True:
+        drawn = [t for settings, t in amap.render_log if t >= start and settings[0] == target]
+        if drawn:
+            return (drawn[0] - start) * 1000.0
+        if time.perf_counter() > start + 10.0:
+            raise RuntimeError(f"press {index}: the map never redrew at z={target}")
+        await asyncio.sleep(0.0005)
 
 
-async def measure(engine: FleetEngine, presses: int, warmup_step: int, timeout_s: float,
-                  during_planning: bool = False, label: str = "real") -> dict[str, dict[str, float]]:
-    """Latency figures by phase: "flying" (from ``warmup_step`` on) and, if asked, "planning" (the drones
-    are up but mission step 0 has not come: the controller is planning in its worker thread)."""
+def phase_of(snapshot: FleetSnapshot | None) -> str | None:
+    if snapshot is None or not snapshot.drones:
+        return None
+    if snapshot.step < 0:
+        busy = any(d.state in ("uploading", "takeoff", "flying") for d in snapshot.drones)
+        return "launch" if busy else "planning"
+    if any(d.state == "flying" for d in snapshot.drones):
+        return "flying"
+    return "done"
+
+
+async def measure(engine: FleetEngine, timeout_s: float, stop_after_s: float | None = None
+                  ) -> dict[str, list[float]]:
+    """Press keys until the flight is over (or ``stop_after_s`` of flying); latencies by phase."""
     app = GroundctlApp(engine)
-    results: dict[str, dict[str, float]] = {}
-    states: dict[str, int] = {}
+    samples: dict[str, list[float]] = {}
     async with app.run_test(size=TERMINAL) as pilot:
         deadline = time.monotonic() + timeout_s
-
-        async def wait_for(condition: Callable[[], bool], what: str) -> None:
-            while not condition():
-                if time.monotonic() > deadline or app.flight_done:
-                    raise RuntimeError(f"{what} did not happen within {timeout_s} s")
+        flying_since: float | None = None
+        index = 0
+        while time.monotonic() < deadline and not app.flight_done:
+            phase = phase_of(app.main.snapshot)
+            if phase is None:
                 await pilot.pause(0.05)
-
-        def snap_ok(check: Callable[[FleetSnapshot], bool]) -> Callable[[], bool]:
-            return lambda: app.main.snapshot is not None and bool(app.main.snapshot.drones) and check(
-                app.main.snapshot)
-
-        if during_planning:
-            await wait_for(snap_ok(lambda s: s.step < 0), "bring-up")
-            results["planning"] = await phase(app, pilot, presses, lambda: app.main.snapshot.step < 0)
-            show(f"{label} planning", results["planning"])
-        await wait_for(snap_ok(lambda s: s.step >= warmup_step), f"step {warmup_step}")
-        results["flying"] = await phase(app, pilot, presses, lambda: True)
-        show(f"{label} flying", results["flying"])
-        for drone in app.main.snapshot.drones:
-            states[drone.state] = states.get(drone.state, 0) + 1
-        print(f"{label} drone states at the end of the presses: {states}", flush=True)
+                continue
+            if phase == "done":
+                break
+            if phase == "flying":
+                flying_since = flying_since or time.monotonic()
+                if stop_after_s is not None and time.monotonic() - flying_since > stop_after_s:
+                    break
+            samples.setdefault(phase, []).append(await press_once(app, pilot, index))
+            index += 1
+            await asyncio.sleep(GAP_S + (index % 7) * 0.011)
         engine.shutdown(False)
         end = time.monotonic() + 60
         while not app.flight_done and time.monotonic() < end:
             await pilot.pause(0.1)
-    return results
+    return samples
 
 
-async def phase(app: GroundctlApp, pilot: Any, presses: int, still: Callable[[], bool]) -> dict[str, float]:
-    """Press ``presses`` times (fewer if the phase ends) and summarise."""
-    snap = app.main.snapshot
-    step0, frames0, t0 = snap.step, app.frames, time.monotonic()
-    latencies = []
-    for _ in range(presses):
-        if not still():
-            break
-        latencies.extend(await press_latencies(app, pilot, 1, 0.12))
-    elapsed = time.monotonic() - t0
-    snap = app.main.snapshot
+def summary(latencies: list[float]) -> dict[str, float]:
     ordered = sorted(latencies)
-    return {
-        "presses": float(len(latencies)),
-        "drones": float(len(snap.drones)),
-        "flying": float(sum(d.state == "flying" for d in snap.drones)),
-        "step": float(snap.step),
-        "p50_ms": statistics.median(latencies),
-        "p95_ms": ordered[max(0, round(0.95 * len(ordered)) - 1)],
-        "max_ms": ordered[-1],
-        "steps_per_s": (snap.step - step0) / elapsed,
-        "frames_per_s": (app.frames - frames0) / elapsed,
-    }
+    return {"presses": float(len(ordered)), "p50_ms": statistics.median(ordered),
+            "p95_ms": ordered[max(0, round(0.95 * len(ordered)) - 1)], "max_ms": ordered[-1]}
 
 
-def show(name: str, figures: dict[str, float]) -> None:
-    # Printed as soon as measured (flushed): a long run still reports what it has if it is cut short.
-    print(f"{name:14} {figures['presses']:.0f} presses  step {figures['step']:.0f}  "
-          f"drones {figures['drones']:.0f} (flying {figures['flying']:.0f})  "
-          f"latency p50 {figures['p50_ms']:.1f} ms  p95 {figures['p95_ms']:.1f} ms  "
-          f"max {figures['max_ms']:.1f} ms  "
-          f"steps/s {figures['steps_per_s']:.1f}  frames/s {figures['frames_per_s']:.1f}", flush=True)
+def show(name: str, latencies: list[float]) -> dict[str, float]:
+    figures = summary(latencies)
+    print(f"{name:15} {figures['presses']:4.0f} presses  p50 {figures['p50_ms']:7.1f} ms  "
+          f"p95 {figures['p95_ms']:7.1f} ms  max {figures['max_ms']:7.1f} ms", flush=True)
+    return figures
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mission", default="missions/fleet100.yaml")
     parser.add_argument("--rate", type=float, default=10.0)
-    parser.add_argument("--presses", type=int, default=40)
     parser.add_argument("--no-real", action="store_true", help="only the peer run")
     parser.add_argument("--out", default=None, help="keep the flight's records here (default: a temp dir)")
-    parser.add_argument("--timeout-s", type=float, default=900.0, help="limit for bring-up and planning")
+    parser.add_argument("--timeout-s", type=float, default=900.0, help="limit for the whole real run")
     args = parser.parse_args()
 
     fake = FakeController(100, step_interval_s=1.0 / args.rate, endless=True)
-    peer = asyncio.run(measure(fake, args.presses, 2, 30, label="peer"))["flying"]
+    peer = show("peer flying", asyncio.run(measure(fake, 60, stop_after_s=6.0))["flying"])
     if args.no_real:
         return
     from groundctl.controller import FleetController
@@ -147,10 +126,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="groundctl-tui-bench-") as scratch:
         out = Path(args.out) if args.out else Path(scratch)
         controller = FleetController(mission, out_dir=out, rate=args.rate)
-        phases = asyncio.run(measure(controller, args.presses, 3, args.timeout_s, during_planning=True))
-    real = phases["flying"]
-    print(f"ratio real/peer: p50 {real['p50_ms'] / peer['p50_ms']:.2f}  "
-          f"p95 {real['p95_ms'] / peer['p95_ms']:.2f}")
+        phases = asyncio.run(measure(controller, args.timeout_s))
+    figures = {name: show(f"real {name}", phases[name]) for name in ("planning", "launch", "flying")
+               if phases.get(name)}
+    if "flying" in figures:
+        real = figures["flying"]
+        print(f"ratio real/peer while flying: p50 {real['p50_ms'] / peer['p50_ms']:.2f}  "
+              f"p95 {real['p95_ms'] / peer['p95_ms']:.2f}")
 
 
 if __name__ == "__main__":

@@ -267,3 +267,28 @@ def test_the_flight_ending_under_the_quit_dialog_still_exits() -> None:
         assert app.return_code == 0
         assert not any(c[0] == "shutdown" for c in fake.commands)
     run(scenario())
+
+
+class SpawningController(FakeController):
+    """Starts a worker process the way FleetController starts its planner process (spawn context)."""
+
+    async def run(self) -> FakeReport:  # type: ignore[override]
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            self.child_result = await asyncio.get_running_loop().run_in_executor(pool, abs, -7)
+        return FakeReport(exit_code=0, steps=0)
+
+
+def test_the_controller_can_spawn_processes_inside_the_app() -> None:
+    """Inside a running app stderr is Textual's capture (fileno -1); without the app's preparation the
+    first spawn fails with "bad value(s) in fds_to_keep"."""
+    async def scenario() -> None:
+        fake = SpawningController(2, step_interval_s=None)
+        app = GroundctlApp(fake)
+        async with app.run_test(size=SIZE) as pilot:
+            await wait_until(pilot, lambda: app.flight_done, 30, "the controller's run")
+        assert fake.child_result == 7
+        assert app.flight_exit_code == 0
+    run(scenario())
