@@ -15,7 +15,7 @@ from planner.grid import World
 from planner.heuristic import Bounds, _goal_array, use_goal_table, via_array, world_bounds
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
-from planner.types import MOVES, WAIT, Action, Cell
+from planner.types import WAIT, Action, Cell
 
 _ACTIONS: tuple[Action, ...] = BATCH_ACTIONS
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import pickle
 import statistics
 import time
 from collections.abc import Sequence
@@ -127,37 +128,43 @@ def replan_closures(
 
 
 def replan_winds(
-    world: World, plan: FleetPlan, horizon: int, trials: int, rng: np.random.Generator, validation: str
+    world: World,
+    plan: FleetPlan,
+    horizon: int,
+    trials: int,
+    now: int,
+    rng: np.random.Generator,
+    validation: str,
 ) -> tuple[list[float], list[int]]:
-    """Change the wind in one cell a random drone steers into during the last epoch, and time the replan.
+    """Change the wind in one cell a random drone steers into 3+ steps ahead, and time the replan.
 
-    A new epoch replaces the schedule from its start on, so it starts with the last epoch: only drones that
-    fly through the changed cell after that are affected (a local gust report, not a new forecast).
+    A new epoch replaces the schedule from its start on, so the change is the modified epoch followed by
+    every later epoch unchanged (a local gust report, not a new forecast): only drones that steer into the
+    changed cell while that epoch is in force are affected.
     """
     times: list[float] = []
     touched: list[int] = []
     epochs = world.wind.epochs
-    if not epochs:
-        return times, touched
-    last = epochs[-1]
-    now = max(0, last.from_step - 2)
-    flying = _flying(plan, last.from_step + 2)
-    for _ in range(min(trials, len(flying))):
+    flying = _flying(plan, now + 4)
+    for _ in range(min(trials, len(flying)) if epochs else 0):
         drone = flying[int(rng.integers(len(flying)))]
         route = plan.routes[drone]
-        entry = next(
-            (s for s in route.steps if s.step > last.from_step + 1 and s.action not in (None, WAIT)), None
-        )
+        entry = next((s for s in route.steps if s.step > now + 3 and s.action not in (None, WAIT)), None)
         if entry is None:
             continue
         before = route.steps[entry.step - route.start.step - 1]
+        index = world.wind.epoch_index(before.step)
+        if index < 0:
+            continue
         move: tuple[int, int, int] = entry.action  # type: ignore[assignment]
         intended = (before.cell[0] + move[0], before.cell[1] + move[1], before.cell[2] + move[2])
-        field = last.field.copy()
+        field = epochs[index].field.copy()
         old = tuple(int(v) for v in field[intended])
         field[intended] = (-1, 0, 0) if old != (-1, 0, 0) else (1, 0, 0)
+        changes = [WindChange(WindEpoch(epochs[index].from_step, field))]
+        changes += [WindChange(e) for e in epochs[index + 1 :]]
         replanner = FleetReplanner(world, plan, horizon=horizon, validation=validation)
-        result = replanner.apply([WindChange(WindEpoch(last.from_step, field))], now_step=now, lead_steps=2)
+        result = replanner.apply(changes, now_step=now, lead_steps=2)
         times.append(result.elapsed_ms)
         touched.append(len(result.replanned))
     return times, touched
@@ -169,10 +176,11 @@ def bench_replans(name: str, world: World, plan: FleetPlan, horizon: int, trials
     Returns the worst p95 of the incremental mode.
     """
     worst = 0.0
-    for validation in ("incremental", "full"):
-        rng = np.random.default_rng(seed)
+    for offset, validation in enumerate(("incremental", "full")):
+        # Different draws per mode: the search caches by world content, so repeating a change is warm.
+        rng = np.random.default_rng(seed + 1000 * offset)
         closures = replan_closures(world, plan, horizon, trials, 2, rng, validation)
-        winds = replan_winds(world, plan, horizon, trials, rng, validation)
+        winds = replan_winds(world, plan, horizon, trials, 2, rng, validation)
         for label, (times, touched) in (("closure", closures), ("wind", winds)):
             if not times:
                 print(f"{name} replan after {label} ({validation}): no flying drone to disturb")
@@ -202,6 +210,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--scale-calm", action="store_true", help="no wind in the scale case")
     parser.add_argument("--replans", type=int, default=30, help="trials per replan benchmark")
     parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--plans", help="directory to keep planned cases in (pickles) and reuse them from")
     args = parser.parse_args(argv)
     from planner.mission import load_mission
 
@@ -216,9 +225,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             mission = load_mission(Path(args.missions) / f"{case}.yaml")
             world, horizon, name = mission.world, mission.options.horizon, case
             tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in mission.drones]
-        began = time.perf_counter()
-        plan = plan_fleet(world, tasks, horizon=horizon, seed=args.seed)
-        wall = time.perf_counter() - began
+        cached = Path(args.plans) / f"{name}.pickle" if args.plans else None
+        if cached is not None and cached.exists():
+            plan = pickle.loads(cached.read_bytes())
+            wall = plan.elapsed_ms / 1000.0
+        else:
+            began = time.perf_counter()
+            plan = plan_fleet(world, tasks, horizon=horizon, seed=args.seed)
+            wall = time.perf_counter() - began
+            if cached is not None:
+                cached.parent.mkdir(parents=True, exist_ok=True)
+                cached.write_bytes(pickle.dumps(plan))
         figures = report(name, world, plan, horizon)
         line = f"{name}: plan {wall:.2f} s, ratio {figures['ratio']:.4f}, valid {bool(figures['valid'])}"
         if case == "fleet100":

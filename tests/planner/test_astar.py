@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 from planner.astar import plan_route
@@ -210,6 +208,29 @@ def test_goal_tables_keep_the_optimum(first: int, monkeypatch: pytest.MonkeyPatc
     assert tabled >= 50  # nearly every random world has wind ahead, so the tables were really in use
 
 
+def _bfs_reaches(world, start, start_step, goal) -> bool:  # type: ignore[no-untyped-def]
+    """Plain BFS over (cell, step folded at the last change) with planner.cost.outcome, ignoring fuel."""
+    from planner.cost import outcome
+    from planner.types import MOVES
+
+    last = world.last_change_step
+    seen = {(start, min(start_step, last))}
+    frontier = [(start, start_step)]
+    while frontier:
+        cell, step = frontier.pop()
+        if cell == goal:
+            return True
+        for action in (*MOVES, WAIT):
+            result = outcome(world, cell, action, step)
+            if isinstance(result, str):
+                continue
+            key = (result.landing, min(step + 1, last))
+            if key not in seen:
+                seen.add(key)
+                frontier.append((result.landing, min(step + 1, last)))
+    return False
+
+
 @pytest.mark.parametrize("first", range(0, 120, 40))
 def test_early_reachability_check_gives_the_same_verdicts(first: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """reachable() agrees with the reference ignoring fuel and time; checked from the first expansion on, the
@@ -220,17 +241,15 @@ def test_early_reachability_check_gives_the_same_verdicts(first: int, monkeypatc
     unreachable = 0
     for seed in range(first, first + 40):
         case = random_case(seed)
-        steps_bound = case.start_step + 4 * case.world.size[0] * case.world.size[1] * case.world.size[2]
-        relaxed = reference_cost(case.world, case.start, case.goal, case.start_step, math.inf,
-                                 min(steps_bound, case.world.last_change_step + 60))
-        assert astar.reachable(case.world, case.start, case.start_step, case.goal) == (relaxed is not None), seed
-        unreachable += relaxed is None
+        relaxed = _bfs_reaches(case.world, case.start, case.start_step, case.goal)
+        assert astar.reachable(case.world, case.start, case.start_step, case.goal) == relaxed, seed
+        unreachable += not relaxed
         query = RouteQuery(case.start, case.goal, case.start_step, None, case.horizon)
         result = plan_route(case.world, query)
         expected = reference_cost(case.world, case.start, case.goal, case.start_step, case.world.fuel.capacity,
                                   case.start_step + case.horizon)
         assert (result.route is None) == (expected is None), seed
-        if relaxed is None:
+        if not relaxed:
             assert result.infeasible is not None and result.infeasible.reason == "unreachable", seed
         elif expected is not None:
             assert result.route is not None and (round(result.route.fuel_burned, 6), result.route.length) == expected

@@ -11,7 +11,7 @@ import pytest
 
 from planner import priorities
 from planner.coordination import DroneTask, FleetPlan, FleetTable, check_plan, plan_fleet
-from planner.fleet_io import fleet_plan_document, plan_mission_fleet
+from planner.fleet_io import fleet_plan_document, known_traffic, plan_mission_fleet
 from planner.grid import World, empty_world
 from planner.metrics import compute_metrics, format_table1
 from planner.mission import load_mission
@@ -244,3 +244,17 @@ def test_mission_fleet_plan_and_document(tmp_path: Path) -> None:
     assert doc["fleet"]["coordinated"] is True
     alone = plan_mission_fleet(mission, independent=True)
     assert alone.routes == alone.independent and not alone.coordinated
+
+
+def test_mission_with_separation_storms_and_announced_traffic() -> None:
+    mission = load_mission(DATA / "small.yaml")
+    assert mission.world.separation == 1
+    traffic = known_traffic(mission, step=1)
+    assert [t.ident for t in traffic] == ["N123AB"] and known_traffic(mission, step=0) == []
+    plan = plan_mission_fleet(mission, traffic=traffic)
+    assert min_gap(plan) >= 2
+    for route in plan.routes.values():
+        for entry in route.steps:
+            seen = traffic[0].cell_at(entry.step)
+            if seen is not None and mission.world.in_bounds(seen):
+                assert max(abs(entry.cell[i] - seen[i]) for i in range(3)) >= 2

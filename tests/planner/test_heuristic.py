@@ -95,8 +95,8 @@ def test_goal_tables_consistent_on_every_transition(seed: int) -> None:
         steps_t = {t: goal_table(world, goal, "steps", t) for t in fuel_t}
         via_t = {t: via_array(world, goal, t) for t in fuel_t}
 
-        def h(cell: Cell, fuel: float, t: int) -> float:
-            d = fuel_t[t][flat[cell]]  # type: ignore[index]
+        def h(cell: Cell, fuel: float, t: int, fuel_t: dict = fuel_t, via_t: dict = via_t) -> float:  # type: ignore[type-arg]
+            d = fuel_t[t][flat[cell]]
             return max(d, via_t[t][flat[cell]]) if fuel < d else d
 
         for t in steps:

@@ -11,7 +11,8 @@ Two runs in one process, so the figures compare like with like on this machine a
   (drones up, the fleet being planned in the controller's worker thread), launch (uploads, arming,
   take-off, before mission step 0), flying (mission steps with drones in the air).
 
-The latency of one press is the time from handing the key to the app (as the terminal driver does)
+A thread presses + and - on a wall-clock schedule (as a terminal's input thread delivers keys, whether
+or not the loop is busy). The latency of one press is the time from handing the key to the app's loop
 until the compositor first draws the map for the new altitude (the first entry of
 AirspaceMap.render_log after the press). The terminal write is skipped in headless mode; the tmux check
 covers a real terminal.
@@ -23,74 +24,108 @@ import argparse
 import asyncio
 import statistics
 import tempfile
+import threading
 import time
 from pathlib import Path
-from typing import Any
+
+from textual import events
 
 from groundctl.fleet_state import FleetSnapshot
 from groundctl.tui.app import FleetEngine, GroundctlApp
 from tests.groundctl.tui.fake_controller import FakeController
 
 TERMINAL = (160, 50)
-GAP_S = 0.05
-"""Pause between presses (plus a varying part, so presses fall at every phase of the refresh timer)."""
+INTERVAL_S = 0.1
+"""A key press is due this often (plus a varying part, so presses meet every phase of the refresh timer)."""
 
 
-async def press_once(app: GroundctlApp, pilot: Any, index: int) -> float:
-    """Press + or - once; return the latency in milliseconds."""
-    amap = app.main.airspace_map
-    up = index % 2 == 0 and amap.altitude < amap.max_altitude or amap.altitude == 0
-    target = amap.altitude + (1 if up else -1)
-    start = time.perf_counter()
-    await pilot.press("plus" if up else "minus")
-    while True:
-        drawn = [t for settings, t in amap.render_log if t >= start and settings[0] == target]
-        if drawn:
-            return (drawn[0] - start) * 1000.0
-        if time.perf_counter() > start + 10.0:
-            raise RuntimeError(f"press {index}: the map never redrew at z={target}")
-        await asyncio.sleep(0.0005)
+class KeyPresser(threading.Thread):
+    """Presses + and - on a wall-clock schedule from its own thread, the way a terminal's input thread
+    delivers keys: a press is due every ``interval_s`` whether or not the app's loop is busy, so a stall of
+    the loop shows up as latency instead of delaying the next press."""
+
+    def __init__(self, app: GroundctlApp, interval_s: float) -> None:
+        super().__init__(daemon=True, name="key-presser")
+        self.app = app
+        self.interval_s = interval_s
+        self.samples: dict[str, list[float]] = {}
+        self.stop = threading.Event()
+        self.error: str | None = None
+
+    def run(self) -> None:
+        amap = self.app.main.airspace_map
+        base = min(amap.altitude, amap.max_altitude - 1)
+        due = time.perf_counter()
+        index = 0
+        while not self.stop.is_set():
+            due += self.interval_s + (index % 7) * 0.011  # every phase of the 10 Hz refresh timer
+            while time.perf_counter() < due and not self.stop.is_set():
+                time.sleep(0.002)
+            phase = phase_of(self.app.main.snapshot)
+            if phase in (None, "done") or self.stop.is_set():
+                continue
+            target = base + 1 if index % 2 == 0 else base
+            key = events.Key("plus", "+") if index % 2 == 0 else events.Key("minus", "-")
+            start = time.perf_counter()
+            self.app.call_from_thread(self.app.post_message, key)
+            while True:
+                drawn = [t for settings, t in list(amap.render_log) if t >= start and settings[0] == target]
+                if drawn:
+                    break
+                if time.perf_counter() > start + 10.0:
+                    self.error = f"press {index}: the map never redrew at z={target}"
+                    return
+                time.sleep(0.0005)
+            self.samples.setdefault(phase, []).append((drawn[0] - start) * 1000.0)
+            index += 1
+            due = max(due, time.perf_counter())
 
 
 def phase_of(snapshot: FleetSnapshot | None) -> str | None:
     if snapshot is None or not snapshot.drones:
         return None
     if snapshot.step < 0:
-        busy = any(d.state in ("uploading", "takeoff", "flying") for d in snapshot.drones)
+        busy = any(d.state not in ("connecting", "ready") for d in snapshot.drones)
         return "launch" if busy else "planning"
-    if any(d.state == "flying" for d in snapshot.drones):
-        return "flying"
-    return "done"
+    if all(d.state in ("landed", "parked", "lost", "failed") for d in snapshot.drones):
+        return "done"
+    return "flying"
 
 
 async def measure(engine: FleetEngine, timeout_s: float, stop_after_s: float | None = None
                   ) -> dict[str, list[float]]:
-    """Press keys until the flight is over (or ``stop_after_s`` of flying); latencies by phase."""
+    """Press keys from bring-up until the flight is over (or ``stop_after_s`` of flying); latencies by
+    phase."""
     app = GroundctlApp(engine)
-    samples: dict[str, list[float]] = {}
     async with app.run_test(size=TERMINAL) as pilot:
         deadline = time.monotonic() + timeout_s
+        while phase_of(app.main.snapshot) is None:
+            if time.monotonic() > deadline or app.flight_done:
+                raise RuntimeError("no drones came up")
+            await pilot.pause(0.05)
+        presser = KeyPresser(app, INTERVAL_S)
+        presser.start()
         flying_since: float | None = None
-        index = 0
-        while time.monotonic() < deadline and not app.flight_done:
+        while time.monotonic() < deadline and not app.flight_done and presser.is_alive():
             phase = phase_of(app.main.snapshot)
-            if phase is None:
-                await pilot.pause(0.05)
-                continue
             if phase == "done":
                 break
             if phase == "flying":
                 flying_since = flying_since or time.monotonic()
                 if stop_after_s is not None and time.monotonic() - flying_since > stop_after_s:
                     break
-            samples.setdefault(phase, []).append(await press_once(app, pilot, index))
-            index += 1
-            await asyncio.sleep(GAP_S + (index % 7) * 0.011)
+            await pilot.pause(0.05)
+        presser.stop.set()
+        # The presser may be waiting for a frame: keep the loop running while it finishes.
+        while presser.is_alive():
+            await pilot.pause(0.05)
+        if presser.error:
+            raise RuntimeError(presser.error)
         engine.shutdown(False)
         end = time.monotonic() + 60
         while not app.flight_done and time.monotonic() < end:
             await pilot.pause(0.1)
-    return samples
+    return presser.samples
 
 
 def summary(latencies: list[float]) -> dict[str, float]:
