@@ -135,13 +135,14 @@ async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
 
 
 async def start_streams(ctl: FleetController, drone: DroneRuntime) -> None:
-    """The flight telemetry: position and battery at twice the step rate (every step seen, stamped)."""
+    """The flight telemetry: position and battery at twice the step rate (every step seen, stamped), WIND
+    at the step rate, the rest slowly (100 vehicles at 10 steps/s: about 5,400 messages a second)."""
     steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
     await _request(drone, max(2.0, 2.0 * steps_hz), (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                                                    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS,
-                                                    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
-    await _request(drone, max(1.0, steps_hz), (mavlink2.MAVLINK_MSG_ID_WIND,
-                                              mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE))
+                                                    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS))
+    await _request(drone, max(1.0, steps_hz), (mavlink2.MAVLINK_MSG_ID_WIND,))
+    await _request(drone, max(2.0, min(steps_hz, 4.0)), (mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                                                        mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
     await _request(drone, 1.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
                                 mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
 

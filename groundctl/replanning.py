@@ -5,8 +5,10 @@ changed routes go to their vehicles (a mixin of groundctl.controller.FleetContro
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import multiprocessing
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -24,6 +26,10 @@ from planner.types import Cell
 REPLAN_ATTEMPTS = 3
 """A replan that raises is retried this many times (the last time as ReplanAll) before its changes drop."""
 
+PLANNER_NICENESS = 5
+"""The planner process runs at a lower priority than the ground station's loop (measured: at equal priority
+on 2 cores, a long search plus the emulator starved the loop of 100 links for seconds)."""
+
 _child_replanner: Any = None
 """The FleetReplanner living in the planner process (one per process)."""
 
@@ -31,6 +37,10 @@ _child_replanner: Any = None
 def _child_init(world: Any, plan: Any, horizon: int, objective: str) -> None:
     global _child_replanner
     from planner.replan import FleetReplanner
+
+    # Background work: the event loop and the emulator must keep real time; searches take what is left.
+    with contextlib.suppress(OSError, AttributeError):
+        os.nice(PLANNER_NICENESS)
 
     # Incremental validation checks each replanned route against everybody else's reservations:
     # equivalent to the full check when unaffected routes are unchanged, and far faster.

@@ -26,12 +26,17 @@ class Tiny:
     goals: list[Cell]
 
 
-def tiny_case(seed: int, drones: int) -> Tiny:
-    """A seeded tiny world (wind epochs, closures, pads, small tank) and distinct starts and goals."""
+def tiny_case(seed: int, drones: int) -> Tiny | None:
+    """A seeded tiny world (wind epochs, closures, pads, small tank) and distinct starts and goals.
+
+    None when the world has too few free cells for the fleet.
+    """
     big = (4, 3, 2) if drones == 2 else (3, 3, 1)
     world = random_world(seed, min_size=(3, 3, 1), max_size=big, capacity_range=(3, 6), obstacle_density=0.1)
     rng = np.random.default_rng(seed + 77)
     free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
+    if len(free) < 2 * drones:
+        return None
     picks = rng.choice(len(free), size=2 * drones, replace=False)
     cells = [free[int(i)] for i in picks]
     return Tiny(world, cells[:drones], cells[drones:])
@@ -51,8 +56,12 @@ def gap_figures(seeds: range, drones: int) -> dict[str, float]:
     """Solve every case both ways; return counts, the miss rate and the sum-of-costs gap."""
     solvable = missed = both = 0
     ratios: list[float] = []
+    cases = 0
     for seed in seeds:
         case = tiny_case(seed, drones)
+        if case is None:
+            continue
+        cases += 1
         plan = solve(case)
         joint = joint_optimum(case.world, case.starts, case.goals, HORIZON)
         placed = not plan.infeasible
@@ -74,7 +83,7 @@ def gap_figures(seeds: range, drones: int) -> dict[str, float]:
         )
         ratios.append(mine[0] / joint[0] if joint[0] > 0 else 1.0)
     return {
-        "cases": len(seeds),
+        "cases": cases,
         "solvable": solvable,
         "missed": missed,
         "miss_rate": missed / solvable if solvable else 0.0,
@@ -85,7 +94,7 @@ def gap_figures(seeds: range, drones: int) -> dict[str, float]:
     }
 
 
-@pytest.mark.parametrize(("drones", "seeds"), [(2, range(0, 80)), (3, range(1000, 1060))])
+@pytest.mark.parametrize(("drones", "seeds"), [(2, range(0, 200)), (3, range(1000, 1120))])
 def test_prioritized_vs_joint_optimum(drones: int, seeds: range) -> None:
     figures = gap_figures(seeds, drones)
     print(f"\njoint gap, {drones} drones: {figures}")
