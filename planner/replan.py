@@ -104,6 +104,23 @@ class _Job:
     prefix: Route
 
 
+def goal_closed_for_good(world: World, start: Cell, start_step: int, goal: Cell) -> str | None:
+    """Why ``goal`` can no longer be reached from ``start`` at ``start_step``, if a look-up shows it.
+
+    A step covers at most two cells (a move plus the wind), so the drone cannot arrive before
+    ``start_step + ceil(cheb / 2)``; an open-ended closure of the goal from that step or earlier, or an
+    obstacle there, makes it unreachable.
+    """
+    if world.is_obstacle(goal):
+        return f"the goal {tuple(goal)} is an obstacle"
+    distance = max(abs(start[0] - goal[0]), abs(start[1] - goal[1]), abs(start[2] - goal[2]))
+    earliest = start_step + (distance + 1) // 2
+    for closure in world.closures:
+        if closure.to_step is None and closure.from_step <= earliest and goal in closure.cells:
+            return f"the goal {tuple(goal)} is closed for good from step {closure.from_step}"
+    return None
+
+
 class FleetReplanner:
     """Holds the current world and fleet plan and applies changes to them, replanning as little as it can.
 
@@ -426,8 +443,12 @@ class FleetReplanner:
                     start = replace(start, step=later.start_step)
                     job.prefix = Route((start,))
             with table.excused(start.cell, start.step):
+                closed = goal_closed_for_good(world, start.cell, start.step, goals[drone])
                 if arrived is not None:
                     result = RouteResult(Route((start,)))
+                elif closed is not None:
+                    # Proving this by search can take the search seconds; it is a look-up here.
+                    result = RouteResult(None, Infeasible("unreachable", closed))
                 else:
                     result = plan_route(world, task_query(task, self.horizon, self.objective), table)
                 route = result.route

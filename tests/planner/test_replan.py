@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from planner import replan as replan_module
 from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
 from planner.cost import transition
 from planner.grid import Closure, World, empty_world
@@ -17,6 +18,7 @@ from planner.replan import (
     StateChange,
     TrafficChange,
     WindChange,
+    goal_closed_for_good,
 )
 from planner.route import Route, RouteStep
 from planner.types import Cell
@@ -184,3 +186,22 @@ def test_the_replanner_accepts_a_numpy_field_epoch_in_the_past_of_the_plan() -> 
     result = FleetReplanner(world, plan).apply([WindChange(WindEpoch(0, field))], now_step=2)
     assert "c" in result.replanned and result.plan.routes["a"] is plan.routes["a"]
     assert_future_valid(result.world, result.plan, 2)
+
+
+def test_goal_closed_for_good_is_parked_without_a_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    world, plan = lanes()
+    calls: list[object] = []
+    real = replan_module.plan_route
+
+    def counting(*args: object, **kwargs: object) -> object:
+        calls.append(args[1])
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(replan_module, "plan_route", counting)
+    result = FleetReplanner(world, plan).apply(
+        [ClosureChange(Closure(4, None, frozenset({C(9, 3)})))], now_step=1
+    )
+    assert result.parked == {"b": C(0, 4)}
+    assert all(getattr(q, "goal", None) != C(9, 3) for q in calls), "no search towards a goal closed for good"
+    assert goal_closed_for_good(result.world, C(8, 3), 20, C(9, 3)) is not None
+    assert goal_closed_for_good(result.world, C(6, 3), 0, C(9, 3)) is None  # it could land before step 4
