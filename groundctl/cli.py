@@ -144,29 +144,63 @@ def check(mission: str) -> None:
     default=None,
     help="Write the plan document (groundctl-plan/1) to this file.",
 )
-def plan(mission: str, json_path: str | None) -> None:
-    """Plan every drone of MISSION on its own and print the table.
+@click.option(
+    "--independent",
+    is_flag=True,
+    help="Plan each drone on its own, without collision avoidance.",
+)
+def plan(mission: str, json_path: str | None, independent: bool) -> None:
+    """Plan the fleet of MISSION collision-free (or each drone alone) and print the table and Table 1.
 
-    Exit 0 when every drone has a route, 1 when some are infeasible, 2 on bad input.
+    Exit 0 when every drone has a route to its goal (and, for a fleet plan, the validator accepts the
+    whole plan), 1 when some drone is infeasible or parked or the plan is invalid, 2 on bad input.
     """
     loaded = _load(mission)
+    if independent:
+        header, width = format_header([d.id for d in loaded.drones])
+        click.echo(header)
+        plans = plan_independent(loaded, lambda p: click.echo(format_row(p, width)))
+        click.echo("")
+        for line in format_totals(plans):
+            click.echo(line)
+        from planner.plan_doc import plan_document
+
+        _write_document(json_path, lambda: plan_document(loaded, [p.drone for p in plans],
+                                                         [p.result for p in plans]))
+        sys.exit(EXIT_OK if all(p.result.ok for p in plans) else EXIT_INFEASIBLE)
+
+    from planner.fleet_io import fleet_plan_document, plan_mission_fleet
+    from planner.metrics import compute_metrics, format_table1
+
+    fleet = plan_mission_fleet(loaded)
     header, width = format_header([d.id for d in loaded.drones])
     click.echo(header)
-    plans = plan_independent(loaded, lambda p: click.echo(format_row(p, width)))
+    for drone in loaded.drones:
+        route = fleet.routes.get(drone.id)
+        result = RouteResult(route) if route is not None else RouteResult(None, fleet.infeasible.get(drone.id))
+        row = format_row(DronePlan(drone, result, fleet.planning_ms.get(drone.id, 0.0)), width)
+        pad = fleet.parked.get(drone.id)
+        click.echo(row.replace("  planned", f"  parked at {tuple(pad)}") if pad is not None else row)
+    metrics = compute_metrics(fleet, loaded.options.objective)
     click.echo("")
-    for line in format_totals(plans):
-        click.echo(line)
-    if json_path is not None:
-        from planner.plan_doc import plan_document, write_plan_document
+    click.echo(format_table1(metrics))
+    _write_document(json_path, lambda: fleet_plan_document(loaded, fleet))
+    complete = metrics.valid and not fleet.infeasible and not fleet.parked
+    sys.exit(EXIT_OK if complete else EXIT_INFEASIBLE)
 
-        doc = plan_document(loaded, [p.drone for p in plans], [p.result for p in plans])
-        try:
-            write_plan_document(json_path, doc)
-        except OSError as exc:
-            click.echo(f"{json_path}: cannot write the plan document: {exc.strerror or exc}", err=True)
-            sys.exit(EXIT_BAD_INPUT)
-        click.echo(f"plan written to {json_path}")
-    sys.exit(EXIT_OK if all(p.result.ok for p in plans) else EXIT_INFEASIBLE)
+
+def _write_document(json_path: str | None, make_document: Callable[[], dict[str, object]]) -> None:
+    """Write the plan document to ``json_path`` (if given) atomically, or exit 2 if it cannot be written."""
+    if json_path is None:
+        return
+    from planner.plan_doc import write_plan_document
+
+    try:
+        write_plan_document(json_path, make_document())
+    except OSError as exc:
+        click.echo(f"{json_path}: cannot write the plan document: {exc.strerror or exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    click.echo(f"plan written to {json_path}")
 
 
 # `fly` lives in its own module (another engineer's); a missing module is fine, a broken one must show.

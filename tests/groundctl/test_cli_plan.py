@@ -17,7 +17,7 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 def test_plan_prints_a_row_per_drone_and_totals() -> None:
-    result = CliRunner().invoke(groundctl, ["plan", str(DATA / "tiny.yaml")])
+    result = CliRunner().invoke(groundctl, ["plan", str(DATA / "tiny.yaml"), "--independent"])
     assert result.exit_code == 0, result.output
     lines = result.stdout.splitlines()
     assert lines[0].split() == ["drone", "steps", "fuel", "refuels", "plan", "ms", "status"]
@@ -30,7 +30,7 @@ def test_plan_prints_a_row_per_drone_and_totals() -> None:
 
 def test_infeasible_drone_exits_1_with_reason(tmp_path: Path) -> None:
     out = tmp_path / "p.json"
-    result = CliRunner().invoke(groundctl, ["plan", str(DATA / "walled.yaml"), "--json", str(out)])
+    result = CliRunner().invoke(groundctl, ["plan", str(DATA / "walled.yaml"), "--independent", "--json", str(out)])
     assert result.exit_code == 1
     row = next(line for line in result.stdout.splitlines() if line.startswith("b "))
     assert "infeasible (unreachable" in row
@@ -54,7 +54,9 @@ def test_unwritable_json_path_exits_2(tmp_path: Path) -> None:
 
 def test_fleet5_plan_document_is_complete_and_valid(tmp_path: Path) -> None:
     out = tmp_path / "p.json"
-    result = CliRunner().invoke(groundctl, ["plan", str(MISSIONS / "fleet5.yaml"), "--json", str(out)])
+    result = CliRunner().invoke(
+        groundctl, ["plan", str(MISSIONS / "fleet5.yaml"), "--independent", "--json", str(out)]
+    )
     assert result.exit_code == 0, result.output
     assert "drones: 5, planned: 5, infeasible: 0" in result.stdout
     doc = json.loads(out.read_text())
@@ -102,7 +104,31 @@ def test_format_table_matches_what_plan_prints() -> None:
     seen: list[str] = []
     plans = plan_independent(mission, lambda p: seen.append(p.drone.id))
     assert seen == ["a", "b"]
-    printed = CliRunner().invoke(groundctl, ["plan", str(DATA / "walled.yaml")]).stdout.splitlines()
+    printed = CliRunner().invoke(groundctl, ["plan", str(DATA / "walled.yaml"), "--independent"]).stdout.splitlines()
     table = format_table(plans)
     assert [line.split()[:4] for line in table[:3]] == [line.split()[:4] for line in printed[:3]]
     assert table[-3] == printed[-3] and table[-1] == printed[-1]
+
+
+def test_fleet_plan_is_collision_free_and_reports_table1(tmp_path: Path) -> None:
+    """The default plan is the coordinated fleet plan: Table 1 printed, the document passes validate_fleet."""
+    from planner.validate import validate_fleet
+
+    out = tmp_path / "fleet.json"
+    result = CliRunner().invoke(groundctl, ["plan", str(DATA / "tiny.yaml"), "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    for metric in ("Total path planning time", "Average optimal length", "Optimality ratio",
+                   "Total number of refuels", "Conflicts resolved"):
+        assert metric in result.stdout
+    assert "Validator                           valid" in result.stdout
+    world, drones = read_plan_document(out)
+    routes = {spec.id: route for spec, route in drones if route is not None}
+    assert len(routes) == 2
+    assert validate_fleet(world, routes, {spec.id: spec.goal for spec, _ in drones}) == []
+    assert json.loads(out.read_text())["fleet"]["coordinated"] is True
+
+
+def test_fleet_plan_with_an_unreachable_drone_exits_1(tmp_path: Path) -> None:
+    result = CliRunner().invoke(groundctl, ["plan", str(DATA / "walled.yaml")])
+    assert result.exit_code == 1
+    assert "infeasible" in next(line for line in result.stdout.splitlines() if line.startswith("b "))
