@@ -27,7 +27,6 @@ from groundctl.tlog import TlogWriter
 from groundctl.replanning import ReplannerProcess, ReplanningMixin
 from groundctl.vehicle_runtime import DroneRuntime
 from planner.mission_model import Mission
-from planner.route import RouteStep
 from planner.types import Cell
 
 LAUNCH_MARGIN_S = 2.0
@@ -107,17 +106,11 @@ class FleetController(ReplanningMixin):
         self._emit("operator", None, "pause: every drone holds (LOITER)")
 
     def resume(self) -> None:
+        # They held while paused and are behind their plans now: back in AUTO, the deviation check (paused
+        # meanwhile) sees it at once and replans each from where it really is, with the usual prediction.
         self.paused = False
-        # They held while paused: every flying drone is replanned from where it was last seen (a deviation
-        # each, so the prediction covers the steps until the new route is on board).
-        for drone in self.drones.values():
-            track = drone.track
-            if drone.state == "flying" and track.last_cell is not None and track.last_step is not None:
-                drone.deviation = RouteStep(track.last_step, track.last_cell, track.last_fuel or 0.0)
-                drone.deviation_sent = False
-                drone.deviation_seq = drone.telemetry.mission_seq
         self._spawn(self._all(lambda d: links.set_mode(d, "AUTO")), "resume")
-        self._emit("operator", None, "resume: AUTO again, replanning from where they are")
+        self._emit("operator", None, "resume: AUTO again; drones are replanned from where they are")
         self._replan_wakeup.set()
 
     def replan_all(self) -> None:

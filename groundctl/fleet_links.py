@@ -140,9 +140,8 @@ async def start_streams(ctl: FleetController, drone: DroneRuntime) -> None:
     steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
     await _request(drone, max(2.0, 2.0 * steps_hz), (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                                     mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS))
-    await _request(drone, max(1.0, steps_hz), (mavlink2.MAVLINK_MSG_ID_WIND,))
-    await _request(drone, max(2.0, min(steps_hz, 4.0)), (mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-                                                        mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
+    await _request(drone, max(1.0, steps_hz), (mavlink2.MAVLINK_MSG_ID_WIND, mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT))
+    await _request(drone, max(2.0, min(steps_hz, 4.0)), (mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,))
     await _request(drone, 1.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
                                 mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
 

@@ -26,6 +26,8 @@ from planner.types import Cell
 REPLAN_ATTEMPTS = 3
 """A replan that raises is retried this many times (the last time as ReplanAll) before its changes drop."""
 
+MAX_LEAD_STEPS = 8
+"""The adaptive lead never exceeds this (nor goes below run.lead_steps)."""
 PLANNER_NICENESS = 5
 """The planner process runs at a lower priority than the ground station's loop (measured: at equal priority
 on 2 cores, a long search plus the emulator starved the loop of 100 links for seconds)."""
@@ -119,7 +121,9 @@ class ReplanningMixin:
         if not recent and not uploads:
             return self.lead
         need_s = ((percentile(recent, 90) if recent else 0.0) + (percentile(uploads, 90) if uploads else 0.0)) / 1000.0
-        return max(self.lead, math.ceil(need_s / self._wall_step_s()) + 1)
+        # Capped: a prediction much longer than that drifts (holds burning fuel, stale items); a late upload
+        # is caught by the deviation check anyway.
+        return max(self.lead, min(MAX_LEAD_STEPS, math.ceil(need_s / self._wall_step_s()) + 1))
 
     # --- replanning ------------------------------------------------------------------------------------
 
@@ -201,9 +205,15 @@ class ReplanningMixin:
             self._start_upload(drone, merged, fresh=reason == "deviation")
         for drone_id, infeasible in result.failed.items():  # type: ignore[attr-defined]
             drone = self.drones.get(drone_id)
-            if drone is not None and not drone.ended:
-                self._emit("failed", drone_id, f"no safe route ({infeasible.reason}): landing where it is")
-                self.land(drone_id)
+            if drone is None or drone.ended:
+                continue
+            if drone_id not in result.replanned:  # type: ignore[attr-defined]
+                # e.g. a goal change for a drone that lands before it could take effect: it flies on.
+                self._emit("info", drone_id, f"change not applied ({infeasible.reason}: {infeasible.detail})")
+                continue
+            self._emit("failed", drone_id, f"no safe route ({infeasible.reason}: {infeasible.detail}): "
+                       "landing where it is")
+            self.land(drone_id)
 
     def _start_upload(self, drone: DroneRuntime, route: Route, fresh: bool = False) -> None:
         """Upload ``route`` now, or right after the upload in flight (a newer plan supersedes a queued one).

@@ -18,7 +18,7 @@ from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import TelemetryClock
 from groundctl.telemetry import VehicleTelemetry
-from groundctl.tracking import DroneTrack, compare, predict_flight, route_step_at, snap_position
+from groundctl.tracking import Deviation, DroneTrack, compare, predict_flight, route_step_at, snap_position
 from planner.grid import World
 from planner.mission_model import DroneSpec
 from planner.route import Route, RouteStep
@@ -31,6 +31,14 @@ HOVER_BURN = 1.0
 """A vehicle holding off a pad burns this much per step times alpha (the emulator's documented rule)."""
 ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
 TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
+
+
+def current_item(telemetry: VehicleTelemetry) -> int | None:
+    """The item the vehicle flies to: MISSION_CURRENT, or one past the last MISSION_ITEM_REACHED if later
+    (reached reports come at once; a streamed MISSION_CURRENT can be a few steps old)."""
+    reached = telemetry.reached[-1] + 1 if telemetry.reached else None
+    seqs = [s for s in (telemetry.mission_seq, reached) if s is not None]
+    return max(seqs) if seqs else None
 
 
 def merge_route(full: Route | None, prefix: list[RouteStep] | None, new: Route) -> Route:
@@ -164,16 +172,23 @@ class DroneRuntime:
         if route is None or self.state != "flying" or self.deviation is not None or ctl.paused:
             return
         t = self.telemetry
-        if (step >= route.end.step or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING
+        end = route.end
+        if (step >= end.step or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING
                 or (t.mission_seq is not None and t.mission_seq >= len(route.steps) + 1)):
-            return  # landing: it leaves the airspace at its last route step, its position drops to the ground
-        deviation = compare(self.id, route, step, cell, fuel)
+            # Landing: it leaves the airspace at its last route step and its position drops to the ground.
+            # Not over its landing spot when the plan says it is there: it is late (e.g. a late upload).
+            if cell is None or (cell[0], cell[1]) == (end.cell[0], end.cell[1]) \
+                    or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING:
+                return
+            deviation: Deviation | None = Deviation(self.id, step, "position", Cell(*cell), end.cell, fuel, end.fuel)
+        else:
+            deviation = compare(self.id, route, step, cell, fuel)
         if deviation is None:
             return
         self.deviation = RouteStep(step, deviation.observed_cell, deviation.observed_fuel
                                    if deviation.observed_fuel is not None else deviation.planned_fuel)
         self.deviation_sent = False
-        self.deviation_seq = self.telemetry.mission_seq
+        self.deviation_seq = current_item(self.telemetry)
         ctl._emit("deviation", self.id, deviation.describe(), what=deviation.kind,
                   observed=deviation.observed_cell, planned=deviation.planned_cell)
         ctl._replan_wakeup.set()
@@ -286,6 +301,8 @@ class DroneRuntime:
                     ctl._emit("conflict", self.id, f"predicted to meet {other.id} at {tuple(entry.cell)} at step "
                               f"{entry.step} while its new route is on its way", other=other.id, step_at=entry.step)
         end = prefix[-1]
+        ctl._emit("info", self.id, f"replanning from {tuple(end.cell)} with fuel {end.fuel:.2f} at step {end.step}"
+                  f" (seen at {tuple(observed.cell)} at step {observed.step})")
         return _replan().StateChange(self.id, end.cell, end.fuel, end.step)
 
     def take_prefix(self, new_start_step: int) -> list[RouteStep] | None:

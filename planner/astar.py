@@ -4,15 +4,21 @@ from __future__ import annotations
 
 import gc
 import math
+from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from heapq import heappop, heappush
 from weakref import WeakKeyDictionary
 
 import numpy as np
 
-from planner.cost import BATCH_ACTIONS, FUEL_DIGITS, burn, outcome_arrays, pad_masks
+from planner.cost import (BATCH_ACTIONS, FUEL_DIGITS, batch_outcomes_rows, burn, open_mask, outcome_arrays,
+                          pad_masks)
 from planner.grid import World
-from planner.heuristic import Bounds, _goal_array, use_goal_table, via_array, world_bounds
+from planner.heuristic import (Bounds, _goal_array, _world_digests, has_relaxed_graph, use_goal_table,
+                               via_array, world_bounds)
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
 from planner.types import WAIT, Action, Cell
@@ -30,36 +36,90 @@ Row = list[tuple[int, Cell, float, bool, int]]
 
 @dataclass
 class _Pair:
-    """The batch outcome arrays of one (phase of t, phase of t+1) and the rows built from them so far."""
+    """The batch outcome arrays of one (phase of t, phase of t+1) and the rows built from them so far.
+
+    A pair derived from another after a small change shares the other's arrays and overrides the changed
+    cells' rows with ``patch`` (those rows are built eagerly, so ``_row`` never reads a stale array row).
+    """
 
     landing: np.ndarray
     burn: np.ndarray
     rows: list[Row | None]
+    patch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    """(origins, landing rows, burn rows) that replace those of ``landing`` and ``burn``."""
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The full (landing, burn) arrays, with the patch applied (materialized once, on first use)."""
+        if self.patch is not None:
+            origins, landing, burned = self.patch
+            self.landing, self.burn = self.landing.copy(), self.burn.copy()
+            self.landing[origins], self.burn[origins] = landing, burned
+            self.patch = None
+        return self.landing, self.burn
+
+
+@dataclass
+class _Content:
+    """What a pair's arrays depend on besides the static world: the wind field at t and closed cells at t+1."""
+
+    field_digest: bytes | None
+    field: np.ndarray | None
+    closed: frozenset[int]
+    pair: _Pair
+
+
+@dataclass
+class _Static:
+    """Shared by every World with the same grid, obstacles, turbulence and pads (with_closure/with_wind keep
+    them): flat cells, station flags and an LRU of pairs by content, so a replan's new World reuses them."""
+
+    cells: list[Cell]
+    station: list[bool]
+    dyadic: bool
+    """Every burn is a multiple of 1/256 (alpha values are): sums are exact in binary floating point."""
+    pairs: OrderedDict[tuple[object, ...], _Content]
 
 
 @dataclass
 class _Tables:
-    """Per-world cache: flat cell list, station flags and, per phase pair, the outcome arrays and rows."""
+    """Per-world view: the shared static part and, per phase pair of this world, its pair."""
 
     cells: list[Cell]
     station: list[bool]
     pairs: dict[tuple[int, int], _Pair]
     dyadic: bool
-    """Every burn is a multiple of 1/256 (alpha values are): sums are exact in binary floating point."""
+    static: _Static
 
 
 _TABLES: WeakKeyDictionary[World, _Tables] = WeakKeyDictionary()
+_STATICS: OrderedDict[tuple[object, ...], _Static] = OrderedDict()
+_STATIC_LIMIT = 4
+"""Static parts kept (grids in use at once: a mission, its replans and a benchmark's worlds)."""
+_PAIR_LIMIT = 64
+"""Pairs kept per static part (derived pairs share their base's arrays)."""
+_PATCH_MAX_CHANGED = 256
+"""A pair is derived from a cached one when at most this many cells differ (open flag or wind)."""
 
 
 def _tables(world: World) -> _Tables:
     found = _TABLES.get(world)
     if found is None:
-        nx, ny, nz = world.size
-        cells = [Cell(x, y, z) for x in range(nx) for y in range(ny) for z in range(nz)]
-        alpha = world.alpha if world.alpha is not None else np.ones(1)
-        station = pad_masks(world)[0].reshape(-1).tolist()
-        found = _Tables(cells, station, {},
-                        bool(np.all(alpha * 64 == np.round(alpha * 64))) and float(np.max(alpha)) < 1e6)
+        blocked, alpha_digest, _ = _world_digests(world)
+        key = (world.size, blocked, alpha_digest, world.stations, world.safe_zones)
+        static = _STATICS.get(key)
+        if static is None:
+            nx, ny, nz = world.size
+            cells = [Cell(x, y, z) for x in range(nx) for y in range(ny) for z in range(nz)]
+            alpha = world.alpha if world.alpha is not None else np.ones(1)
+            station = pad_masks(world)[0].reshape(-1).tolist()
+            dyadic = bool(np.all(alpha * 64 == np.round(alpha * 64))) and float(np.max(alpha)) < 1e6
+            static = _Static(cells, station, dyadic, OrderedDict())
+            _STATICS[key] = static
+            while len(_STATICS) > _STATIC_LIMIT:
+                _STATICS.popitem(last=False)
+        else:
+            _STATICS.move_to_end(key)
+        found = _Tables(static.cells, static.station, {}, static.dyadic, static)
         _TABLES[world] = found
     return found
 
@@ -74,14 +134,127 @@ def _index(world: World, cell: Cell) -> int:
     return (cell[0] * ny + cell[1]) * nz + cell[2]
 
 
+def _closed_at(world: World, step: int) -> frozenset[int]:
+    """Flat indices of the in-grid cells closed by a closure at ``step`` (the open mask minus the obstacles)."""
+    _, ny, nz = world.size
+    return frozenset((c[0] * ny + c[1]) * nz + c[2] for closure in world.closures if closure.active(step)
+                     for c in closure.cells if world.in_bounds(c))
+
+
 def _pair(world: World, tables: _Tables, step: int) -> _Pair:
-    """The outcome arrays for the phases of ``step`` and ``step + 1`` (built once per world and phase pair)."""
+    """The outcome arrays for the phases of ``step`` and ``step + 1`` (built once per content, see _Static)."""
     key = (world.phase(step), world.phase(step + 1))
     found = tables.pairs.get(key)
     if found is None:
-        landing, burned = outcome_arrays(world, step)
-        found = _Pair(landing, burned, [None] * len(tables.cells))
+        index = world.wind.epoch_index(step)
+        field = None if index < 0 else world.wind.epochs[index].field
+        digest = None if index < 0 else _world_digests(world)[2][index]
+        closed = _closed_at(world, step + 1)
+        content_key = (digest, closed)
+        static = tables.static
+        content = static.pairs.get(content_key)
+        if content is None:
+            content = _Content(digest, field, closed, _derive(world, tables, step, field, digest, closed))
+            static.pairs[content_key] = content
+            while len(static.pairs) > _PAIR_LIMIT:
+                static.pairs.popitem(last=False)
+        else:
+            static.pairs.move_to_end(content_key)
+        found = content.pair
         tables.pairs[key] = found
+    return found
+
+
+def _near(world: World, changed: np.ndarray, reach: int) -> np.ndarray:
+    """Flat indices of the cells within Chebyshev distance ``reach`` of the flat indices ``changed``."""
+    nx, ny, nz = world.size
+    coords = np.stack(np.unravel_index(changed, world.size), axis=1)
+    offsets = np.indices((2 * reach + 1,) * 3).reshape(3, -1).T - reach
+    around = (coords[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
+    ok = ((around >= 0) & (around < np.asarray([nx, ny, nz]))).all(axis=1)
+    around = around[ok]
+    return np.unique((around[:, 0] * ny + around[:, 1]) * nz + around[:, 2])
+
+
+def _derive(world: World, tables: _Tables, step: int, field: np.ndarray | None, digest: bytes | None,
+            closed: frozenset[int]) -> _Pair:
+    """A new pair: patched from a cached one that differs in few cells, else computed in full.
+
+    Which rows can change: a cell whose open flag changes affects the moves that aim at it (origins within 1)
+    and that are blown into it (origins within 2) and its own wait; a cell whose wind changes affects only
+    the moves aiming at it (origins within 1). Every other row of the batch arrays is the same function of
+    the same inputs, so it is reused.
+    """
+    base: _Content | None = None
+    best_changed = _PATCH_MAX_CHANGED + 1
+    best_winds = np.zeros(0, dtype=np.int64)
+    for content in reversed(tables.static.pairs.values()):
+        if (content.field is None) != (field is None):
+            continue
+        extra = len(content.closed ^ closed)
+        if extra >= best_changed:
+            continue
+        if content.field_digest == digest:
+            winds = np.zeros(0, dtype=np.int64)
+        elif field is not None and content.field is not None:
+            winds = _field_diff(content, field, digest)
+        else:
+            continue
+        if extra + winds.size < best_changed:
+            base, best_changed, best_winds = content, extra + winds.size, winds
+            if best_changed == 0:
+                break
+    near: np.ndarray | None = None
+    if base is not None:
+        parts = [np.zeros(0, dtype=np.int64)]
+        extra_cells = base.closed ^ closed
+        if extra_cells:
+            parts.append(_near(world, np.fromiter(extra_cells, dtype=np.int64), 2))
+        if best_winds.size:
+            parts.append(_near(world, best_winds, 1))
+        near = np.unique(np.concatenate(parts))
+    if base is None or near is None:
+        landing, burned = outcome_arrays(world, step)
+        return _Pair(landing, burned, [None] * len(tables.cells))
+    source = base.pair
+    alpha = world.alpha if world.alpha is not None else np.ones(world.size)
+    land_rows, burn_rows = batch_outcomes_rows(open_mask(world, step + 1), field, alpha, pad_masks(world)[1],
+                                               near)
+    origins = near
+    if source.patch is not None:  # carry the base's own patch over (its rows not recomputed here)
+        old_origins, old_land, old_burn = source.patch
+        keep = ~np.isin(old_origins, near)
+        origins = np.concatenate((old_origins[keep], near))
+        land_rows = np.concatenate((old_land[keep], land_rows))
+        burn_rows = np.concatenate((old_burn[keep], burn_rows))
+    if origins.size * 8 > len(tables.cells):  # a large patch: materialize instead of carrying it on
+        landing, burned = source.arrays()
+        landing, burned = landing.copy(), burned.copy()
+        landing[origins], burned[origins] = land_rows, burn_rows
+        found = _Pair(landing, burned, list(source.rows))
+    else:
+        found = _Pair(source.landing, source.burn, list(source.rows), (origins, land_rows, burn_rows))
+    cells, station = tables.cells, tables.station
+    first = origins.size - near.size  # the carried-over rows are in source.rows already
+    for i, idx in enumerate(near.tolist()):
+        burns = burn_rows[first + i].tolist()
+        found.rows[idx] = [(lidx, cells[lidx], burns[column], station[lidx], column)
+                           for column, lidx in enumerate(land_rows[first + i].tolist()) if lidx >= 0]
+    return found
+
+
+_FIELD_DIFFS: OrderedDict[tuple[bytes | None, bytes | None], np.ndarray] = OrderedDict()
+
+
+def _field_diff(content: _Content, field: np.ndarray, digest: bytes | None) -> np.ndarray:
+    """Flat indices of the cells whose wind differs between ``content``'s field and ``field`` (cached)."""
+    key = (content.field_digest, digest)
+    found = _FIELD_DIFFS.get(key)
+    if found is None:
+        found = np.flatnonzero(np.any(content.field != field, axis=-1))
+        _FIELD_DIFFS[key] = found
+        while len(_FIELD_DIFFS) > 1024:
+            _FIELD_DIFFS.popitem(last=False)
     return found
 
 
@@ -129,7 +302,7 @@ def reachable(world: World, start: Cell, start_step: int, goal: Cell) -> bool:
     while True:
         if current[goal_idx]:
             return True
-        landing = _pair(world, tables, min(step, last)).landing[current].reshape(-1)
+        landing = _pair(world, tables, min(step, last)).arrays()[0][current].reshape(-1)
         after = np.zeros_like(current)
         after[landing[landing >= 0]] = True
         if step >= last:  # time-invariant from here: grow the union to its closure
@@ -143,11 +316,55 @@ CHECK_REACH_AFTER = 20_000
 """Expansions after which a failing-looking search first checks reachability (so "unreachable" is fast)."""
 
 
+def _skip_through(world: World, start_step: int, later: list[int], last_change: int) -> int:
+    """The last epoch index whose steps search without a goal table (-2: none), after a wind change.
+
+    A wind change leaves the relaxed graphs of the unchanged later epoch suffixes cached but not those
+    of the suffixes that contain the changed epoch; building those (and their goal tables) costs hundreds
+    of ms, while a replan should take a few. So when the final suffix's graph is cached, the steps up to the
+    last epoch with an uncached graph use the closed-form bounds alone and the later steps their tables.
+    Still consistent: h_t = max(closed-form_t, table_t or 0) stays nondecreasing in t, since a table of G(t)
+    is never below the closed-form bound of t (each relaxed edge costs at least the bound's weighted norm
+    of its displacement) and both grow with t (see planner.heuristic).
+    """
+    if not has_relaxed_graph(world, last_change):
+        return -2  # a first query: build everything (the initial plan's drones share it)
+    missing = [s for s in (start_step + 1, *later) if s <= last_change and not has_relaxed_graph(world, s)]
+    return world.wind.epoch_index(max(missing)) if missing else -2
+
+
+SEARCH_BUDGET = 150_000
+"""Expansions one search may take (a few seconds); past it plan_route answers "search-budget" rather than
+spend minutes proving a verdict (a fleet parks such a drone)."""
+
+_BUDGET: ContextVar[int | None] = ContextVar("search_budget", default=None)
+
+
+@contextmanager
+def search_budget(expansions: int) -> Iterator[None]:
+    """Searches run inside this block stop after ``expansions`` expansions instead of SEARCH_BUDGET.
+
+    The fleet replanner uses a smaller budget: a drone in flight must get an answer in time.
+    """
+    token = _BUDGET.set(expansions)
+    try:
+        yield
+    finally:
+        _BUDGET.reset(token)
+
+
+def _budget() -> int:
+    found = _BUDGET.get()
+    return SEARCH_BUDGET if found is None else found
+
+
 @dataclass
 class _Found:
     node: tuple[object, ...] | None
     expansions: int
     unreachable: bool = False
+    exhausted: bool = False
+    """Stopped at SEARCH_BUDGET expansions: nothing is proven."""
 
 
 def _search(world: World, query: RouteQuery, reservations: Reservations | None, start_fuel: float,
@@ -178,6 +395,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     # the cap step until the last change, then the final one: a nondecreasing choice in t, so consistent.
     later = [e.from_step for e in world.wind.epochs if e.from_step > start_step]
     cap_step = later[TABLE_EPOCHS - 1] if len(later) >= TABLE_EPOCHS else last_change
+    skip_through = _skip_through(world, start_step, later, last_change) if tabled else -2
     vias_by_step: dict[int, object] = {}
     inf = math.inf
     phase = world.phase
@@ -189,6 +407,10 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     counter = 1
     expansions = 0
     timed = limit_step is not None
+    budget = _budget()
+    held_next: set[Cell] | None = None
+    if reservations is not None:
+        forever_get, held_cells, swaps = reservations.forever.get, reservations.cells, reservations.swaps
     exact = tables.dyadic and all(_dyadic(v) for v in (start_fuel, refuel, capacity))
     # Fuel-aware bound (planner.heuristic.via_array): its "must refuel" test needs exact fuel arithmetic.
     fuel_aware = tabled and by_fuel and exact and math.isfinite(start_fuel) and bool(world.stations)
@@ -210,6 +432,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         expansions += 1
         if idx == goal_idx:
             return _Found(node, expansions)
+        if expansions > budget:
+            return _Found(None, expansions, exhausted=True)
         if expansions == CHECK_REACH_AFTER and not reachable(world, start, start_step, query.goal):
             return _Found(None, expansions, unreachable=True)
         if timed and step >= limit_step:  # type: ignore[operator]
@@ -233,11 +457,14 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
             tkey = nstep if nstep < cap_step else (cap_step if nstep < last_change else last_change)
             table = tables_by_step.get(tkey)  # type: ignore[assignment]
             if table is None and tkey not in tables_by_step:
-                table = _goal_array(world, query.goal, query.objective, tkey)
+                if world.wind.epoch_index(tkey) > skip_through:
+                    table = _goal_array(world, query.goal, query.objective, tkey)
                 tables_by_step[tkey] = table
             via = vias_by_step.get(tkey) if fuel_aware else None
         depth = nstep - start_step
         origin = cells[idx]
+        if reservations is not None:
+            held_next = held_cells.get(nstep)
         wzc, wc, wxy, wz = bounds.zcheb, bounds.cheb, bounds.cheb_xy, bounds.z
         plain = wc <= wzc and wxy <= wzc and wz <= 2 * wzc  # then |dz| + cheb >= each other norm
         inv_reach = 1.0 / bounds.step_reach
@@ -246,8 +473,14 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
                 ht = table[lidx]
                 if ht == inf:  # no relaxed path to the goal, so no real one
                     continue
-            if reservations is not None and not reservations.move_allowed(step, origin, landing):  # type: ignore[arg-type]
-                continue
+            if reservations is not None:  # Reservations.move_allowed, inlined (a third of a replan's time)
+                held_from = forever_get(landing)
+                if held_from is not None and nstep >= held_from:
+                    continue
+                if held_next is not None and landing in held_next:
+                    continue
+                if swaps and (step, landing, origin) in swaps:
+                    continue
             # Same arithmetic as planner.cost.fuel_after (inlined: this loop is the hot path). Dyadic
             # values (multiples of 1/256) are exact in binary, so rounding them changes nothing.
             nfuel = fuel - cost if exact else round(fuel - cost, FUEL_DIGITS)  # type: ignore[operator]
@@ -400,22 +633,36 @@ def _plan(world: World, query: RouteQuery, reservations: Reservations | None) ->
     if found.unreachable:
         return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
                                             f"{tuple(query.goal)} even ignoring fuel and time"), total)
+    if found.exhausted:
+        return _over_budget("the search", total)
     if reservations is not None:
         free = _search(world, query, None, start_fuel, capacity, limit)
         total += free.expansions
         if free.node is not None:
             return RouteResult(None, Infeasible("blocked-by-traffic",
                                                 "a route exists without the other drones' reservations"), total)
+        if free.exhausted:
+            return _over_budget("the search without reservations", total)
     relaxed = _search(world, query, None, math.inf, math.inf, None)
     total += relaxed.expansions
+    if relaxed.exhausted:
+        return _over_budget("the reachability proof (no fuel limit, no horizon)", total)
     if relaxed.node is None or relaxed.unreachable:
         return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
                                             f"{tuple(query.goal)} even ignoring fuel and time"), total)
     untimed = _search(world, query, None, start_fuel, capacity, None)
     total += untimed.expansions
+    if untimed.exhausted:
+        return _over_budget("the fuel proof (no horizon)", total)
     if untimed.node is not None:
         arrival = untimed.node[2]
         return RouteResult(None, Infeasible("beyond-horizon", f"the cheapest fuel-feasible route arrives "
                                             f"at step {arrival}, after the horizon step {limit}"), total)
     return RouteResult(None, Infeasible("not-enough-fuel", "every path runs the tank dry, even with refuelling"),
                        total)
+
+
+def _over_budget(which: str, total: int) -> RouteResult:
+    """The "search-budget" answer: no route found and no verdict proven within SEARCH_BUDGET expansions."""
+    return RouteResult(None, Infeasible("search-budget", f"{which} stopped after {_budget()} expansions "
+                                        f"without a route or a proof that there is none"), total)

@@ -447,6 +447,16 @@ def plan_fleet(
                 f"({best.failed[drone].reason}: {best.failed[drone].detail}) and no reachable pad to park on",
             )
         planning_ms[drone] += (time.perf_counter() - start) * 1000.0
+    for drone in [d for d, why in infeasible.items() if why.reason == "search-budget"]:
+        # No route found and none proven impossible within the budget: park it rather than leave it be.
+        start = time.perf_counter()
+        route = park_route(world, best.table, by_id[drone], horizon, objective) if park_blocked else None
+        if route is not None:
+            best.table.add_route(drone, route, parked=True)
+            routes[drone] = route
+            parked[drone] = route.end.cell
+            del infeasible[drone]
+        planning_ms[drone] += (time.perf_counter() - start) * 1000.0
     final_order = [d for d in best.order if d in routes and d not in parked] + list(parked) + list(infeasible)
     plan = FleetPlan(
         routes,

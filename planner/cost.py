@@ -253,3 +253,51 @@ def outcome_arrays(world: World, step: int) -> tuple[np.ndarray, np.ndarray]:
     """
     alpha = world.alpha if world.alpha is not None else np.ones(world.size)
     return batch_outcomes(open_mask(world, step + 1), wind_field(world, step), alpha, pad_masks(world)[1])
+
+
+def batch_outcomes_rows(open_next: np.ndarray, field: np.ndarray | None, alpha: np.ndarray, pads: np.ndarray,
+                        origins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of :func:`batch_outcomes` for the flat cell indices ``origins`` only (same arithmetic).
+
+    The search patches a cached table with these after a closure or a local wind change, instead of
+    recomputing every cell (the rows of cells more than two cells from any change are unchanged).
+
+    Args:
+        open_next, field, alpha, pads: as in :func:`batch_outcomes_by_action`.
+        origins: int64 (K,) flat cell indices.
+
+    Returns:
+        ``(landing, burn)``, both of shape (K, 27), equal to ``batch_outcomes(...)[i][origins]``.
+    """
+    size = open_next.shape
+    nx, ny, nz = size
+    geo = geometry(size)
+    origins = np.asarray(origins, dtype=np.int64)
+    xs, ys, zs = geo.coords[0][origins], geo.coords[1][origins], geo.coords[2][origins]
+    open_flat = open_next.reshape(-1)
+    alpha_flat = np.asarray(alpha, dtype=np.float64).reshape(-1)
+    flat_field = None if field is None else field.reshape(-1, 3)
+    landing = np.full((len(BATCH_ACTIONS), origins.size), -1, dtype=np.int64)
+    burned = np.zeros((len(BATCH_ACTIONS), origins.size), dtype=np.float64)
+    for column, (dx, dy, dz) in enumerate(MOVES):
+        intended = geo.intended[column][origins]
+        ok = geo.inside[column][origins] & open_flat[intended]
+        climb = 1.0 + (1.0 if dz != 0 else 0.0)
+        if flat_field is None:
+            land = intended
+            cost = (climb + 0.0) * alpha_flat[land]
+        else:
+            local = flat_field[intended].astype(np.int64)
+            wx, wy, wz = local[:, 0], local[:, 1], local[:, 2]
+            lx = np.clip(xs + (dx + wx), 0, nx - 1)
+            ly = np.clip(ys + (dy + wy), 0, ny - 1)
+            lz = np.clip(zs + (dz + wz), 0, nz - 1)
+            land = (lx * ny + ly) * nz + lz
+            ok &= open_flat[land]
+            against = _AGAINST[np.sign(dx * wx + dy * wy + dz * wz) + 1]
+            cost = (climb + against) * alpha_flat[land]
+        landing[column] = np.where(ok, land, -1)
+        burned[column] = np.where(ok, cost, 0.0)
+    waits = pads.reshape(-1)[origins] & open_flat[origins]
+    landing[len(MOVES)] = np.where(waits, origins, -1)
+    return np.ascontiguousarray(landing.T), np.ascontiguousarray(burned.T)

@@ -144,6 +144,13 @@ def world_bounds(world: World, step: int) -> Bounds:
     found = per_world.get(epoch)
     if found is not None:
         return found
+    # A replan's new World shares most fields with the old one: look the bounds up by content first.
+    _, alpha_digest, fields = _world_digests(world)
+    content = (alpha_digest, epoch < 0, fields[max(epoch, 0):])
+    found = _BOUNDS.get(content)
+    if found is not None:
+        per_world[epoch] = found
+        return found
     winds: set[Wind] = set()
     if epoch < 0:
         winds.add((0, 0, 0))
@@ -154,7 +161,13 @@ def world_bounds(world: World, step: int) -> Bounds:
     alpha_min = max(0.0, float(np.min(world.alpha))) if world.alpha is not None else 1.0
     found = bounds_for(step_types(winds, alpha_min))
     per_world[epoch] = found
+    _BOUNDS[content] = found
+    while len(_BOUNDS) > 256:
+        _BOUNDS.popitem(last=False)
     return found
+
+
+_BOUNDS: OrderedDict[tuple[object, ...], Bounds] = OrderedDict()
 
 
 def calm_fuel_to_go(move_costs_alpha: float, delta: Move) -> float:
@@ -168,12 +181,11 @@ def calm_fuel_to_go(move_costs_alpha: float, delta: Move) -> float:
 # Proof that goal_table(world, goal, objective, s0) is admissible and consistent for every transition the
 # search takes at a step t >= s0. The relaxed graph G(s0) has the cells as nodes and an edge c -> c'' for every
 # move u and every field W in E(s0) = {the epochs in force at some step >= s0} (plus the calm field when s0
-# precedes the first epoch) whose outcome, computed by planner.cost.batch_outcomes with the open mask P(s0)
-# (not a static obstacle and not in an open-ended closure already active at s0 + 1), lands in c''. Its cost is
+# precedes the first epoch) whose outcome, computed by planner.cost.batch_outcomes with the open mask P
+# (not a static obstacle; closures are ignored, see relaxed_key), lands in c''. Its cost is
 # the minimum over those (u, W) of the true burn (1 + [dz != 0] + dw) * alpha(c''). A real move at t >= s0
-# uses the field in force at t, which is in E(s0); its c' and c'' are open at t + 1 >= s0 + 1, hence in P(s0)
-# (a cell outside P(s0) is closed at every step >= s0 + 1); so it is an edge of G(s0) with relaxed cost at most
-# its burn. Let h(c) be the shortest relaxed distance from c to the goal. For that move h(c) <= w(c, c'') +
+# uses the field in force at t, which is in E(s0); its c' and c'' are open at t + 1, hence in P; so it is an
+# edge of G(s0) with relaxed cost at most its burn. Let h(c) be the shortest relaxed distance from c to the goal. For that move h(c) <= w(c, c'') +
 # h(c'') <= C + h(c'') (triangle inequality of shortest paths); a wait has c'' = c and C >= 0, so h(c) <= C +
 # h(c) trivially. h(goal) = 0. Hence h is consistent, and with h(goal) = 0 admissible; h(c) = inf only when no
 # real route exists. Fuel, time, reservations and temporary closures only remove real transitions, never edges.
@@ -210,9 +222,14 @@ def relaxed_key(world: World, from_step: int) -> tuple[object, ...]:
     """What the relaxed graph G(from_step) depends on: equal keys, equal graphs (even across World objects)."""
     blocked, alpha, fields = _world_digests(world)
     first = world.wind.epoch_index(from_step)
-    permanent = sorted({cell for c in world.closures if c.to_step is None and c.from_step <= from_step + 1
-                        for cell in c.cells if world.in_bounds(cell)})
-    return (world.size, blocked, alpha, first < 0, fields[max(first, 0):], tuple(permanent))
+    # No closures in the key (nor in the graph): a closure only removes real transitions, so the graph of the
+    # static obstacles stays a valid relaxation, and a replan after a closure reuses every cached goal table.
+    return (world.size, blocked, alpha, first < 0, fields[max(first, 0):], ())
+
+
+def has_relaxed_graph(world: World, from_step: int) -> bool:
+    """Whether G(from_step) is cached already (then its goal tables cost one Dijkstra each, not a build)."""
+    return relaxed_key(world, from_step) in _GRAPHS
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,8 +269,6 @@ def relaxed_graph(world: World, from_step: int) -> RelaxedGraph:
     count = nx * ny * nz
     size, blocked, alpha_digest, _, _, permanent = key
     open_perm = ~world.blocked
-    for cell in permanent:  # type: ignore[attr-defined]
-        open_perm[cell] = False
     first = world.wind.epoch_index(from_step)
     epochs = world.wind.epochs
     digests = _world_digests(world)[2]

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
-from planner.astar import plan_route
+from planner.astar import plan_route, search_budget
 from planner.coordination import (
     DroneTask,
     FleetPlan,
@@ -27,6 +28,13 @@ from planner.route import Infeasible, Route, RouteResult, RouteStep
 from planner.types import WAIT, Cell, Move, Objective
 from planner.validate import validate_route
 from planner.wind import WindEpoch
+
+REPLAN_BUDGET = 20_000
+"""Expansions per search while replanning (about a second at worst); past it the drone is parked with the
+reason "search-budget" (planner.astar.search_budget)."""
+
+PARK_BUDGET = 3_000
+"""Expansions per search for a parking pad while replanning (the pads tried are the nearest ones)."""
 
 
 @dataclass(frozen=True)
@@ -186,6 +194,19 @@ class FleetReplanner:
         Raises:
             InfeasiblePlan: the result fails validation (a bug, never expected).
         """
+        # The collector's scans of the search's large caches cost a replan 10-75 ms (docs/fleet.md); nothing
+        # here makes cyclic garbage worth collecting mid-call, so it pauses (as plan_route does).
+        collecting = gc.isenabled()
+        if collecting:
+            gc.disable()
+        try:
+            return self._apply(changes, now_step, lead_steps)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _apply(self, changes: Sequence[Change], now_step: int, lead_steps: int) -> ReplanResult:
+        """apply() with the collector paused (see there)."""
         began = time.perf_counter()
         keep_step = now_step + max(0, lead_steps)
         world, traffic, goals, states, everyone = self._world_after(changes)
@@ -229,7 +250,8 @@ class FleetReplanner:
         hold_traffic(self._table, world, traffic, self._horizon_end(now_step))
         if traffic:
             self._traffic_table = self._table.traffic_only()
-        result = self._replan(world, plan, routes, jobs, retry, new_goals, now_step)
+        with search_budget(REPLAN_BUDGET):  # a drone in flight needs an answer in time, not a proof
+            result = self._replan(world, plan, routes, jobs, retry, new_goals, now_step)
         if landed:
             result = replace(result, failed={**result.failed, **landed})
         notes = self._check(world, result, now_step)
@@ -469,7 +491,8 @@ class FleetReplanner:
                     parked.pop(drone, None)
                     infeasible.pop(drone, None)
                 else:
-                    stay = park_route(world, table, task, self.horizon, self.objective)
+                    with search_budget(PARK_BUDGET):  # up to six pads are tried: each must be quick
+                        stay = park_route(world, table, task, self.horizon, self.objective)
                     if stay is not None:
                         merged = Route((*job.prefix.steps, *stay.steps[1:]))
                         table.add_route(drone, merged, parked=True)

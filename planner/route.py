@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 from planner.types import Action, Cell, Objective, Wind
 
-INFEASIBLE_REASONS = ("unreachable", "not-enough-fuel", "beyond-horizon", "blocked-by-traffic")
+INFEASIBLE_REASONS = ("unreachable", "not-enough-fuel", "beyond-horizon", "blocked-by-traffic", "search-budget")
 """Why a query has no route: no path at all (ignoring fuel and time); a path exists but fuel runs out even
-with refuelling; a route exists only past the horizon; only the reservations of other drones/traffic stop it."""
+with refuelling; a route exists only past the horizon; only the reservations of other drones/traffic stop it;
+the search stopped at its expansion budget (planner.astar.SEARCH_BUDGET) with neither a route nor a proof."""
 
 
 @dataclass(frozen=True, slots=True)
