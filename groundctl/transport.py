@@ -17,7 +17,7 @@ from groundctl.errors import EndpointError, LinkLost
 DataCallback = Callable[[bytes], None]
 ErrorCallback = Callable[[Exception], None]
 
-_MAX_DATAGRAMS_PER_WAKEUP = 256
+_MAX_DATAGRAMS_PER_WAKEUP = 16
 """Reads per readiness callback, so one chatty link cannot starve the other 99 on the same loop."""
 
 

@@ -250,7 +250,7 @@ _GOALS: OrderedDict[tuple[object, ...], array] = OrderedDict()
 def relaxed_graph(world: World, from_step: int) -> RelaxedGraph:
     """G(from_step) of the proof above, built once per relaxed key (LRU bounded by total edges).
 
-    A miss builds G for every later epoch suffix too (same permanent closures), from the last epoch back,
+    A miss builds G for every later epoch suffix too, from the last epoch back,
     keeping a running minimum, because the search asks for them as its steps pass the epoch starts.
 
     Args:
@@ -267,7 +267,7 @@ def relaxed_graph(world: World, from_step: int) -> RelaxedGraph:
         return found
     nx, ny, nz = world.size
     count = nx * ny * nz
-    size, blocked, alpha_digest, _, _, permanent = key
+    size, blocked, alpha_digest, _, _, permanent = key  # permanent: () (closures are not in the key)
     open_perm = ~world.blocked
     first = world.wind.epoch_index(from_step)
     epochs = world.wind.epochs
@@ -342,7 +342,7 @@ def goal_table(world: World, goal: Cell, objective: str, from_step: int) -> np.n
     """Consistent cost-to-go of every cell to ``goal`` for transitions at ``from_step`` or later (see proof).
 
     Cached per (relaxed graph, goal, objective) in an LRU, so replans and drones sharing a goal (and any World
-    with the same obstacles, turbulence, remaining wind and permanent closures) reuse it.
+    with the same obstacles, turbulence and remaining wind, whatever its closures) reuse it.
 
     Args:
         world: the world searched.

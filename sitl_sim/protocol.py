@@ -291,7 +291,10 @@ class VehicleLink:
                 self.text("Mode change to AUTO failed: no mission", S.MAV_SEVERITY_WARNING)
                 return False
             v.mode = AUTO
-            v.set_current(1)
+            # ArduCopter (MIS_RESTART=0) resumes the active item when AUTO is re-entered, e.g. after a LOITER
+            # pause; only a mission that has not started (or has finished) begins again at item 1.
+            if v.current < 1 or v.current >= len(self.missions.items(0)):
+                v.set_current(1)
             self.sim.entered_auto()
             if v.armed and not v.airborne:
                 self._auto_takeoff(0.0)

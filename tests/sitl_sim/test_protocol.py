@@ -318,3 +318,19 @@ def test_traffic_is_broadcast_as_adsb_once_per_step(tmp_path):
     assert msg.heading == 9000 and msg.hor_velocity == round(frame.cell_m / sim.step_s * 100)
     assert msg.ver_velocity == round(frame.cell_up_m / sim.step_s * 100)
     assert msg.flags & mavlink.ADSB_FLAGS_VALID_COORDS and msg.flags & mavlink.ADSB_FLAGS_VALID_CALLSIGN
+
+
+def test_auto_after_a_loiter_pause_resumes_the_active_item(tmp_path):
+    """As ArduCopter with MIS_RESTART=0: re-entering AUTO continues the mission, it does not restart it."""
+    sim = connected_sim(tmp_path)
+    load_route(sim, 0, [Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1), Cell(5, 1, 1)])
+    launch(sim, 0)
+    run_steps(sim, 2)
+    assert sim.links[0].set_mode(LOITER)
+    held = run_steps(sim, 2)
+    assert held[0][0] == held[1][0] == Cell(3, 1, 1)
+    assert sim.links[0].set_mode(AUTO)
+    trace = run_steps(sim, 2)
+    assert trace[0][0] == Cell(4, 1, 1) and trace[1][0] is None  # the last waypoint, then it lands there
+    assert sim.vehicles[0].cell == Cell(5, 1, 1)
+    assert sim.referee.summary(sim.summary_extra(False))["counts"]["arrivals"] == 1

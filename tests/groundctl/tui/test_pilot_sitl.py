@@ -26,7 +26,7 @@ from planner.types import Cell
 from tests.groundctl.tui.pilot_helpers import run, wait_until
 
 REPO = Path(__file__).resolve().parents[3]
-RATE = 8.0
+RATE = 4.0
 """Steps per second: fast enough to keep the test short, slow enough to pause and reassign mid-flight."""
 SIZE = (160, 50)
 
@@ -106,7 +106,7 @@ def test_fleet5_flown_and_steered_through_the_ui(tmp_path: Path) -> None:
             await wait_until(pilot, lambda: app._exit, 10, "exit")  # noqa: SLF001
         report = json.loads((tmp_path / "report.json").read_text())
         assert app.return_code == report["exit_code"]
-        assert app.return_code == 0, report
+        assert app.return_code == 0, (report.get("referee"), [(d.get("id"), d.get("status")) for d in report["drones"]])
         assert (tmp_path / "flight.tlog").stat().st_size > 0
         events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
         kinds = {e["kind"] for e in events}
