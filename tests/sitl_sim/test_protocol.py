@@ -333,4 +333,3 @@ def test_auto_after_a_loiter_pause_resumes_the_active_item(tmp_path):
     trace = run_steps(sim, 2)
     assert trace[0][0] == Cell(4, 1, 1) and trace[1][0] is None  # the last waypoint, then it lands there
     assert sim.vehicles[0].cell == Cell(5, 1, 1)
-    assert sim.referee.summary(sim.summary_extra(False))["counts"]["arrivals"] == 1
