@@ -95,8 +95,9 @@ _TABLES: WeakKeyDictionary[World, _Tables] = WeakKeyDictionary()
 _STATICS: OrderedDict[tuple[object, ...], _Static] = OrderedDict()
 _STATIC_LIMIT = 4
 """Static parts kept (grids in use at once: a mission, its replans and a benchmark's worlds)."""
-_PAIR_LIMIT = 64
-"""Pairs kept per static part (derived pairs share their base's arrays)."""
+_PAIR_BUDGET_CELLS = 1_500_000
+"""Pairs kept per static part: this many cells' worth (0.43 KB of arrays per cell, plus rows), at least 16
+(a mission's phases); 55 pairs on 30^3. Derived pairs share their base's arrays, so they cost less."""
 _PATCH_MAX_CHANGED = 256
 """A pair is derived from a cached one when at most this many cells differ (open flag or wind)."""
 
@@ -156,7 +157,7 @@ def _pair(world: World, tables: _Tables, step: int) -> _Pair:
         if content is None:
             content = _Content(digest, field, closed, _derive(world, tables, step, field, digest, closed))
             static.pairs[content_key] = content
-            while len(static.pairs) > _PAIR_LIMIT:
+            while len(static.pairs) > max(16, _PAIR_BUDGET_CELLS // max(1, len(tables.cells))):
                 static.pairs.popitem(last=False)
         else:
             static.pairs.move_to_end(content_key)
@@ -319,15 +320,15 @@ CHECK_REACH_AFTER = 20_000
 def _skip_through(world: World, start_step: int, later: list[int], last_change: int) -> int:
     """The last epoch index whose steps search without a goal table (-2: none), after a wind change.
 
-    A wind change leaves the relaxed graphs of the unchanged later epoch suffixes cached but not those
-    of the suffixes that contain the changed epoch; building those (and their goal tables) costs hundreds
-    of ms, while a replan should take a few. So when the final suffix's graph is cached, the steps up to the
+    Only inside ``lazy_tables()`` (the fleet replanner). A wind change leaves the relaxed graphs of the
+    unchanged later epoch suffixes cached but not those of the suffixes that contain the changed epoch;
+    building those (and their goal tables) costs hundreds of ms, while a replan should take a few. So when the final suffix's graph is cached, the steps up to the
     last epoch with an uncached graph use the closed-form bounds alone and the later steps their tables.
     Still consistent: h_t = max(closed-form_t, table_t or 0) stays nondecreasing in t, since a table of G(t)
     is never below the closed-form bound of t (each relaxed edge costs at least the bound's weighted norm
     of its displacement) and both grow with t (see planner.heuristic).
     """
-    if not has_relaxed_graph(world, last_change):
+    if not _LAZY_TABLES.get() or not has_relaxed_graph(world, last_change):
         return -2  # a first query: build everything (the initial plan's drones share it)
     missing = [s for s in (start_step + 1, *later) if s <= last_change and not has_relaxed_graph(world, s)]
     return world.wind.epoch_index(max(missing)) if missing else -2
@@ -351,6 +352,23 @@ def search_budget(expansions: int) -> Iterator[None]:
         yield
     finally:
         _BUDGET.reset(token)
+
+
+_LAZY_TABLES: ContextVar[bool] = ContextVar("lazy_tables", default=False)
+
+
+@contextmanager
+def lazy_tables() -> Iterator[None]:
+    """Searches inside skip goal tables whose relaxed graph is not cached yet when later ones are (see
+    ``_skip_through``): for replans after a wind change, where building them costs more than the search.
+
+    Not the default: an initial plan builds each graph once for all its drones, so it pays to build them.
+    """
+    token = _LAZY_TABLES.set(True)
+    try:
+        yield
+    finally:
+        _LAZY_TABLES.reset(token)
 
 
 def _budget() -> int:

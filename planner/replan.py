@@ -7,7 +7,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
-from planner.astar import plan_route, search_budget
+from planner.astar import lazy_tables, plan_route, search_budget
 from planner.coordination import (
     DroneTask,
     FleetPlan,
@@ -250,7 +250,8 @@ class FleetReplanner:
         hold_traffic(self._table, world, traffic, self._horizon_end(now_step))
         if traffic:
             self._traffic_table = self._table.traffic_only()
-        with search_budget(REPLAN_BUDGET):  # a drone in flight needs an answer in time, not a proof
+        # A drone in flight needs an answer in time, not a proof; and tables it would wait for are skipped.
+        with search_budget(REPLAN_BUDGET), lazy_tables():
             result = self._replan(world, plan, routes, jobs, retry, new_goals, now_step)
         if landed:
             result = replace(result, failed={**result.failed, **landed})

@@ -85,7 +85,8 @@ def test_replans_keep_the_optimum(first: int, monkeypatch: pytest.MonkeyPatch) -
         query = RouteQuery(case.start, case.goal, case.start_step, None, case.horizon, objective)  # type: ignore[arg-type]
         plan_route(case.world, query)  # warms the relaxed graphs, goal tables and outcome tables
         world = _changed(case.world, np.random.default_rng(seed), "wind" if seed % 3 else "closure")
-        result = plan_route(world, query)
+        with astar.lazy_tables():  # as the fleet replanner searches: tables of changed epochs skipped
+            result = plan_route(world, query)
         expected = reference_cost(world, case.start, case.goal, case.start_step, world.fuel.capacity,
                                   case.start_step + case.horizon, objective)
         if expected is None:
@@ -120,3 +121,31 @@ def test_search_budget_is_reported_and_the_fleet_parks(monkeypatch: pytest.Monke
     assert bounded.infeasible.reason in INFEASIBLE_REASONS
     plan = plan_fleet(world, [DroneTask("d", start, goal)], horizon=40)
     assert plan.parked == {"d": start} and "d" not in plan.infeasible
+
+
+def test_lazy_tables_skip_only_the_changed_suffixes() -> None:
+    """Inside lazy_tables a replan after a wind change builds no relaxed graph for the changed suffixes (the
+    later ones are reused); outside it, and on a first query, they are built; both give the same cost."""
+    size = (16, 16, 16)
+    rng = np.random.default_rng(5)
+    fields = [rng.integers(-1, 2, size=(*size, 3)).astype(np.int8) for _ in range(3)]
+    for f in fields:
+        f[rng.random(size) < 0.6] = 0
+    from planner.wind import WindSchedule
+    world = World(size=size, blocked=np.zeros(size, dtype=bool),
+                  wind=WindSchedule(size, tuple(WindEpoch(4 * i, f) for i, f in enumerate(fields))))
+    query = RouteQuery(Cell(1, 1, 1), Cell(13, 12, 9), 0, None, 60)
+    with astar.lazy_tables():
+        first = plan_route(world, query)  # nothing cached: builds every suffix
+    assert heuristic.has_relaxed_graph(world, 1) and heuristic.has_relaxed_graph(world, 8)
+    field = fields[0].copy()
+    field[5, 5, 5] = (1, 1, 0) if tuple(field[5, 5, 5]) != (1, 1, 0) else (-1, 0, 0)
+    changed = world.with_wind(world.wind.with_epoch(WindEpoch(0, field)).with_epoch(world.wind.epochs[1])
+                              .with_epoch(world.wind.epochs[2]))
+    with astar.lazy_tables():
+        lazy = plan_route(changed, query)
+    assert not heuristic.has_relaxed_graph(changed, 1) and heuristic.has_relaxed_graph(changed, 4)
+    full = plan_route(changed, query)
+    assert heuristic.has_relaxed_graph(changed, 1)
+    assert first.route is not None and lazy.route is not None and full.route is not None
+    assert (lazy.route.fuel_burned, lazy.route.length) == (full.route.fuel_burned, full.route.length)
