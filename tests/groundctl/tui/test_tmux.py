@@ -82,9 +82,11 @@ def test_app_starts_draws_and_quits_in_a_real_terminal(tmux: Tmux) -> None:
     env = {"TERM": "xterm-256color", "PYTHONPATH": str(REPO), "PATH": os.environ.get("PATH", ""),
            "HOME": os.environ.get("HOME", "/tmp"), "LANG": "C.UTF-8"}
     tmux.start([sys.executable, "-m", "tests.groundctl.tui.fake_app", "5", "1.0"], env)
-    tmux.wait(lambda: "links 5/5" in tmux.screen() and "d5" in tmux.screen(), 20, "the main screen")
+    # Wait for the whole first frame: on a loaded machine the event log can be drawn a frame after the table.
+    expected = ("links 5/5", "d5", "slice z=", "Pause/Resume", "planned 5 drones")
+    tmux.wait(lambda: all(text in tmux.screen() for text in expected), 20, "the main screen")
     screen = tmux.screen()
-    assert "slice z=" in screen and "Pause/Resume" in screen and "planned 5 drones" in screen
+    assert all(text in screen for text in expected)
     tmux.keys("q")
     tmux.wait(lambda: "Quit groundctl?" in tmux.screen(), 10, "the quit dialog")
     tmux.keys("Escape")
