@@ -190,19 +190,19 @@ class FleetController(ReplanningMixin):
         tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in self.mission.drones
                  if not self.drones[d.id].ended]
         began = time.perf_counter()
-        plan = await asyncio.to_thread(plan_fleet, self.world, tasks, horizon=options.horizon,
-                                       objective=options.objective)
-        self.initial_planning_ms = (time.perf_counter() - began) * 1000.0
         try:
             _replan()
         except ImportError as exc:
             self._emit("error", None, f"planner.replan cannot be imported ({exc}): flying the initial plan "
                        "without replans")
             self.airspace.enabled = False
+            plan = await asyncio.to_thread(plan_fleet, self.world, tasks, horizon=options.horizon,
+                                           objective=options.objective)
         else:
-            self.replanner = ReplannerProcess(self.world, plan, horizon=options.horizon,
-                                              objective=options.objective)
-            await self.replanner.warm()  # its imports and the world's transfer, before the flight
+            # Planned in the replanner's own process, which keeps the search tables warm for the replans.
+            self.replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
+            plan = await self.replanner.plan(tasks)
+        self.initial_planning_ms = (time.perf_counter() - began) * 1000.0
         for drone in self.drones.values():
             if drone.ended:
                 continue

@@ -36,13 +36,15 @@ _child_replanner: Any = None
 """The FleetReplanner living in the planner process (one per process)."""
 
 
-def _child_init(world: Any, plan: Any, horizon: int, objective: str) -> None:
-    global _child_replanner
-    from planner.replan import FleetReplanner
-
+def _child_init() -> None:
     # Background work: the event loop and the emulator must keep real time; searches take what is left.
     with contextlib.suppress(OSError, AttributeError):
         os.nice(PLANNER_NICENESS)
+
+
+def _make_child_replanner(world: Any, plan: Any, horizon: int, objective: str) -> None:
+    global _child_replanner
+    from planner.replan import FleetReplanner
 
     # Incremental validation checks each replanned route against everybody else's reservations:
     # equivalent to the full check when unaffected routes are unchanged, and far faster.
@@ -50,7 +52,15 @@ def _child_init(world: Any, plan: Any, horizon: int, objective: str) -> None:
                                       validation="incremental")
 
 
-def _child_ping() -> bool:
+def _child_plan(world: Any, tasks: list[Any], horizon: int, objective: str) -> Any:
+    from planner.coordination import plan_fleet
+
+    plan = plan_fleet(world, tasks, horizon=horizon, objective=objective)  # type: ignore[arg-type]
+    _make_child_replanner(world, plan, horizon, objective)
+    return plan
+
+
+def _child_ready() -> bool:
     return _child_replanner is not None
 
 
@@ -59,37 +69,54 @@ def _child_apply(changes: list[Any], now_step: int, lead_steps: int) -> Any:
 
 
 class ReplannerProcess:
-    """The fleet replanner in a process of its own, so that a long search never holds the interpreter lock
+    """The fleet planner in a process of its own, so that a long search never holds the interpreter lock
     the event loop needs (measured: a 1 s search in a thread stalled the loop of 100 links for a second).
 
+    The initial fleet plan is made in that process too: the search's outcome and heuristic tables it builds
+    stay warm there for the replans (measured on fleet100: a replanner that started cold spent the first
+    seconds of the flight rebuilding them, and an announced storm arrived before any replan finished).
     It keeps the FleetReplanner's state between calls; after a crash it is started again from the last
     result it returned.
     """
 
-    def __init__(self, world: Any, plan: Any, *, horizon: int, objective: str) -> None:
-        self._state = (world, plan, horizon, objective)
+    def __init__(self, world: Any, *, horizon: int, objective: str) -> None:
+        self._world = world
+        self._plan: Any = None
+        self._horizon = horizon
+        self._objective = objective
         self._pool: ProcessPoolExecutor | None = None
 
     def _start(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_child_init, initargs=self._state)
+                                             initializer=_child_init)
         return self._pool
 
-    async def warm(self) -> None:
-        """Start the process and build its replanner now (not on the first replan)."""
-        await asyncio.get_running_loop().run_in_executor(self._start(), _child_ping)
+    async def plan(self, tasks: list[Any]) -> Any:
+        """plan_fleet in the planner process; its replanner then starts from that plan."""
+        loop = asyncio.get_running_loop()
+        self._plan = await loop.run_in_executor(self._start(), _child_plan, self._world, tasks, self._horizon,
+                                                self._objective)
+        return self._plan
+
+    async def _ensure_replanner(self) -> None:
+        """After a crash the new process has no replanner: rebuild it from the last known state."""
+        loop = asyncio.get_running_loop()
+        pool = self._start()
+        if not await loop.run_in_executor(pool, _child_ready):
+            await loop.run_in_executor(pool, _make_child_replanner, self._world, self._plan, self._horizon,
+                                       self._objective)
 
     async def apply(self, changes: list[Any], now_step: int, lead_steps: int) -> Any:
         """FleetReplanner.apply in the planner process (raises what it raises)."""
         loop = asyncio.get_running_loop()
         try:
+            await self._ensure_replanner()
             result = await loop.run_in_executor(self._start(), _child_apply, changes, now_step, lead_steps)
         except BrokenProcessPool:
             self.close()
             raise
-        world, _, horizon, objective = self._state
-        self._state = (result.world, result.plan, horizon, objective)
+        self._world, self._plan = result.world, result.plan
         return result
 
     def close(self) -> None:
