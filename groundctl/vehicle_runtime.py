@@ -33,6 +33,10 @@ ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VA
 TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
 
 
+EMERGENCY_RESERVE_FUEL = 2.0
+"""Fuel below which a drone that is off its plan, with no new route yet, lands where it is (a hold off a
+pad burns 1.0 * alpha a step: this leaves the one or two steps a LAND needs)."""
+
 def current_item(telemetry: VehicleTelemetry) -> int | None:
     """The item the vehicle flies to: MISSION_CURRENT, or one past the last MISSION_ITEM_REACHED if later
     (reached reports come at once; a streamed MISSION_CURRENT can be a few steps old)."""
@@ -247,6 +251,7 @@ class DroneRuntime:
                           "it keeps flying its uploaded mission, its plan stands for it")
         if self.track.last_fuel is not None:
             self.fuel_history.append(self.track.last_fuel)
+        self._land_before_fuel_out(ctl)
         t = self.telemetry
         if self.ended or not self.was_airborne or t.landed_state != mavlink2.MAV_LANDED_STATE_ON_GROUND:
             return
@@ -268,6 +273,20 @@ class DroneRuntime:
         else:
             self.state, self.status = "landed", "landed"
             ctl._emit("arrival", self.id, f"landed away from its goal, at {tuple(cell or ())}")
+
+    def _land_before_fuel_out(self, ctl: FleetController) -> None:
+        """Last resort: off its plan (its replan has not arrived) with the tank nearly dry, land where it is.
+
+        Measured on fleet100 with a storm announced 1 s ahead: replans took ~4 s and the drones they were for
+        held at the storm's edge, burning a unit a step, until they fell out of the sky. Landing away from the
+        goal is a failed delivery, not a crash.
+        """
+        fuel = self.track.last_fuel
+        if (self.ended or self.state != "flying" or self.deviation is None or fuel is None
+                or fuel >= EMERGENCY_RESERVE_FUEL):
+            return
+        ctl._emit("deviation", self.id, f"fuel {fuel:.1f} with no new route yet: landing where it is")
+        ctl.land(self.id)
 
     def state_change(self, ctl: FleetController, now: int, world: World | None = None) -> Any:
         """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""

@@ -115,3 +115,23 @@ def test_fly_bad_input_is_one_line_and_exit_2(args: list[str], needle: str) -> N
     assert result.exit_code == 2
     lines = [ln for ln in result.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0], result.output
+
+
+@pytest.mark.parametrize(("fuel", "deviating", "state", "lands"), [
+    (1.5, True, "flying", True),     # off its plan, nearly dry, no new route: land where it is
+    (1.5, False, "flying", False),   # on its plan (a planned low tank near a station is fine)
+    (5.0, True, "flying", False),    # enough fuel to wait for the replan
+    (1.5, True, "landing", False),   # already landing
+])
+def test_a_drone_off_its_plan_with_a_dry_tank_lands_instead_of_falling(fuel: float, deviating: bool, state: str,
+                                                                        lands: bool) -> None:
+    from types import SimpleNamespace
+
+    from groundctl.vehicle_runtime import DroneRuntime
+
+    landed: list[str] = []
+    ctl = SimpleNamespace(land=landed.append, _emit=lambda *args, **kwargs: None)
+    drone = SimpleNamespace(id="d1", ended=False, state=state, track=SimpleNamespace(last_fuel=fuel),
+                            deviation=RouteStep(3, Cell(1, 1, 1), fuel) if deviating else None)
+    DroneRuntime._land_before_fuel_out(drone, ctl)  # type: ignore[arg-type]
+    assert landed == (["d1"] if lands else [])
