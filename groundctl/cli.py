@@ -72,14 +72,17 @@ def format_header(ids: Sequence[str]) -> tuple[str, int]:
     return f"{'drone':<{width}}  {'steps':>5}  {'fuel':>6}  {'refuels':>7}  {'plan ms':>8}  status", width
 
 
-def format_row(plan: DronePlan, width: int) -> str:
-    """One drone's table row: steps, fuel burned, refuels, planning ms, status (and why when infeasible)."""
+def format_row(plan: DronePlan, width: int, status: str = "planned") -> str:
+    """One drone's table row: steps, fuel burned, refuels, planning ms, status (and why when infeasible).
+
+    ``status`` is what a drone with a route is shown as (a fleet plan's parked drones say where).
+    """
     route = plan.result.route
     if route is None:
         return (f"{plan.drone.id:<{width}}  {'-':>5}  {'-':>6}  {'-':>7}  {plan.planning_ms:>8.1f}  "
                 f"infeasible ({_reason(plan.result.infeasible)})")
     return (f"{plan.drone.id:<{width}}  {route.length:>5}  {route.fuel_burned:>6.1f}  "
-            f"{route.refuels:>7}  {plan.planning_ms:>8.1f}  planned")
+            f"{route.refuels:>7}  {plan.planning_ms:>8.1f}  {status}")
 
 
 def format_totals(plans: Sequence[DronePlan]) -> list[str]:
@@ -178,9 +181,9 @@ def plan(mission: str, json_path: str | None, independent: bool) -> None:
     for drone in loaded.drones:
         route = fleet.routes.get(drone.id)
         result = RouteResult(route) if route is not None else RouteResult(None, fleet.infeasible.get(drone.id))
-        row = format_row(DronePlan(drone, result, fleet.planning_ms.get(drone.id, 0.0)), width)
         pad = fleet.parked.get(drone.id)
-        click.echo(row.replace("  planned", f"  parked at {tuple(pad)}") if pad is not None else row)
+        status = f"parked at {tuple(pad)}" if pad is not None else "planned"
+        click.echo(format_row(DronePlan(drone, result, fleet.planning_ms.get(drone.id, 0.0)), width, status))
     metrics = compute_metrics(fleet, loaded.options.objective)
     click.echo("")
     click.echo(format_table1(metrics))

@@ -137,11 +137,15 @@ class FleetController(ReplanningMixin):
         return None
 
     def land(self, drone_id: str) -> None:
+        self.land_now(drone_id, "operator", "land now")
+
+    def land_now(self, drone_id: str, kind: str, why: str) -> None:
+        """Send LAND to one drone; ``kind`` and ``why`` are the event-log line (operator or a safety rule)."""
         drone = self.drones.get(drone_id)
         if drone is not None:
             self._spawn(commands.land(drone.link), f"land {drone_id}")
             drone.state = "landing"
-            self._emit("operator", drone_id, "land now")
+            self._emit(kind, drone_id, why)
 
     def shutdown(self, land_all: bool) -> None:
         self._land_all = land_all

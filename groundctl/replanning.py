@@ -1,4 +1,4 @@
-"""Replanning and uploads for the flight controller: one replan job at a time in a worker thread, then the
+"""Replanning and uploads for the flight controller: one replan job at a time in a planner process, then the
 changed routes go to their vehicles (a mixin of groundctl.controller.FleetController, which owns the state).
 """
 
@@ -60,10 +60,6 @@ def _child_plan(world: Any, tasks: list[Any], horizon: int, objective: str) -> A
     return plan
 
 
-def _child_ready() -> bool:
-    return _child_replanner is not None
-
-
 def _child_apply(changes: list[Any], now_step: int, lead_steps: int) -> Any:
     return _child_replanner.apply(changes, now_step, lead_steps)
 
@@ -85,6 +81,8 @@ class ReplannerProcess:
         self._horizon = horizon
         self._objective = objective
         self._pool: ProcessPoolExecutor | None = None
+        self._child_has_replanner = False
+        """Whether the current planner process holds a FleetReplanner (a new process after a crash does not)."""
 
     def _start(self) -> ProcessPoolExecutor:
         if self._pool is None:
@@ -97,15 +95,16 @@ class ReplannerProcess:
         loop = asyncio.get_running_loop()
         self._plan = await loop.run_in_executor(self._start(), _child_plan, self._world, tasks, self._horizon,
                                                 self._objective)
+        self._child_has_replanner = True
         return self._plan
 
     async def _ensure_replanner(self) -> None:
         """After a crash the new process has no replanner: rebuild it from the last known state."""
-        loop = asyncio.get_running_loop()
-        pool = self._start()
-        if not await loop.run_in_executor(pool, _child_ready):
-            await loop.run_in_executor(pool, _make_child_replanner, self._world, self._plan, self._horizon,
-                                       self._objective)
+        if self._child_has_replanner:
+            return
+        await asyncio.get_running_loop().run_in_executor(self._start(), _make_child_replanner, self._world,
+                                                         self._plan, self._horizon, self._objective)
+        self._child_has_replanner = True
 
     async def apply(self, changes: list[Any], now_step: int, lead_steps: int) -> Any:
         """FleetReplanner.apply in the planner process (raises what it raises)."""
@@ -121,6 +120,7 @@ class ReplannerProcess:
 
     def close(self) -> None:
         pool, self._pool = self._pool, None
+        self._child_has_replanner = False
         if pool is None:
             return
         processes = list((getattr(pool, "_processes", None) or {}).values())

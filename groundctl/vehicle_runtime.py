@@ -37,6 +37,7 @@ EMERGENCY_RESERVE_FUEL = 2.0
 """Fuel below which a drone that is off its plan, with no new route yet, lands where it is (a hold off a
 pad burns 1.0 * alpha a step: this leaves the one or two steps a LAND needs)."""
 
+
 def current_item(telemetry: VehicleTelemetry) -> int | None:
     """The item the vehicle flies to: MISSION_CURRENT, or one past the last MISSION_ITEM_REACHED if later
     (reached reports come at once; a streamed MISSION_CURRENT can be a few steps old)."""
@@ -285,8 +286,7 @@ class DroneRuntime:
         if (self.ended or self.state != "flying" or self.deviation is None or fuel is None
                 or fuel >= EMERGENCY_RESERVE_FUEL):
             return
-        ctl._emit("deviation", self.id, f"fuel {fuel:.1f} with no new route yet: landing where it is")
-        ctl.land(self.id)
+        ctl.land_now(self.id, "deviation", f"fuel {fuel:.1f} with no new route yet: landing where it is")
 
     def state_change(self, ctl: FleetController, now: int, world: World | None = None) -> Any:
         """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""

@@ -130,7 +130,7 @@ def test_a_drone_off_its_plan_with_a_dry_tank_lands_instead_of_falling(fuel: flo
     from groundctl.vehicle_runtime import DroneRuntime
 
     landed: list[str] = []
-    ctl = SimpleNamespace(land=landed.append, _emit=lambda *args, **kwargs: None)
+    ctl = SimpleNamespace(land_now=lambda drone_id, kind, why: landed.append(drone_id))
     drone = SimpleNamespace(id="d1", ended=False, state=state, track=SimpleNamespace(last_fuel=fuel),
                             deviation=RouteStep(3, Cell(1, 1, 1), fuel) if deviating else None)
     DroneRuntime._land_before_fuel_out(drone, ctl)  # type: ignore[arg-type]
