@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from functools import partial
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -100,7 +101,7 @@ async def open_links(ctl: FleetController) -> None:
         telemetry = VehicleTelemetry()
         telemetry.attach(link)
         drone = DroneRuntime(spec, link, telemetry, Cell(*spec.goal), DroneTrack(spec.id))
-        link.add_listener(lambda msg, d=drone: d.on_message(ctl, msg))
+        link.add_listener(partial(drone.on_message, ctl))
         ctl.drones[spec.id] = drone
     await asyncio.gather(*(_bring_up(ctl, d) for d in ctl.drones.values()))
     failed = [d.id for d in ctl.drones.values() if d.state == "failed"]

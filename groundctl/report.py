@@ -96,7 +96,7 @@ class FlightReport:
         """Non-zero referee counts that fail the flight."""
         if self.referee is None:
             return {}
-        return {k: int(v) for k, v in self.referee.items()  # type: ignore[call-overload]
+        return {k: int(v) for k, v in self.referee.items()
                 if k in REFEREE_FAILURE_KEYS and isinstance(v, (int, float)) and v}
 
     def exit_code(self) -> int:

@@ -57,7 +57,7 @@ def outcome(world: World, cell: Cell, action: Action, step: int) -> Outcome | st
         if not world.is_open(cell, step + 1):
             return "closed"
         return Outcome(WAIT, cell, cell, (0, 0, 0), 0.0)
-    dx, dy, dz = action  # type: ignore[misc]
+    dx, dy, dz = action
     intended = Cell(cell[0] + dx, cell[1] + dy, cell[2] + dz)
     if not world.in_bounds(intended):
         return "out-of-grid"
@@ -69,7 +69,7 @@ def outcome(world: World, cell: Cell, action: Action, step: int) -> Outcome | st
                    clip(intended[2] + wind[2], nz))
     if landing != intended and not world.is_open(landing, step + 1):
         return "blown-into-obstacle"
-    return Outcome(action, intended, landing, wind, burn(action, wind, world.alpha_at(landing)))  # type: ignore[arg-type]
+    return Outcome(action, intended, landing, wind, burn(action, wind, world.alpha_at(landing)))
 
 
 def fuel_after(world: World, fuel: float, result: Outcome) -> float | None:

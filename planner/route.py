@@ -50,7 +50,8 @@ class Route:
     @property
     def refuels(self) -> int:
         """Steps on which the tank gained fuel (arrivals at and waits on stations)."""
-        return sum(1 for prev, cur in zip(self.steps, self.steps[1:], strict=False) if cur.fuel > prev.fuel - cur.burn + 1e-9)
+        return sum(1 for prev, cur in zip(self.steps, self.steps[1:], strict=False)
+                   if cur.fuel > prev.fuel - cur.burn + 1e-9)
 
     def cell_at(self, step: int) -> Cell | None:
         """Where the drone is at ``step``; None before its start or after it landed."""

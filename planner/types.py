@@ -25,7 +25,8 @@ WAIT: Literal["wait"] = "wait"
 
 Action = Move | Literal["wait"]
 
-MOVES: tuple[Move, ...] = tuple(m for m in product((-1, 0, 1), repeat=3) if m != (0, 0, 0))
+MOVES: tuple[Move, ...] = tuple((dx, dy, dz) for dx, dy, dz in product((-1, 0, 1), repeat=3)
+                               if (dx, dy, dz) != (0, 0, 0))
 """The 26 moves, in a fixed order (the search's successor order, so results are deterministic)."""
 
 NO_WIND: Wind = (0, 0, 0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from groundctl.airspace import Airspace
 from planner.grid import Closure, empty_world
 from planner.mission_model import DroneSpec, Event, Mission, Traffic

@@ -33,14 +33,16 @@ def test_cell_centre_geometry() -> None:
 def test_cells_pads_and_bounds() -> None:
     world = empty_world((3, 3, 2), stations=frozenset({Cell(0, 0, 0)}), safe_zones=frozenset({Cell(1, 1, 1)}))
     world.blocked[2, 2, 1] = True
-    assert world.is_obstacle(Cell(2, 2, 1)) and world.is_obstacle(Cell(3, 0, 0)) and not world.is_open(Cell(-1, 0, 0), 0)
+    assert world.is_obstacle(Cell(2, 2, 1)) and world.is_obstacle(Cell(3, 0, 0))
+    assert not world.is_open(Cell(-1, 0, 0), 0)
     assert world.is_pad(Cell(0, 0, 0)) and world.is_station(Cell(0, 0, 0)) and world.is_pad(Cell(1, 1, 1))
     assert not world.is_pad(Cell(1, 0, 0)) and len(list(world.cells())) == 18
 
 
 def test_closures_phases_and_last_change() -> None:
     size = (3, 3, 2)
-    wind = WindSchedule(size, (WindEpoch(0, uniform_field(size, (1, 0, 0))), WindEpoch(6, uniform_field(size, (0, 0, 0)))))
+    wind = WindSchedule(size, (WindEpoch(0, uniform_field(size, (1, 0, 0))),
+                               WindEpoch(6, uniform_field(size, (0, 0, 0)))))
     world = empty_world(size, wind=wind).with_closure(Closure(2, 4, frozenset({Cell(1, 1, 0)})))
     assert world.is_open(Cell(1, 1, 0), 1) and not world.is_open(Cell(1, 1, 0), 2)
     assert not world.is_open(Cell(1, 1, 0), 3) and world.is_open(Cell(1, 1, 0), 4)

@@ -62,7 +62,8 @@ def test_consistent_on_every_transition(seed: int) -> None:
 
 def test_later_epochs_only_tighten_the_bound() -> None:
     size = (4, 4, 2)
-    windy = WindSchedule(size, (WindEpoch(0, uniform_field(size, (1, 1, 0))), WindEpoch(5, uniform_field(size, (0, 0, 0)))))
+    windy = WindSchedule(size, (WindEpoch(0, uniform_field(size, (1, 1, 0))),
+                                WindEpoch(5, uniform_field(size, (0, 0, 0)))))
     world = empty_world(size, wind=windy)
     early, late = world_bounds(world, 0), world_bounds(world, 5)
     assert early.fuel_to_go(3, 3, 1) < late.fuel_to_go(3, 3, 1) == 4.0

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from planner.types import Cell
-from planner.wind import (WindEpoch, WindSchedule, banded_field, calm, field_from_cells, seeded_schedule,
-                          uniform_field)
+from planner.wind import WindEpoch, WindSchedule, banded_field, calm, field_from_cells, seeded_schedule, uniform_field
 
 SIZE = (3, 3, 3)
 
