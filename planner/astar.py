@@ -4,24 +4,29 @@ from __future__ import annotations
 
 import gc
 import math
-from collections import OrderedDict
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
-from heapq import heappop, heappush
-from weakref import WeakKeyDictionary
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from planner.cost import (BATCH_ACTIONS, FUEL_DIGITS, batch_outcomes_rows, burn, open_mask, outcome_arrays,
-                          pad_masks)
+from planner import search_kernel as kernel
+from planner import search_primitives as prim
+from planner.cost import BATCH_ACTIONS, FUEL_DIGITS, burn
+from planner.goal_table import goal_state, via_state
 from planner.grid import World
-from planner.heuristic import (Bounds, _goal_array, _world_digests, has_relaxed_graph, use_goal_table,
-                               via_array, world_bounds)
+from planner.heuristic import has_relaxed_graph, use_goal_table, world_bounds
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
+from planner.search_tables import _index, _pair, _row, _Tables, _tables, reachable, warm
 from planner.types import WAIT, Action, Cell
+
+__all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "lazy_tables", "plan_route", "reachable",
+           "search_budget", "warm"]
+# _pair, _row and _tables are re-exported for tests/planner/test_replan_speed.py, which inspects the cache.
+_REEXPORTED = (_pair, _row)
 
 _ACTIONS: tuple[Action, ...] = BATCH_ACTIONS
 
@@ -30,99 +35,8 @@ TABLE_EPOCHS = 2
 one (each later table is tighter but costs a Dijkstra: on the bench every epoch halves the worst query's
 expansions, on fleet100 1 is fastest in total; 2 is the compromise, see docs/search.md)."""
 
-Row = list[tuple[int, Cell, float, bool, int]]
-"""Legal actions from one cell under one phase pair: (landing index, landing, burn, station?, action column)."""
-
-
-@dataclass
-class _Pair:
-    """The batch outcome arrays of one (phase of t, phase of t+1) and the rows built from them so far.
-
-    A pair derived from another after a small change shares the other's arrays and overrides the changed
-    cells' rows with ``patch`` (those rows are built eagerly, so ``_row`` never reads a stale array row).
-    """
-
-    landing: np.ndarray
-    burn: np.ndarray
-    rows: list[Row | None]
-    patch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    """(origins, landing rows, burn rows) that replace those of ``landing`` and ``burn``."""
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """The full (landing, burn) arrays, with the patch applied (materialized once, on first use)."""
-        if self.patch is not None:
-            origins, landing, burned = self.patch
-            self.landing, self.burn = self.landing.copy(), self.burn.copy()
-            self.landing[origins], self.burn[origins] = landing, burned
-            self.patch = None
-        return self.landing, self.burn
-
-
-@dataclass
-class _Content:
-    """What a pair's arrays depend on besides the static world: the wind field at t and closed cells at t+1."""
-
-    field_digest: bytes | None
-    field: np.ndarray | None
-    closed: frozenset[int]
-    pair: _Pair
-
-
-@dataclass
-class _Static:
-    """Shared by every World with the same grid, obstacles, turbulence and pads (with_closure/with_wind keep
-    them): flat cells, station flags and an LRU of pairs by content, so a replan's new World reuses them."""
-
-    cells: list[Cell]
-    station: list[bool]
-    dyadic: bool
-    """Every burn is a multiple of 1/256 (alpha values are): sums are exact in binary floating point."""
-    pairs: OrderedDict[tuple[object, ...], _Content]
-
-
-@dataclass
-class _Tables:
-    """Per-world view: the shared static part and, per phase pair of this world, its pair."""
-
-    cells: list[Cell]
-    station: list[bool]
-    pairs: dict[tuple[int, int], _Pair]
-    dyadic: bool
-    static: _Static
-
-
-_TABLES: WeakKeyDictionary[World, _Tables] = WeakKeyDictionary()
-_STATICS: OrderedDict[tuple[object, ...], _Static] = OrderedDict()
-_STATIC_LIMIT = 4
-"""Static parts kept (grids in use at once: a mission, its replans and a benchmark's worlds)."""
-_PAIR_BUDGET_CELLS = 1_500_000
-"""Pairs kept per static part: this many cells' worth (0.43 KB of arrays per cell, plus rows), at least 16
-(a mission's phases); 55 pairs on 30^3. Derived pairs share their base's arrays, so they cost less."""
-_PATCH_MAX_CHANGED = 256
-"""A pair is derived from a cached one when at most this many cells differ (open flag or wind)."""
-
-
-def _tables(world: World) -> _Tables:
-    found = _TABLES.get(world)
-    if found is None:
-        blocked, alpha_digest, _ = _world_digests(world)
-        key = (world.size, blocked, alpha_digest, world.stations, world.safe_zones)
-        static = _STATICS.get(key)
-        if static is None:
-            nx, ny, nz = world.size
-            cells = [Cell(x, y, z) for x in range(nx) for y in range(ny) for z in range(nz)]
-            alpha = world.alpha if world.alpha is not None else np.ones(1)
-            station = pad_masks(world)[0].reshape(-1).tolist()
-            dyadic = bool(np.all(alpha * 64 == np.round(alpha * 64))) and float(np.max(alpha)) < 1e6
-            static = _Static(cells, station, dyadic, OrderedDict())
-            _STATICS[key] = static
-            while len(_STATICS) > _STATIC_LIMIT:
-                _STATICS.popitem(last=False)
-        else:
-            _STATICS.move_to_end(key)
-        found = _Tables(static.cells, static.station, {}, static.dyadic, static)
-        _TABLES[world] = found
-    return found
+CHECK_REACH_AFTER = 20_000
+"""Expansions after which a failing-looking search first checks reachability (so "unreachable" is fast)."""
 
 
 def _dyadic(value: float) -> bool:
@@ -130,200 +44,14 @@ def _dyadic(value: float) -> bool:
     return math.isinf(value) or (value * 256 == round(value * 256) and abs(value) < 1e9)
 
 
-def _index(world: World, cell: Cell) -> int:
-    _, ny, nz = world.size
-    return (cell[0] * ny + cell[1]) * nz + cell[2]
-
-
-def _closed_at(world: World, step: int) -> frozenset[int]:
-    """Flat indices of the in-grid cells closed by a closure at ``step`` (the open mask minus the obstacles)."""
-    _, ny, nz = world.size
-    return frozenset((c[0] * ny + c[1]) * nz + c[2] for closure in world.closures if closure.active(step)
-                     for c in closure.cells if world.in_bounds(c))
-
-
-def _pair(world: World, tables: _Tables, step: int) -> _Pair:
-    """The outcome arrays for the phases of ``step`` and ``step + 1`` (built once per content, see _Static)."""
-    key = (world.phase(step), world.phase(step + 1))
-    found = tables.pairs.get(key)
-    if found is None:
-        index = world.wind.epoch_index(step)
-        field = None if index < 0 else world.wind.epochs[index].field
-        digest = None if index < 0 else _world_digests(world)[2][index]
-        closed = _closed_at(world, step + 1)
-        content_key = (digest, closed)
-        static = tables.static
-        content = static.pairs.get(content_key)
-        if content is None:
-            content = _Content(digest, field, closed, _derive(world, tables, step, field, digest, closed))
-            static.pairs[content_key] = content
-            while len(static.pairs) > max(16, _PAIR_BUDGET_CELLS // max(1, len(tables.cells))):
-                static.pairs.popitem(last=False)
-        else:
-            static.pairs.move_to_end(content_key)
-        found = content.pair
-        tables.pairs[key] = found
-    return found
-
-
-def _near(world: World, changed: np.ndarray, reach: int) -> np.ndarray:
-    """Flat indices of the cells within Chebyshev distance ``reach`` of the flat indices ``changed``."""
-    nx, ny, nz = world.size
-    coords = np.stack(np.unravel_index(changed, world.size), axis=1)
-    offsets = np.indices((2 * reach + 1,) * 3).reshape(3, -1).T - reach
-    around = (coords[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
-    ok = ((around >= 0) & (around < np.asarray([nx, ny, nz]))).all(axis=1)
-    around = around[ok]
-    return np.unique((around[:, 0] * ny + around[:, 1]) * nz + around[:, 2])
-
-
-def _derive(world: World, tables: _Tables, step: int, field: np.ndarray | None, digest: bytes | None,
-            closed: frozenset[int]) -> _Pair:
-    """A new pair: patched from a cached one that differs in few cells, else computed in full.
-
-    Which rows can change: a cell whose open flag changes affects the moves that aim at it (origins within 1)
-    and that are blown into it (origins within 2) and its own wait; a cell whose wind changes affects only
-    the moves aiming at it (origins within 1). Every other row of the batch arrays is the same function of
-    the same inputs, so it is reused.
-    """
-    base: _Content | None = None
-    best_changed = _PATCH_MAX_CHANGED + 1
-    best_winds = np.zeros(0, dtype=np.int64)
-    for content in reversed(tables.static.pairs.values()):
-        if (content.field is None) != (field is None):
-            continue
-        extra = len(content.closed ^ closed)
-        if extra >= best_changed:
-            continue
-        if content.field_digest == digest:
-            winds = np.zeros(0, dtype=np.int64)
-        elif field is not None and content.field is not None:
-            winds = _field_diff(content, field, digest)
-        else:
-            continue
-        if extra + winds.size < best_changed:
-            base, best_changed, best_winds = content, extra + winds.size, winds
-            if best_changed == 0:
-                break
-    near: np.ndarray | None = None
-    if base is not None:
-        parts = [np.zeros(0, dtype=np.int64)]
-        extra_cells = base.closed ^ closed
-        if extra_cells:
-            parts.append(_near(world, np.fromiter(extra_cells, dtype=np.int64), 2))
-        if best_winds.size:
-            parts.append(_near(world, best_winds, 1))
-        near = np.unique(np.concatenate(parts))
-    if base is None or near is None:
-        landing, burned = outcome_arrays(world, step)
-        return _Pair(landing, burned, [None] * len(tables.cells))
-    source = base.pair
-    alpha = world.alpha if world.alpha is not None else np.ones(world.size)
-    land_rows, burn_rows = batch_outcomes_rows(open_mask(world, step + 1), field, alpha, pad_masks(world)[1],
-                                               near)
-    origins = near
-    if source.patch is not None:  # carry the base's own patch over (its rows not recomputed here)
-        old_origins, old_land, old_burn = source.patch
-        keep = ~np.isin(old_origins, near)
-        origins = np.concatenate((old_origins[keep], near))
-        land_rows = np.concatenate((old_land[keep], land_rows))
-        burn_rows = np.concatenate((old_burn[keep], burn_rows))
-    if origins.size * 8 > len(tables.cells):  # a large patch: materialize instead of carrying it on
-        landing, burned = source.arrays()
-        landing, burned = landing.copy(), burned.copy()
-        landing[origins], burned[origins] = land_rows, burn_rows
-        found = _Pair(landing, burned, list(source.rows))
-    else:
-        found = _Pair(source.landing, source.burn, list(source.rows), (origins, land_rows, burn_rows))
-    cells, station = tables.cells, tables.station
-    first = origins.size - near.size  # the carried-over rows are in source.rows already
-    for i, idx in enumerate(near.tolist()):
-        burns = burn_rows[first + i].tolist()
-        found.rows[idx] = [(lidx, cells[lidx], burns[column], station[lidx], column)
-                           for column, lidx in enumerate(land_rows[first + i].tolist()) if lidx >= 0]
-    return found
-
-
-_FIELD_DIFFS: OrderedDict[tuple[bytes | None, bytes | None], np.ndarray] = OrderedDict()
-
-
-def _field_diff(content: _Content, field: np.ndarray, digest: bytes | None) -> np.ndarray:
-    """Flat indices of the cells whose wind differs between ``content``'s field and ``field`` (cached)."""
-    key = (content.field_digest, digest)
-    found = _FIELD_DIFFS.get(key)
-    if found is None:
-        found = np.flatnonzero(np.any(content.field != field, axis=-1))
-        _FIELD_DIFFS[key] = found
-        while len(_FIELD_DIFFS) > 1024:
-            _FIELD_DIFFS.popitem(last=False)
-    return found
-
-
-def _row(tables: _Tables, pair: _Pair, idx: int) -> Row:
-    """The legal actions from cell ``idx`` (built from the batch arrays on first use)."""
-    cells, station = tables.cells, tables.station
-    burns = pair.burn[idx].tolist()
-    row: Row = [(lidx, cells[lidx], burns[column], station[lidx], column)
-                for column, lidx in enumerate(pair.landing[idx].tolist()) if lidx >= 0]
-    pair.rows[idx] = row
-    return row
-
-
-def warm(world: World, rows: bool = False) -> None:
-    """Build the outcome arrays for every phase pair (optional: they are built on first use anyway).
-
-    Benchmarks call this so per-query timings exclude the one-off table build, as networkx's do.
-
-    Args:
-        world: the world.
-        rows: also build every cell's Python row (what the search reads; otherwise built on first expansion).
-    """
-    tables = _tables(world)
-    for step in range(world.last_change_step + 1):
-        pair = _pair(world, tables, step)
-        if rows:
-            for idx, row in enumerate(pair.rows):
-                if row is None:
-                    _row(tables, pair, idx)
-
-
-def reachable(world: World, start: Cell, start_step: int, goal: Cell) -> bool:
-    """Whether any sequence of legal actions leads from ``start`` at ``start_step`` to ``goal``, ignoring
-    fuel, the horizon and reservations (the "unreachable" verdict), by vectorized forward sets of cells.
-
-    Before the last change the set is stepped one step at a time; after it the world is time-invariant, so the
-    closure of that set under the final phase pair decides. About a hundred ms on 30^3, so the search calls it
-    only once it has expanded CHECK_REACH_AFTER states.
-    """
-    tables = _tables(world)
-    goal_idx, last = _index(world, goal), world.last_change_step
-    current = np.zeros(len(tables.cells), dtype=bool)
-    current[_index(world, start)] = True
-    step = start_step
-    while True:
-        if current[goal_idx]:
-            return True
-        landing = _pair(world, tables, min(step, last)).arrays()[0][current].reshape(-1)
-        after = np.zeros_like(current)
-        after[landing[landing >= 0]] = True
-        if step >= last:  # time-invariant from here: grow the union to its closure
-            after |= current
-            if np.array_equal(after, current):
-                return False
-        current, step = after, step + 1
-
-
-CHECK_REACH_AFTER = 20_000
-"""Expansions after which a failing-looking search first checks reachability (so "unreachable" is fast)."""
-
-
 def _skip_through(world: World, start_step: int, later: list[int], last_change: int) -> int:
     """The last epoch index whose steps search without a goal table (-2: none), after a wind change.
 
     Only inside ``lazy_tables()`` (the fleet replanner). A wind change leaves the relaxed graphs of the
     unchanged later epoch suffixes cached but not those of the suffixes that contain the changed epoch;
-    building those (and their goal tables) costs hundreds of ms, while a replan should take a few. So when the final suffix's graph is cached, the steps up to the
-    last epoch with an uncached graph use the closed-form bounds alone and the later steps their tables.
+    building those (and their goal tables) costs hundreds of ms, while a replan should take a few. So when
+    the final suffix's graph is cached, the steps up to the last epoch with an uncached graph use the
+    closed-form bounds alone and the later steps their tables.
     Still consistent: h_t = max(closed-form_t, table_t or 0) stays nondecreasing in t, since a table of G(t)
     is never below the closed-form bound of t (each relaxed edge costs at least the bound's weighted norm
     of its displacement) and both grow with t (see planner.heuristic).
@@ -378,213 +106,238 @@ def _budget() -> int:
 
 @dataclass
 class _Found:
-    node: tuple[object, ...] | None
+    node: int | None
+    """The goal node's id in ``state`` (None: no route)."""
     expansions: int
     unreachable: bool = False
     exhausted: bool = False
     """Stopped at SEARCH_BUDGET expansions: nothing is proven."""
+    state: kernel.KState | None = None
+
+
+@dataclass
+class _KernelWorld:
+    """Per world: the kernel views of the phase pairs reached so far, and each step's pair slot."""
+
+    lands: object
+    burns: object
+    overs: object
+    patch_lands: object
+    patch_burns: object
+    pair_slot: np.ndarray
+    """int64 per step t <= last change: slot of the pair of (phase t, phase t+1), -1 until first needed."""
+    phase_keys: list[tuple[int, int]]
+    """(phase t, phase t+1) per step t <= last change."""
+    coords: np.ndarray
+    """[Y, Z] of the grid (the kernel turns flat indices back into coordinates)."""
+    slots: dict[int, int] = field(default_factory=dict)
+    """id(pair) -> slot (pairs shared by several phase keys get one slot)."""
+
+
+def _kernel_world(world: World, tables: _Tables) -> _KernelWorld:
+    found = tables.kernel
+    if found is None:
+        last = world.last_change_step
+        found = _KernelWorld(prim.new_list_2d_int(), prim.new_list_2d_float(), prim.new_list_1d_int(),
+                             prim.new_list_2d_int(), prim.new_list_2d_float(),
+                             np.full(last + 1, -1, dtype=np.int64),
+                             [(world.phase(t), world.phase(t + 1)) for t in range(last + 1)],
+                             np.asarray(world.size[1:], dtype=np.int64))
+        tables.kernel = found
+    return found  # type: ignore[return-value]
+
+
+def _resolve_pair(world: World, tables: _Tables, kw: _KernelWorld, t: int) -> None:
+    """Give step ``t`` (and every step with the same phase pair) its pair's kernel slot."""
+    pair = _pair(world, tables, t)
+    slot = kw.slots.get(id(pair))
+    if slot is None:
+        slot = prim.append_pair(kw.lands, kw.burns, kw.overs, kw.patch_lands, kw.patch_burns,
+                                  *pair.kernel_view())
+        kw.slots[id(pair)] = slot
+    key = kw.phase_keys[t]
+    for other, other_key in enumerate(kw.phase_keys):
+        if other_key == key:
+            kw.pair_slot[other] = slot
+
+
+_NO_SET = np.full(16, -1, dtype=np.int64)
+_NO_FOREVER = np.zeros(1, dtype=np.int64)
+_PLACEHOLDERS: list[Any] = []
+"""A one-cell goal state and an empty graph: slot 0 of the per-query lists (made on first use: numba)."""
+
+
+def _placeholders() -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    if not _PLACEHOLDERS:
+        from planner.goal_search import new_state
+
+        _PLACEHOLDERS.extend((new_state(1, 0), np.zeros(2, dtype=np.int32), np.zeros(0, dtype=np.int32),
+                              np.zeros(0)))
+    return tuple(_PLACEHOLDERS)  # type: ignore[return-value,unused-ignore]
+
+
+def _goal_lists() -> tuple[Any, ...]:
+    """Fresh typed lists for one query's goal states, graphs and station states (placeholders at slot 0)."""
+    placeholder = _placeholders()
+    return (*prim.new_goal_lists(*placeholder), prim.new_state_list(placeholder[0]))
+
+
+_SHARED: list[tuple[Any, ...]] = []
+
+
+def _shared_lists() -> tuple[Any, ...]:
+    if not _SHARED:
+        _SHARED.append(_goal_lists())
+    return _SHARED[0]
+
+
+class _Steps:
+    """Per-query, per step index c (transitions into step base + c, clamped at the last change): the bounds,
+    the goal table and the station table, resolved lazily when the kernel first asks (NEED_STEP/NEED_VIA).
+
+    The tables are paused reverse Dijkstras (planner.goal_table), which the kernel advances as it asks for
+    cells: they give the full tables' values, at the cost of the cells reached only."""
+
+    def __init__(self, world: World, query: RouteQuery, tabled: bool) -> None:
+        start_step, last_change = query.start_step, world.last_change_step
+        self.world, self.goal, self.objective, self.tabled = world, query.goal, query.objective, tabled
+        self.base = min(start_step + 1, last_change)
+        count = last_change - self.base + 1
+        self.bounds = np.zeros((count, 5))
+        self.ready = np.zeros(count, dtype=np.uint8)
+        self.tslot = np.full(count, -1, dtype=np.int64)
+        self.vslot = np.full(count, -1, dtype=np.int64)
+        # Lists of goal states: fresh per tabled query (it appends to them); one shared pair of placeholder
+        # lists for the others, which never append (building typed lists costs ~20 us, a calm query ~100).
+        self.goals, self.gptrs, self.gidxs, self.gdatas, self.vias = _goal_lists() if tabled else _shared_lists()
+        self._states: dict[int, Any] = {}
+        self._table_done = np.zeros(count, dtype=bool) | (not tabled)
+        wind = world.wind
+        steps = range(self.base, last_change + 1)
+        # The bounds are cached per world and epoch (cheap): all of them now, so that the kernel does not
+        # pause for them; the goal states, which cost a relaxed graph on a cold cache, on demand.
+        epochs = [wind.epoch_index(s) for s in steps]
+        for epoch in sorted(set(epochs)):
+            b = world_bounds(world, steps[epochs.index(epoch)])
+            self.bounds[np.asarray(epochs) == epoch] = (b.zcheb, b.cheb, b.cheb_xy, b.z, 1.0 / b.step_reach)
+        self.ready[self._table_done] = 1
+        if tabled:
+            # Tables per epoch suffix for the first TABLE_EPOCHS epoch starts after the start step, then the
+            # one of the cap step until the last change, then the final one: nondecreasing in t, so consistent.
+            later = [e.from_step for e in wind.epochs if e.from_step > start_step]
+            cap = later[TABLE_EPOCHS - 1] if len(later) >= TABLE_EPOCHS else last_change
+            self.skip_through = _skip_through(world, start_step, later, last_change)
+            self.tkeys = [s if s < cap else (cap if s < last_change else last_change) for s in steps]
+            self._table_epoch = np.asarray([wind.epoch_index(k) for k in self.tkeys], dtype=np.int64)
+
+    def resolve(self, c: int) -> None:
+        """The goal table of step index ``c`` (and of every index sharing its epoch)."""
+        if not self._table_done[c]:
+            tkey = self.tkeys[c]
+            epoch = self._table_epoch[c]
+            found = goal_state(self.world, self.goal, self.objective, tkey) if epoch > self.skip_through else None
+            same = self._table_epoch == epoch
+            if found is not None:
+                state, (indptr, indices, data) = found
+                slot = prim.append_goal(self.goals, self.gptrs, self.gidxs, self.gdatas, state, indptr, indices,
+                                          data)
+                self._states[slot] = state
+                self.tslot[same] = slot
+            self._table_done |= same
+        self.ready[self._table_done] = 1
+
+    def resolve_via(self, c: int) -> None:
+        """The station table (planner.heuristic.via_array) of step index ``c`` and its epoch."""
+        via = via_state(self.world, self.goal, self.tkeys[c], self._states[int(self.tslot[c])])
+        self.vslot[self._table_epoch == self._table_epoch[c]] = prim.append_state(self.vias, via)
 
 
 def _search(world: World, query: RouteQuery, reservations: Reservations | None, start_fuel: float,
             capacity: float, limit_step: int | None) -> _Found:
-    """The one A*: returns the goal node (idx, fuel, step, g1, g2, parent, outcome) or None.
+    """The one A* (planner.search_kernel.run), fed from here; returns the goal node id or None.
 
     Lexicographic cost (g1, g2): (burn, steps) for objective "fuel", (steps, burn) for "steps". States at the
     same (cell, folded step) are pruned by dominance: an expanded state with at least as much fuel and no
     later step (its g is no larger, since it was popped first under a consistent heuristic) dominates.
     After ``fold`` nothing in the world or the reservations changes, so steps fold there.
     """
-    tables = _tables(world)
-    cells = tables.cells
-    refuel = world.fuel.refuel
-    last_change = world.last_change_step
-    fold = max(last_change, reservations.last_step) if reservations is not None else last_change
-    by_fuel = query.objective == "fuel"
-    gx, gy, gz = query.goal
-    goal_idx = _index(world, query.goal)
-    start = query.start
-    start_step = query.start_step
+    start, start_step = query.start, query.start_step
     if reservations is not None and not reservations.is_free(start, start_step):
         return _Found(None, 0)
-    bounds_by_step: dict[int, Bounds] = {}
+    tables = _tables(world)
+    kw = _kernel_world(world, tables)
+    last_change = world.last_change_step
+    flat = reservations.flat(world.size) if reservations is not None else None
+    fold = max(last_change, flat.last_step) if flat is not None else last_change
     tabled = use_goal_table(world, start_step)
-    tables_by_step: dict[int, object] = {}
-    # Tables per epoch suffix for the first TABLE_EPOCHS epoch starts after the start step, then the one of
-    # the cap step until the last change, then the final one: a nondecreasing choice in t, so consistent.
-    later = [e.from_step for e in world.wind.epochs if e.from_step > start_step]
-    cap_step = later[TABLE_EPOCHS - 1] if len(later) >= TABLE_EPOCHS else last_change
-    skip_through = _skip_through(world, start_step, later, last_change) if tabled else -2
-    vias_by_step: dict[int, object] = {}
-    inf = math.inf
-    phase = world.phase
-    pairs = tables.pairs
-    closed: dict[tuple[int, int], list[tuple[float, int]]] = {}
-    best: dict[tuple[int, float, int], tuple[float, float, int]] = {}
-    start_node = (_index(world, start), start_fuel, start_step, 0.0, 0.0, None, None)
-    heap: list[tuple[float, float, int, int, tuple[object, ...]]] = [(0.0, 0.0, 0, 0, start_node)]
-    counter = 1
-    expansions = 0
-    timed = limit_step is not None
-    budget = _budget()
-    held_next: set[Cell] | None = None
-    if reservations is not None:
-        forever_get, held_cells, swaps = reservations.forever.get, reservations.cells, reservations.swaps
+    steps = _Steps(world, query, tabled)
+    refuel = world.fuel.refuel
     exact = tables.dyadic and all(_dyadic(v) for v in (start_fuel, refuel, capacity))
     # Fuel-aware bound (planner.heuristic.via_array): its "must refuel" test needs exact fuel arithmetic.
-    fuel_aware = tabled and by_fuel and exact and math.isfinite(start_fuel) and bool(world.stations)
-    while heap:
-        entry = heappop(heap)
-        node = entry[4]
-        idx, fuel, step, g1, g2 = node[0], node[1], node[2], node[3], node[4]
-        key = (idx, step if step < fold else fold)
-        labels = closed.get(key)
-        if labels is None:
-            closed[key] = [(fuel, step, g1, g2)]  # type: ignore[list-item]
-        else:
-            # The cost test matters only with the fuel-aware bound (it makes h depend on fuel, so a state
-            # popped first may carry a larger g); with a fuel-independent h it always holds.
-            if any(lf >= fuel and (ls <= step or not timed) and (lg1 < g1 or (lg1 == g1 and lg2 <= g2))
-                   for lf, ls, lg1, lg2 in labels):  # type: ignore[operator]
-                continue
-            labels.append((fuel, step, g1, g2))  # type: ignore[arg-type]
-        expansions += 1
-        if idx == goal_idx:
-            return _Found(node, expansions)
-        if expansions > budget:
+    fuel_aware = tabled and query.objective == "fuel" and exact and math.isfinite(start_fuel) and bool(
+        world.stations)
+    goal_idx = _index(world, query.goal)
+    ip = np.zeros(kernel.P_COUNT, dtype=np.int64)
+    ip[kernel.P_GOAL], ip[kernel.P_GX], ip[kernel.P_GY], ip[kernel.P_GZ] = goal_idx, *query.goal
+    ip[kernel.P_START_STEP], ip[kernel.P_LAST_CHANGE], ip[kernel.P_FOLD] = start_step, last_change, fold
+    ip[kernel.P_LIMIT], ip[kernel.P_TIMED] = (limit_step, 1) if limit_step is not None else (0, 0)
+    ip[kernel.P_BY_FUEL], ip[kernel.P_EXACT] = query.objective == "fuel", exact
+    ip[kernel.P_FUEL_AWARE], ip[kernel.P_BUDGET] = fuel_aware, _budget()
+    ip[kernel.P_CHECK_REACH], ip[kernel.P_BASE] = CHECK_REACH_AFTER, steps.base
+    ip[kernel.P_HAS_RES], ip[kernel.P_NCELLS] = flat is not None, len(tables.cells)
+    ip[kernel.P_UNWEIGHTED] = query.objective == "steps"
+    fp = np.asarray([refuel, capacity], dtype=np.float64)
+    held, swaps, forever = (flat.held, flat.swaps, flat.forever) if flat is not None else (
+        _NO_SET, _NO_SET, _NO_FOREVER)
+    state = kernel.new_state(_index(world, start), start_fuel, start_step)
+    while True:
+        status, arg, state = kernel.run(state, ip, fp, kw.lands, kw.burns, kw.overs, kw.patch_lands,
+                                        kw.patch_burns, kw.pair_slot, tables.static.station_flags, kw.coords,
+                                        steps.bounds, steps.ready, steps.tslot, steps.goals, steps.gptrs,
+                                        steps.gidxs, steps.gdatas, steps.vslot, steps.vias, forever, held, swaps)
+        expansions = int(state.ints[5])
+        if status == kernel.FOUND:
+            return _Found(int(arg), expansions, state=state)
+        if status == kernel.EMPTY:
+            return _Found(None, expansions)
+        if status == kernel.EXHAUSTED:
             return _Found(None, expansions, exhausted=True)
-        if expansions == CHECK_REACH_AFTER and not reachable(world, start, start_step, query.goal):
+        if status == kernel.NEED_PAIR:
+            _resolve_pair(world, tables, kw, int(arg))
+        elif status == kernel.NEED_STEP:
+            steps.resolve(int(arg))
+        elif status == kernel.NEED_VIA:
+            steps.resolve_via(int(arg))
+        elif status == kernel.NEED_REACH and not reachable(world, start, start_step, query.goal):
             return _Found(None, expansions, unreachable=True)
-        if timed and step >= limit_step:  # type: ignore[operator]
+
+
+def _route(world: World, state: kernel.KState, node: int) -> Route:
+    """The route ending at ``node`` of ``state``'s pool. Wind and burn come from the same physics
+    (planner.cost.burn and the wind field in force), without re-running outcome() per step."""
+    cells = _tables(world).cells
+    chain: list[int] = []
+    current = node
+    while current >= 0:
+        chain.append(current)
+        current = int(state.pool[current, 2])
+    chain.reverse()
+    idxs, steps_, cols = (state.pool[chain, 0].tolist(), state.pool[chain, 1].tolist(),
+                          state.pool[chain, 3].tolist())
+    fuels = state.pool_f[chain, 4].tolist()
+    alphas = world.alpha.reshape(-1)[idxs].tolist()  # type: ignore[union-attr]  # = world.alpha_at(cell)
+    out: list[RouteStep] = [RouteStep(steps_[0], cells[idxs[0]], fuels[0])]
+    for i in range(1, len(chain)):
+        cell, action = cells[idxs[i]], _ACTIONS[cols[i]]
+        if action == WAIT:
+            out.append(RouteStep(steps_[i], cell, fuels[i], WAIT, (0, 0, 0), 0.0))
             continue
-        t = step if step < last_change else last_change  # type: ignore[operator]
-        pkey = (phase(t), phase(t + 1))
-        pair = pairs.get(pkey)
-        if pair is None:
-            pair = _pair(world, tables, t)
-        row = pair.rows[idx]  # type: ignore[index]
-        if row is None:
-            row = _row(tables, pair, idx)  # type: ignore[arg-type]
-        nstep = step + 1  # type: ignore[operator]
-        bounds = bounds_by_step.get(nstep if nstep < last_change else last_change)
-        if bounds is None:
-            bounds = world_bounds(world, nstep)
-            bounds_by_step[nstep if nstep < last_change else last_change] = bounds
-        nfold = nstep if nstep < fold else fold
-        table = None
-        if tabled:  # h(c, t) = goal table of G(t): nondecreasing in t, hence consistent (planner.heuristic)
-            tkey = nstep if nstep < cap_step else (cap_step if nstep < last_change else last_change)
-            table = tables_by_step.get(tkey)  # type: ignore[assignment]
-            if table is None and tkey not in tables_by_step:
-                if world.wind.epoch_index(tkey) > skip_through:
-                    table = _goal_array(world, query.goal, query.objective, tkey)
-                tables_by_step[tkey] = table
-            via = vias_by_step.get(tkey) if fuel_aware else None
-        depth = nstep - start_step
-        origin = cells[idx]
-        if reservations is not None:
-            held_next = held_cells.get(nstep)
-        wzc, wc, wxy, wz = bounds.zcheb, bounds.cheb, bounds.cheb_xy, bounds.z
-        plain = wc <= wzc and wxy <= wzc and wz <= 2 * wzc  # then |dz| + cheb >= each other norm
-        inv_reach = 1.0 / bounds.step_reach
-        for lidx, landing, cost, station, column in row:
-            if table is not None:
-                ht = table[lidx]
-                if ht == inf:  # no relaxed path to the goal, so no real one
-                    continue
-            if reservations is not None:  # Reservations.move_allowed, inlined (a third of a replan's time)
-                held_from = forever_get(landing)
-                if held_from is not None and nstep >= held_from:
-                    continue
-                if held_next is not None and landing in held_next:
-                    continue
-                if swaps and (step, landing, origin) in swaps:
-                    continue
-            # Same arithmetic as planner.cost.fuel_after (inlined: this loop is the hot path). Dyadic
-            # values (multiples of 1/256) are exact in binary, so rounding them changes nothing.
-            nfuel = fuel - cost if exact else round(fuel - cost, FUEL_DIGITS)  # type: ignore[operator]
-            if nfuel < 0:
-                continue
-            if station:
-                nfuel = min(nfuel + refuel if exact else round(nfuel + refuel, FUEL_DIGITS), capacity)
-            if by_fuel:
-                n1 = g1 + cost if exact else round(g1 + cost, FUEL_DIGITS)  # type: ignore[operator]
-                n2 = g2 + 1.0  # type: ignore[operator]
-            else:
-                n1 = g1 + 1.0  # type: ignore[operator]
-                n2 = g2 + cost if exact else round(g2 + cost, FUEL_DIGITS)  # type: ignore[operator]
-            if fuel_aware and table is not None and nfuel < ht:  # too little fuel to reach the goal without refuelling first
-                if via is None:
-                    via = via_array(world, query.goal, tkey)
-                    vias_by_step[tkey] = via
-                hv = via[lidx]  # type: ignore[index]
-                if hv == inf:
-                    continue
-                if hv > ht:
-                    ht = hv
-            bkey = (lidx, nfuel, nfold)
-            old = best.get(bkey)
-            if old is not None and (old[0] < n1 or (old[0] == n1 and old[1] <= n2)) and (
-                    old[2] <= nstep or not timed):
-                continue
-            best[bkey] = (n1, n2, nstep)
-            # Inlined Bounds.fuel_to_go / steps_to_go (see planner.heuristic for the proof).
-            adx = landing[0] - gx
-            if adx < 0:
-                adx = -adx
-            ady = landing[1] - gy
-            if ady < 0:
-                ady = -ady
-            adz = landing[2] - gz
-            if adz < 0:
-                adz = -adz
-            hxy = adx if adx > ady else ady
-            c3 = hxy if hxy > adz else adz
-            hf = wzc * (adz + c3)
-            if not plain:
-                hf = max(hf, wc * c3, wxy * hxy, wz * adz)
-            hs = c3 * inv_reach
-            if table is not None:  # max of consistent bounds is consistent (planner.heuristic)
-                if by_fuel:
-                    if ht > hf:
-                        hf = ht
-                elif ht > hs:
-                    hs = ht
-            if by_fuel:
-                f1 = n1 + hf
-                f2 = n2 + hs
-            else:
-                f1 = n1 + hs
-                f2 = n2 + hf
-            # Ties on f go to the deeper node: on integer costs that cuts expansions many-fold.
-            heappush(heap, (f1, f2, -depth, counter, (lidx, nfuel, nstep, n1, n2, node, column)))
-            counter += 1
-    return _Found(None, expansions)
-
-
-def _route(world: World, node: tuple[object, ...]) -> Route:
-    """The route ending at ``node``. Wind and burn come from the same physics (planner.cost.burn and the
-    wind field in force), without re-running outcome() per step (that was a quarter of a calm query)."""
-    tables = _tables(world)
-    cells = tables.cells
-    steps: list[RouteStep] = []
-    current: tuple[object, ...] | None = node
-    while current is not None:
-        idx, fuel, step, _, _, parent, column = current
-        cell = cells[idx]  # type: ignore[index]
-        if parent is None:
-            steps.append(RouteStep(step, cell, fuel))  # type: ignore[arg-type]
-        else:
-            action = _ACTIONS[column]  # type: ignore[index]
-            if action == WAIT:
-                steps.append(RouteStep(step, cell, fuel, WAIT, (0, 0, 0), 0.0))  # type: ignore[arg-type]
-            else:
-                origin = cells[parent[0]]  # type: ignore[index]
-                intended = Cell(origin[0] + action[0], origin[1] + action[1], origin[2] + action[2])  # type: ignore[index]
-                wind = world.wind_at(intended, parent[2])  # type: ignore[arg-type]
-                steps.append(RouteStep(step, cell, fuel, action, wind,  # type: ignore[arg-type]
-                                       burn(action, wind, world.alpha_at(cell))))  # type: ignore[arg-type]
-        current = parent  # type: ignore[assignment]
-    return Route(tuple(reversed(steps)))
+        origin = cells[idxs[i - 1]]
+        intended = Cell(origin[0] + action[0], origin[1] + action[1], origin[2] + action[2])
+        wind = world.wind_at(intended, steps_[i - 1])
+        out.append(RouteStep(steps_[i], cell, fuels[i], action, wind,
+                             burn(action, wind, alphas[i])))
+    return Route(tuple(out))
 
 
 def _check(world: World, query: RouteQuery) -> None:
@@ -627,8 +380,8 @@ def plan_route(world: World, query: RouteQuery, reservations: Reservations | Non
     _check(world, query)
     if reservations is not None and not (reservations.cells or reservations.swaps or reservations.forever):
         reservations = None
-    # The search allocates many small tuples that are never cyclic garbage; the collector's generation scans
-    # over them took up to half of a windy query (measured in planner.bench), so it pauses while we search.
+    # The collector's generation scans cost a few % of a calm query (numba boxing and the route's objects
+    # allocate, none of it cyclic), so it pauses while we search.
     collecting = gc.isenabled()
     if collecting:
         gc.disable()
@@ -647,7 +400,7 @@ def _plan(world: World, query: RouteQuery, reservations: Reservations | None) ->
     found = _search(world, query, reservations, start_fuel, capacity, limit)
     total = found.expansions
     if found.node is not None:
-        return RouteResult(_route(world, found.node), None, total)
+        return RouteResult(_route(world, found.state, found.node), None, total)  # type: ignore[arg-type]
     if found.unreachable:
         return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
                                             f"{tuple(query.goal)} even ignoring fuel and time"), total)
@@ -673,7 +426,7 @@ def _plan(world: World, query: RouteQuery, reservations: Reservations | None) ->
     if untimed.exhausted:
         return _over_budget("the fuel proof (no horizon)", total)
     if untimed.node is not None:
-        arrival = untimed.node[2]
+        arrival = int(untimed.state.pool[untimed.node, 1])  # type: ignore[union-attr]
         return RouteResult(None, Infeasible("beyond-horizon", f"the cheapest fuel-feasible route arrives "
                                             f"at step {arrival}, after the horizon step {limit}"), total)
     return RouteResult(None, Infeasible("not-enough-fuel", "every path runs the tank dry, even with refuelling"),

@@ -1,4 +1,4 @@
-"""Benchmarks: ``python -m planner.bench single`` (this module) and ``fleet`` (planner.bench_fleet, if present)."""
+"""Benchmarks: ``python -m planner.bench single|kernel`` (this module), ``fleet`` (planner.bench_fleet)."""
 
 from __future__ import annotations
 
@@ -82,8 +82,10 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budg
     warm_ms, _ = _timed(lambda: warm(world))
     rows_ms, _ = _timed(lambda: warm(world, rows=True))
     print(f"world 30^3, 15% obstacles, {queries} queries, seed {seed}; calm, unlimited fuel, cost 1 (2 if dz != 0)")
-    print(f"setup: networkx graph {build_ms:.0f} ms, planner outcome arrays {warm_ms:.0f} ms + per-cell rows "
-          f"{rows_ms:.0f} ms (all excluded below)")
+    # The first query loads the compiled kernel (numba's cache) and its typed lists: a one-off per process.
+    load_ms, _ = _timed(lambda: plan_route(world, RouteQuery(pairs[0][0], pairs[0][1], horizon=10_000)))
+    print(f"setup: networkx graph {build_ms:.0f} ms, planner outcome arrays {warm_ms:.0f} ms + kernel views "
+          f"{rows_ms:.0f} ms + first query (kernel load) {load_ms:.0f} ms (all excluded below)")
 
     ours_ms: list[float] = []
     ours_exp: list[int] = []
@@ -167,14 +169,45 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budg
     return 0
 
 
+_FIRST_QUERY = """
+import time
+t0 = time.perf_counter()
+from planner.astar import plan_route
+from planner.grid import empty_world
+from planner.route import RouteQuery
+from planner.types import Cell
+t1 = time.perf_counter()
+plan_route(empty_world((6, 6, 4)), RouteQuery(Cell(0, 0, 0), Cell(5, 5, 3), horizon=50))
+t2 = time.perf_counter()
+print(f"{(t1 - t0) * 1000:.0f} {(t2 - t1) * 1000:.0f}")
+"""
+
+
+def kernel_load() -> int:
+    """Time a fresh process's first query with an empty numba cache (compile) and then a warm one (load)."""
+    import os
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache_dir:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+        for label in ("cold cache (compiles)", "warm cache (loads)", "warm cache again"):
+            out = subprocess.run([sys.executable, "-c", _FIRST_QUERY], env=env, capture_output=True, text=True,
+                                 check=True).stdout.split()
+            print(f"{label:<24} import planner.astar {out[0]:>6} ms, first query {out[1]:>6} ms")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Dispatch ``single`` here and ``fleet`` to planner.bench_fleet.main (if that module exists)."""
     parser = argparse.ArgumentParser(prog="python -m planner.bench", description=__doc__)
-    parser.add_argument("which", choices=("single", "fleet"))
+    parser.add_argument("which", choices=("single", "fleet", "kernel"))
     parser.add_argument("rest", nargs=argparse.REMAINDER)
     args = parser.parse_args(argv)
     if args.which == "single":
         return single()
+    if args.which == "kernel":
+        return kernel_load()
     try:
         module = importlib.import_module("planner.bench_fleet")
     except ModuleNotFoundError as exc:

@@ -7,9 +7,10 @@ import math
 import pickle
 import statistics
 import time
-from collections.abc import Sequence
-from dataclasses import replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +18,8 @@ from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
 from planner.fleetgen import seeded_obstacles, spread_cells
 from planner.grid import Closure, FuelParams, World
 from planner.metrics import compute_metrics, format_table1
-from planner.replan import ClosureChange, FleetReplanner, WindChange
+from planner.replan import Change, ClosureChange, FleetReplanner, ReplanResult, WindChange
+from planner.route import Route
 from planner.types import WAIT, Cell
 from planner.wind import WindEpoch, seeded_schedule
 
@@ -103,95 +105,146 @@ def _flying(plan: FleetPlan, step: int) -> list[str]:
     )
 
 
-def replan_closures(
-    world: World,
-    plan: FleetPlan,
-    horizon: int,
-    trials: int,
-    now: int,
-    rng: np.random.Generator,
-    validation: str,
-) -> tuple[list[float], list[int]]:
-    """Close one cell ahead of a random flying drone (3-4 steps after ``now``) and time the replan."""
-    times: list[float] = []
-    touched: list[int] = []
-    flying = _flying(plan, now + 4)
-    for _ in range(min(trials, len(flying))):
-        drone = flying[int(rng.integers(len(flying)))]
-        ahead = plan.routes[drone].cell_at(now + 4)
-        closure = Closure(now + 3, None, frozenset({ahead}), "obstacle")  # type: ignore[arg-type]
-        replanner = FleetReplanner(world, plan, horizon=horizon, validation=validation)
-        result = replanner.apply([ClosureChange(closure)], now_step=now, lead_steps=2)
-        times.append(result.elapsed_ms)
-        touched.append(len(result.replanned))
-    return times, touched
+Disturb = Callable[[World, Route, int], "list[Change] | None"]
+"""Makes the change of one trial near a flying drone's route (None: no change fits this drone)."""
 
 
-def replan_winds(
-    world: World,
-    plan: FleetPlan,
-    horizon: int,
-    trials: int,
-    now: int,
-    rng: np.random.Generator,
-    validation: str,
-) -> tuple[list[float], list[int]]:
-    """Change the wind in one cell a random drone steers into 3+ steps ahead, and time the replan.
+def closure_ahead(world: World, route: Route, now: int) -> list[Change] | None:
+    """Close the cell the drone is planned in 4 steps after ``now``, from 3 steps after ``now`` on."""
+    ahead = route.cell_at(now + 4)
+    return [ClosureChange(Closure(now + 3, None, frozenset({ahead}), "obstacle"))]  # type: ignore[arg-type]
+
+
+def gust_ahead(world: World, route: Route, now: int) -> list[Change] | None:
+    """Change the wind in one cell the drone steers into 3+ steps after ``now``.
 
     A new epoch replaces the schedule from its start on, so the change is the modified epoch followed by
     every later epoch unchanged (a local gust report, not a new forecast): only drones that steer into the
     changed cell while that epoch is in force are affected.
     """
-    times: list[float] = []
-    touched: list[int] = []
     epochs = world.wind.epochs
+    entry = next((s for s in route.steps if s.step > now + 3 and s.action not in (None, WAIT)), None)
+    if entry is None:
+        return None
+    before = route.steps[entry.step - route.start.step - 1]
+    index = world.wind.epoch_index(before.step)
+    if index < 0:
+        return None
+    move: tuple[int, int, int] = entry.action  # type: ignore[assignment]
+    intended = (before.cell[0] + move[0], before.cell[1] + move[1], before.cell[2] + move[2])
+    field = epochs[index].field.copy()
+    old = tuple(int(v) for v in field[intended])
+    field[intended] = (-1, 0, 0) if old != (-1, 0, 0) else (1, 0, 0)
+    changes: list[Change] = [WindChange(WindEpoch(epochs[index].from_step, field))]
+    return changes + [WindChange(e) for e in epochs[index + 1 :]]
+
+
+@dataclass
+class Trials:
+    """One replan benchmark's figures, a list entry per trial."""
+
+    elapsed_ms: list[float] = field(default_factory=list)
+    search_ms: list[float] = field(default_factory=list)
+    """Of elapsed_ms, the time inside the searches (ReplanResult.search_ms)."""
+    replanned: list[int] = field(default_factory=list)
+    results: list[tuple[FleetReplanner, ReplanResult]] = field(default_factory=list)
+    """Each trial's replanner and result (kept only with ``keep``, for the optimality check)."""
+
+
+def replan_trials(
+    world: World,
+    plan: FleetPlan,
+    horizon: int,
+    trials: int,
+    now: int,
+    rng: np.random.Generator,
+    validation: str,
+    disturb: Disturb,
+    keep: bool = False,
+    **options: Any,
+) -> Trials:
+    """Disturb a random flying drone's route ``trials`` times, each on a fresh replanner, and time the replan.
+
+    Args:
+        world: the world of ``plan``.
+        plan: the fleet plan.
+        horizon: the planning horizon.
+        trials: how many draws (a draw whose drone ``disturb`` finds nothing for is skipped).
+        now: the step the changes become known.
+        rng: draws the drones.
+        validation: the replanner's validation mode.
+        disturb: makes the change near the drawn drone's route.
+        keep: keep every replanner and result in the figures.
+        options: passed on to FleetReplanner (``repair``, ...).
+    """
+    figures = Trials()
     flying = _flying(plan, now + 4)
-    for _ in range(min(trials, len(flying)) if epochs else 0):
+    for _ in range(min(trials, len(flying))):
         drone = flying[int(rng.integers(len(flying)))]
-        route = plan.routes[drone]
-        entry = next((s for s in route.steps if s.step > now + 3 and s.action not in (None, WAIT)), None)
-        if entry is None:
+        changes = disturb(world, plan.routes[drone], now)
+        if changes is None:
             continue
-        before = route.steps[entry.step - route.start.step - 1]
-        index = world.wind.epoch_index(before.step)
-        if index < 0:
-            continue
-        move: tuple[int, int, int] = entry.action  # type: ignore[assignment]
-        intended = (before.cell[0] + move[0], before.cell[1] + move[1], before.cell[2] + move[2])
-        field = epochs[index].field.copy()
-        old = tuple(int(v) for v in field[intended])
-        field[intended] = (-1, 0, 0) if old != (-1, 0, 0) else (1, 0, 0)
-        changes = [WindChange(WindEpoch(epochs[index].from_step, field))]
-        changes += [WindChange(e) for e in epochs[index + 1 :]]
-        replanner = FleetReplanner(world, plan, horizon=horizon, validation=validation)
+        replanner = FleetReplanner(world, plan, horizon=horizon, validation=validation, **options)
         result = replanner.apply(changes, now_step=now, lead_steps=2)
-        times.append(result.elapsed_ms)
-        touched.append(len(result.replanned))
-    return times, touched
+        figures.elapsed_ms.append(result.elapsed_ms)
+        figures.search_ms.append(result.search_ms)
+        figures.replanned.append(len(result.replanned))
+        if keep:
+            figures.results.append((replanner, result))
+    return figures
+
+
+def replan_closures(
+    world: World, plan: FleetPlan, horizon: int, trials: int, now: int, rng: np.random.Generator, validation: str
+) -> tuple[list[float], list[int]]:
+    """Close one cell ahead of a random flying drone (3-4 steps after ``now``) and time the replan."""
+    figures = replan_trials(world, plan, horizon, trials, now, rng, validation, closure_ahead)
+    return figures.elapsed_ms, figures.replanned
+
+
+def replan_winds(
+    world: World, plan: FleetPlan, horizon: int, trials: int, now: int, rng: np.random.Generator, validation: str
+) -> tuple[list[float], list[int]]:
+    """Change the wind in one cell a random drone steers into 3+ steps ahead, and time the replan."""
+    if not world.wind.epochs:
+        return [], []
+    figures = replan_trials(world, plan, horizon, trials, now, rng, validation, gust_ahead)
+    return figures.elapsed_ms, figures.replanned
 
 
 def bench_replans(name: str, world: World, plan: FleetPlan, horizon: int, trials: int, seed: int) -> float:
     """Print replan latency (p50/p95) after closures and wind changes in both validation modes.
 
-    Returns the worst p95 of the incremental mode.
+    Besides the whole replan, the fleet layer's own share (the replan minus its searches) is printed: the
+    part this module's callers own, as opposed to planner.astar's.
+
+    Returns:
+        The worst p95 of the incremental mode.
     """
     worst = 0.0
     for offset, validation in enumerate(("incremental", "full")):
         # Different draws per mode: the search caches by world content, so repeating a change is warm.
         rng = np.random.default_rng(seed + 1000 * offset)
-        closures = replan_closures(world, plan, horizon, trials, 2, rng, validation)
-        winds = replan_winds(world, plan, horizon, trials, 2, rng, validation)
-        for label, (times, touched) in (("closure", closures), ("wind", winds)):
+        for label, disturb in (("closure", closure_ahead), ("wind", gust_ahead)):
+            if disturb is gust_ahead and not world.wind.epochs:
+                figures = Trials()
+            else:
+                figures = replan_trials(world, plan, horizon, trials, 2, rng, validation, disturb)
+            times = figures.elapsed_ms
             if not times:
                 print(f"{name} replan after {label} ({validation}): no flying drone to disturb")
                 continue
             p95 = percentile(times, 0.95)
             if validation == "incremental":
                 worst = max(worst, p95)
+            own = [t - s for t, s in zip(times, figures.search_ms, strict=True)]
             print(
                 f"{name} replan after {label} ({validation} validation): {len(times)} trials, "
                 f"p50 {statistics.median(times):.2f} ms, p95 {p95:.2f} ms, max {max(times):.2f} ms; "
-                f"drones replanned per trial: mean {statistics.mean(touched):.2f}, max {max(touched)}"
+                f"fleet layer without searches p50 {statistics.median(own):.2f} ms, "
+                f"p95 {percentile(own, 0.95):.2f} ms; "
+                f"drones replanned per trial: mean {statistics.mean(figures.replanned):.2f}, "
+                f"max {max(figures.replanned)}"
             )
     return worst
 

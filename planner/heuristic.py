@@ -185,7 +185,8 @@ def calm_fuel_to_go(move_costs_alpha: float, delta: Move) -> float:
 # (not a static obstacle; closures are ignored, see relaxed_key), lands in c''. Its cost is
 # the minimum over those (u, W) of the true burn (1 + [dz != 0] + dw) * alpha(c''). A real move at t >= s0
 # uses the field in force at t, which is in E(s0); its c' and c'' are open at t + 1, hence in P; so it is an
-# edge of G(s0) with relaxed cost at most its burn. Let h(c) be the shortest relaxed distance from c to the goal. For that move h(c) <= w(c, c'') +
+# edge of G(s0) with relaxed cost at most its burn. Let h(c) be the shortest relaxed distance from c to the goal.
+# For that move h(c) <= w(c, c'') +
 # h(c'') <= C + h(c'') (triangle inequality of shortest paths); a wait has c'' = c and C >= 0, so h(c) <= C +
 # h(c) trivially. h(goal) = 0. Hence h is consistent, and with h(goal) = 0 admissible; h(c) = inf only when no
 # real route exists. Fuel, time, reservations and temporary closures only remove real transitions, never edges.
@@ -471,6 +472,10 @@ def via_array(world: World, goal: Cell, from_step: int) -> array:
 
 
 def clear_goal_tables() -> None:
-    """Forget every cached goal table and station array (benchmarks; the relaxed graphs are kept)."""
+    """Forget every cached goal table and station array, full or paused (benchmarks; the relaxed graphs are
+    kept)."""
+    from planner.goal_table import clear_goal_states
+
     _GOALS.clear()
     _VIAS.clear()
+    clear_goal_states()

@@ -1,6 +1,7 @@
 """Prioritized placement: the priority rule, one placement pass, and the ways out when a drone does not fit.
 
-Builds on the types of planner.coordination (docs/fleet.md); planner.coordination.plan_fleet runs the passes.
+Builds on planner.fleet_plan and planner.fleet_table (docs/fleet.md); planner.coordination.plan_fleet runs the
+passes.
 """
 
 from __future__ import annotations
@@ -11,11 +12,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 from planner.astar import plan_route
-from planner.coordination import DroneTask, FleetTable, hold_traffic, route_cost, task_query
 from planner.errors import InfeasiblePlan
+from planner.fleet_plan import DroneTask, route_cost, task_query
+from planner.fleet_table import FleetTable, hold_traffic
 from planner.grid import World
 from planner.mission_model import Traffic
-from planner.reservations import neighbourhood
 from planner.route import Infeasible, Route
 from planner.types import Objective
 
@@ -140,12 +141,7 @@ def place(
     if hold_starts:
         for drone in order:
             task = tasks[drone]
-            table._hold_cells(
-                f"start:{drone}",
-                [],
-                [],
-                [(near, task.start_step) for near in neighbourhood(task.start, table.radius)],
-            )
+            table.add_forever(f"start:{drone}", task.start, task.start_step)
     for drone in order:
         began = time.perf_counter()
         task = tasks[drone]

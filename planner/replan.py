@@ -1,141 +1,62 @@
-"""Incremental fleet replanning: apply a change, replan only the drones it touches (docs/fleet.md)."""
+"""Incremental fleet replanning: apply a change, replan only the drones it touches (docs/fleet.md).
+
+The replanner's parts have modules of their own: planner.replan_changes (the change types and the result),
+planner.replan_detect (which routes a change touches, the kept prefix), planner.replan_push (lower-priority
+drones yield), planner.replan_check (validation). This module runs them, and re-exports the public names.
+"""
 
 from __future__ import annotations
 
-import gc
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from planner.astar import lazy_tables, plan_route, search_budget
-from planner.coordination import (
-    DroneTask,
-    FleetPlan,
-    FleetTable,
-    check_plan,
-    hold_traffic,
-    park_route,
-    route_tail,
-    task_query,
-)
-from planner.cost import transition
-from planner.errors import InfeasiblePlan
-from planner.grid import Closure, World
+from planner.collector import collector_paused
+from planner.fleet_plan import DroneTask, FleetPlan, task_query
+from planner.fleet_table import FleetTable, hold_traffic
+from planner.grid import World
 from planner.mission_model import Traffic
 from planner.priorities import delayed_launch
+from planner.replan_changes import (
+    Change,
+    ChangeSet,
+    ClosureChange,
+    GoalChange,
+    ReplanAll,
+    ReplanResult,
+    StateChange,
+    TrafficChange,
+    WindChange,
+    read_changes,
+)
+from planner.replan_check import check_replanned
+from planner.replan_detect import Job, RouteIndex, goal_closed_for_good, kept_prefix, touched
+from planner.replan_outcome import PARK_BUDGET, ReplanPass, settle
+from planner.replan_push import push
+from planner.replan_repair import rejoin, repairable
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteResult, RouteStep
-from planner.types import WAIT, Cell, Move, Objective
-from planner.validate import validate_route
-from planner.wind import WindEpoch
+from planner.types import Cell, Objective
+
+__all__ = [
+    "PARK_BUDGET", "REPLAN_BUDGET", "Change", "ClosureChange", "FleetReplanner", "GoalChange", "ReplanAll",
+    "ReplanResult", "StateChange", "TrafficChange", "WindChange", "goal_closed_for_good",
+]
 
 REPLAN_BUDGET = 20_000
 """Expansions per search while replanning (about a second at worst); past it the drone is parked with the
 reason "search-budget" (planner.astar.search_budget)."""
 
-PARK_BUDGET = 3_000
-"""Expansions per search for a parking pad while replanning (the pads tried are the nearest ones)."""
-
-
-@dataclass(frozen=True)
-class WindChange:
-    """A new wind epoch (a forecast or a measured field) replacing the schedule from its from_step on."""
-
-    epoch: WindEpoch
-
-
-@dataclass(frozen=True)
-class ClosureChange:
-    """Cells closed (storm, obstacle) for a span of steps."""
-
-    closure: Closure
-
-
-@dataclass(frozen=True)
-class TrafficChange:
-    """A predicted straight traffic track (blocked with a one-cell buffer)."""
-
-    traffic: Traffic
-
-
-@dataclass(frozen=True)
-class GoalChange:
-    """``drone`` is reassigned to ``goal``."""
-
-    drone: str
-    goal: Cell
-
-
-@dataclass(frozen=True)
-class StateChange:
-    """``drone`` was observed AT ``cell`` with ``fuel`` at ``step`` (off its route)."""
-
-    drone: str
-    cell: Cell
-    fuel: float
-    step: int
-
-
-@dataclass(frozen=True)
-class ReplanAll:
-    """Replan every drone still flying (an operator's request)."""
-
-
-Change = WindChange | ClosureChange | TrafficChange | GoalChange | StateChange | ReplanAll
-
-
-@dataclass(frozen=True)
-class ReplanResult:
-    """What one ``apply`` did."""
-
-    plan: FleetPlan
-    """The whole new fleet plan (unaffected routes unchanged)."""
-    world: World
-    """The world with the change applied."""
-    replanned: dict[str, str]
-    """Drone id -> reason: wind, closure, traffic, goal, deviation, conflict, replan, retry."""
-    parked: dict[str, Cell]
-    """Drones newly sent to a pad."""
-    failed: dict[str, Infeasible]
-    """Drones that could not even be parked (their route is dropped from the plan, or kept if still valid)."""
-    elapsed_ms: float
-    notes: tuple[str, ...] = ()
-    """Facts of the present the replan could not undo (a drone already inside a new traffic buffer)."""
-
-
-@dataclass
-class _Job:
-    """One drone to replan: keep ``prefix`` (its last entry is the replanning start), then search on."""
-
-    drone: str
-    reason: str
-    prefix: Route
-
-
-def goal_closed_for_good(world: World, start: Cell, start_step: int, goal: Cell) -> str | None:
-    """Why ``goal`` can no longer be reached from ``start`` at ``start_step``, if a look-up shows it.
-
-    A step covers at most two cells (a move plus the wind), so the drone cannot arrive before
-    ``start_step + ceil(cheb / 2)``; an open-ended closure of the goal from that step or earlier, or an
-    obstacle there, makes it unreachable.
-    """
-    if world.is_obstacle(goal):
-        return f"the goal {tuple(goal)} is an obstacle"
-    distance = max(abs(start[0] - goal[0]), abs(start[1] - goal[1]), abs(start[2] - goal[2]))
-    earliest = start_step + (distance + 1) // 2
-    for closure in world.closures:
-        if closure.to_step is None and closure.from_step <= earliest and goal in closure.cells:
-            return f"the goal {tuple(goal)} is closed for good from step {closure.from_step}"
-    return None
 
 
 class FleetReplanner:
     """Holds the current world and fleet plan and applies changes to them, replanning as little as it can.
 
     The reservation table of the whole fleet is kept between calls (a replan releases and re-holds only
-    the drones it touches), and change detection looks only at what a change can affect (closure cells,
-    wind vectors at the cells a route enters, traffic tracks), so a replan costs a few searches, not a
-    fleet plan.
+    the drones it touches), and so is an index of the routes' cells and winds, so change detection looks
+    only at what a change can affect (closure cells, wind vectors at the cells a route enters, traffic
+    tracks): a replan costs a few searches, not a fleet plan.
     """
 
     def __init__(
@@ -147,6 +68,8 @@ class FleetReplanner:
         objective: Objective = "fuel",
         traffic: Sequence[Traffic] = (),
         validation: str = "full",
+        repair: bool = False,
+        rescue: bool = True,
     ) -> None:
         """Start from ``plan`` in ``world``.
 
@@ -159,6 +82,13 @@ class FleetReplanner:
             validation: "full" checks the whole plan's future with validate_fleet after every apply;
                 "incremental" checks each replanned route with validate_route against everyone else's
                 reservations (equivalent when unaffected routes are unchanged, and much faster).
+            repair: try rejoining the old route before searching to the goal (planner.replan_repair), for
+                drones flying their independent optimum while only closures and traffic have come. Off by
+                default: on fleet100 it proved too few repairs to pay for the extra searches (docs/fleet.md).
+                Its bound assumes ``plan.independent`` are optima in ``world`` or in a world with fewer
+                closures and no other wind (true for the world ``plan_fleet`` made them in).
+            rescue: when the search to the goal finds no route, try rejoining the old route (any legal
+                rejoin, no bound) before parking the drone.
         """
         if validation not in ("full", "incremental"):
             raise ValueError(f"validation must be 'full' or 'incremental', not {validation!r}")
@@ -173,6 +103,18 @@ class FleetReplanner:
         for drone, route in plan.routes.items():
             self._table.add_route(drone, route, parked=drone in plan.parked)
         self._traffic_table: Reservations = self._table.traffic_only()
+        # The search reads the table as flat hash sets, updated by difference per search; building them for the
+        # whole fleet costs a few ms, which belongs to the start of a flight, not to its first replan.
+        flat = getattr(self._table, "flat", None)  # Reservations.flat came with the numba search
+        if flat is not None:
+            flat(world.size)
+        self._index = RouteIndex(world.size)
+        self._index.update(plan.routes)
+        self.repair = repair
+        self.rescue = rescue
+        self._restrictive = True
+        """Every change since ``plan`` only removed options (closures, traffic): its independent optima still
+        bound every new route from below (a wind change may open cheaper ones)."""
 
     def _horizon_end(self, now_step: int) -> int:
         ends = [r.end.step for r in self.plan.routes.values()]
@@ -194,493 +136,224 @@ class FleetReplanner:
         Raises:
             InfeasiblePlan: the result fails validation (a bug, never expected).
         """
-        # The collector's scans of the search's large caches cost a replan 10-75 ms (docs/fleet.md); nothing
-        # here makes cyclic garbage worth collecting mid-call, so it pauses (as plan_route does).
-        collecting = gc.isenabled()
-        if collecting:
-            gc.disable()
-        try:
+        # The collector's scans of the search's large caches cost a replan 10-75 ms (docs/fleet.md).
+        with collector_paused():
             return self._apply(changes, now_step, lead_steps)
-        finally:
-            if collecting:
-                gc.enable()
 
     def _apply(self, changes: Sequence[Change], now_step: int, lead_steps: int) -> ReplanResult:
         """apply() with the collector paused (see there)."""
         began = time.perf_counter()
         keep_step = now_step + max(0, lead_steps)
-        world, traffic, goals, states, everyone = self._world_after(changes)
+        found = read_changes(self.world, changes)
+        world = found.world
         plan = self.plan
         routes = dict(plan.routes)
-        jobs: dict[str, _Job] = {}
+        jobs: dict[str, Job] = {}
 
         def need(drone: str, reason: str, break_step: int | None = None) -> None:
             if drone in jobs or drone not in routes:
                 return
-            prefix = self._prefix(world, drone, routes[drone], now_step, keep_step, break_step)
+            prefix = kept_prefix(world, routes[drone], drone in plan.parked, now_step, keep_step, break_step)
             if prefix is not None:
-                jobs[drone] = _Job(drone, reason, prefix)
+                jobs[drone] = Job(drone, reason, prefix)
 
-        for drone, observed in states.items():
+        for drone, observed in found.states.items():
             if drone in routes:
-                jobs[drone] = _Job(
-                    drone, "deviation", Route((RouteStep(observed.step, observed.cell, observed.fuel),))
-                )
+                start = RouteStep(observed.step, observed.cell, observed.fuel)
+                jobs[drone] = Job(drone, "deviation", Route((start,)))
         landed: dict[str, Infeasible] = {}
-        for drone in goals:
+        for drone in found.goals:
             need(drone, "goal")
             if drone in routes and drone not in jobs:
                 landed[drone] = Infeasible(
                     "unreachable",
                     f"landed at step {routes[drone].end.step}, before the goal change at step {now_step}",
                 )
-        for drone, step, reason in self._touched(world, changes, traffic, now_step):
+        track = FleetTable(0)
+        hold_traffic(track, world, found.traffic, self._horizon_end(now_step))
+        for drone, step, reason in touched(found, plan, self._index, track, now_step):
             need(drone, reason, step)
-        if everyone:
+            if drone in jobs and jobs[drone].reason == reason:
+                jobs[drone].break_step = step
+        self._restrictive = self._restrictive and found.wind_from is None
+        if found.everyone:
             for drone in routes:
                 need(drone, "replan")
         retry = [
             d
             for d in plan.infeasible
-            if (everyone or d in goals) and d in plan.tasks and plan.tasks[d].start_step >= now_step
+            if (found.everyone or d in found.goals) and d in plan.tasks and plan.tasks[d].start_step >= now_step
         ]
-        new_goals = {**plan.goals, **{d: g for d, g in goals.items() if d not in landed}}
-        for item in traffic:
-            self.traffic.append(item)
-        hold_traffic(self._table, world, traffic, self._horizon_end(now_step))
-        if traffic:
+        new_goals = {**plan.goals, **{d: g for d, g in found.goals.items() if d not in landed}}
+        self.traffic.extend(found.traffic)
+        hold_traffic(self._table, world, found.traffic, self._horizon_end(now_step))
+        if found.traffic:
             self._traffic_table = self._table.traffic_only()
         # A drone in flight needs an answer in time, not a proof; and tables it would wait for are skipped.
         with search_budget(REPLAN_BUDGET), lazy_tables():
-            result = self._replan(world, plan, routes, jobs, retry, new_goals, now_step)
+            result = self._replan(world, routes, jobs, retry, new_goals, now_step, found, track)
         if landed:
             result = replace(result, failed={**result.failed, **landed})
-        notes = self._check(world, result, now_step)
+        notes = check_replanned(
+            world,
+            result.plan,
+            result.replanned,
+            self._table,
+            self._traffic_table,
+            self.validation,
+            self.horizon,
+            now_step,
+        )
         self.world = world
         self.plan = result.plan
+        self._index.update(result.plan.routes)
         return replace(result, elapsed_ms=(time.perf_counter() - began) * 1000.0, notes=notes)
-
-    # --- what changed ----------------------------------------------------------------------------------
-
-    def _world_after(
-        self, changes: Sequence[Change]
-    ) -> tuple[World, list[Traffic], dict[str, Cell], dict[str, StateChange], bool]:
-        world = self.world
-        traffic: list[Traffic] = []
-        goals: dict[str, Cell] = {}
-        states: dict[str, StateChange] = {}
-        everyone = False
-        for change in changes:
-            if isinstance(change, WindChange):
-                world = world.with_wind(world.wind.with_epoch(change.epoch))
-            elif isinstance(change, ClosureChange):
-                world = world.with_closure(change.closure)
-            elif isinstance(change, TrafficChange):
-                traffic.append(change.traffic)
-            elif isinstance(change, GoalChange):
-                goals[change.drone] = change.goal
-            elif isinstance(change, StateChange):
-                states[change.drone] = change
-            elif isinstance(change, ReplanAll):
-                everyone = True
-            else:
-                raise ValueError(f"unknown change {change!r}")
-        return world, traffic, goals, states, everyone
-
-    def _touched(
-        self, world: World, changes: Sequence[Change], traffic: Sequence[Traffic], now_step: int
-    ) -> list[tuple[str, int, str]]:
-        """(drone, first step whose transition changes, reason) for every route a change breaks or alters.
-
-        Only what a change can affect is looked at: a closure matters where a route enters one of its cells
-        (intended or landing) while it is active; a wind epoch matters where the wind vector at a cell a
-        route steers into differs from the one planned with; traffic matters where a route meets its
-        buffered track. Anything else leaves the transition exactly as planned.
-        """
-        closures = [c.closure for c in changes if isinstance(c, ClosureChange)]
-        wind_from = min((c.epoch.from_step for c in changes if isinstance(c, WindChange)), default=None)
-        track = FleetTable(0)
-        hold_traffic(track, world, traffic, self._horizon_end(now_step))
-        found: list[tuple[str, int, str]] = []
-        for drone, route in self.plan.routes.items():
-            hit = self._first_touch(
-                world, route, now_step, closures, wind_from, track, drone in self.plan.parked
-            )
-            if hit is not None:
-                found.append((drone, *hit))
-            elif drone in self.plan.parked and any(
-                route.end.cell in c.cells and (c.to_step is None or c.to_step > route.end.step)
-                for c in closures
-            ):
-                found.append((drone, max(now_step, route.end.step), "closure"))
-        return found
-
-    def _first_touch(
-        self,
-        world: World,
-        route: Route,
-        now_step: int,
-        closures: list[Closure],
-        wind_from: int | None,
-        track: FleetTable,
-        parked: bool,
-    ) -> tuple[int, str] | None:
-        """The step from which ``route`` must change, and why, or None when the changes leave it as it is.
-
-        The entry at ``now_step`` is the drone's present: if a new closure or traffic buffer covers it, the
-        drone must leave at once (the replan starts there). A parked drone also stays on its pad for good,
-        so traffic passing over the pad later moves it.
-        """
-        steps = route.steps
-        if track.cells or closures:
-            here = route.cell_at(now_step)
-            if here is None and parked and now_step > route.end.step:
-                here = route.end.cell
-            if here is not None and (
-                not track.is_free(here, now_step)
-                or any(c.active(now_step) and here in c.cells for c in closures)
-            ):
-                return now_step, "traffic" if not track.is_free(here, now_step) else "closure"
-        first = steps[0]
-        if first.step > now_step and (
-            not track.is_free(first.cell, first.step)
-            or any(c.active(first.step) and first.cell in c.cells for c in closures)
-        ):
-            # Not launched yet and its take-off cell is now held: it must launch differently or later.
-            return first.step, "traffic" if not track.is_free(first.cell, first.step) else "closure"
-        for prev, cur in zip(steps, steps[1:], strict=False):
-            if prev.step < now_step:
-                continue
-            if cur.action is None or cur.action == WAIT:
-                intended = cur.cell
-            else:
-                move: Move = cur.action
-                intended = Cell(prev.cell[0] + move[0], prev.cell[1] + move[1], prev.cell[2] + move[2])
-            for closure in closures:
-                if closure.active(cur.step) and (intended in closure.cells or cur.cell in closure.cells):
-                    return prev.step, "closure"
-            if (
-                wind_from is not None
-                and prev.step >= wind_from
-                and cur.action != WAIT
-                and tuple(world.wind_at(intended, prev.step)) != tuple(cur.wind or (0, 0, 0))
-            ):
-                return prev.step, "wind"
-            if track.cells and not track.is_free(cur.cell, cur.step):
-                return prev.step, "traffic"
-        if parked and track.cells:
-            end = steps[-1]
-            for step, held in track.cells.items():
-                if step > end.step and step >= now_step and end.cell in held:
-                    return max(now_step, end.step), "traffic"
-        return None
-
-    def _prefix(
-        self, world: World, drone: str, route: Route, now_step: int, keep_step: int, break_step: int | None
-    ) -> Route | None:
-        """The part of ``route`` kept: up to ``keep_step``, or ``break_step`` if the change breaks it sooner.
-
-        A route that ends before the keep step is extended by waiting on its pad when it is parked there;
-        a route that already landed has nothing left to replan (None).
-        """
-        end = route.end
-        parked = drone in self.plan.parked
-        if end.step <= now_step and not parked:
-            return None
-        stop = keep_step if break_step is None else max(now_step, min(keep_step, break_step))
-        stop = max(stop, route.start.step)
-        if stop <= end.step:
-            return Route(route.steps[: stop - route.start.step + 1])
-        if not parked:
-            # It arrives within the lead: the whole route is kept and the new part starts at its end.
-            return route
-        # A parked drone waits on its pad until the replanning start (refuelling on a station).
-        steps = list(route.steps)
-        while steps[-1].step < stop:
-            last = steps[-1]
-            moved = transition(world, last.cell, last.fuel, last.step, WAIT)
-            if isinstance(moved, str):
-                break
-            steps.append(RouteStep(moved.step, last.cell, moved.fuel, WAIT, (0, 0, 0), 0.0))
-        return Route(tuple(steps))
 
     # --- replanning ------------------------------------------------------------------------------------
 
     def _replan(
         self,
         world: World,
-        plan: FleetPlan,
         routes: dict[str, Route],
-        jobs: dict[str, _Job],
+        jobs: dict[str, Job],
         retry: list[str],
         goals: dict[str, Cell],
         now_step: int,
+        found: ChangeSet,
+        track: FleetTable,
     ) -> ReplanResult:
+        """Serve every job in priority order (pushed drones join the queue); the new plan."""
+        plan = self.plan
         table = self._table
         rank = {d: i for i, d in enumerate(plan.order)}
-        parked = {d: c for d, c in plan.parked.items()}
-        infeasible = dict(plan.infeasible)
-        planning_ms = dict(plan.planning_ms)
-        replanned: dict[str, str] = {}
-        newly_parked: dict[str, Cell] = {}
-        failed: dict[str, Infeasible] = {}
-        conflicts = plan.conflicts_resolved
+        state = ReplanPass(
+            routes, goals, dict(plan.parked), dict(plan.infeasible), dict(plan.planning_ms), plan.conflicts_resolved
+        )
+        state.found, state.track = found, track
         for job in jobs.values():
             table.remove(job.drone)
             table.add_route(job.drone, job.prefix)
         for drone in retry:
             base = plan.tasks[drone]
-            jobs[drone] = _Job(
-                drone,
-                "retry",
-                Route(
-                    (
-                        RouteStep(
-                            base.start_step,
-                            base.start,
-                            world.fuel.capacity if base.fuel is None else base.fuel,
-                        ),
-                    )
-                ),
-            )
+            fuel = world.fuel.capacity if base.fuel is None else base.fuel
+            jobs[drone] = Job(drone, "retry", Route((RouteStep(base.start_step, base.start, fuel),)))
         queue = sorted(jobs, key=lambda d: rank.get(d, len(rank)))
         while queue:
             drone = queue.pop(0)
-            job = jobs[drone]
             began = time.perf_counter()
-            table.remove(drone)
-            arrived = next(
-                (i for i, e in enumerate(job.prefix.steps) if e.step >= now_step and e.cell == goals[drone]),
-                None,
-            )
-            if arrived is not None and drone in goals:
-                # The kept part already reaches the (new) goal: it lands there.
-                job.prefix = Route(job.prefix.steps[: arrived + 1])
-            start = job.prefix.end
-            task = DroneTask(drone, start.cell, goals[drone], start.step, start.fuel)
-            if len(job.prefix.steps) == 1 and start.step > now_step and drone not in parked:
-                # Not launched yet: it may wait on the ground until its start cell is free.
-                later = delayed_launch(table, task)
-                if later is not None:
-                    task = later
-                    start = replace(start, step=later.start_step)
-                    job.prefix = Route((start,))
-            with table.excused(start.cell, start.step):
-                closed = goal_closed_for_good(world, start.cell, start.step, goals[drone])
-                if arrived is not None:
-                    result = RouteResult(Route((start,)))
-                elif closed is not None:
-                    # Proving this by search can take the search seconds; it is a look-up here.
-                    result = RouteResult(None, Infeasible("unreachable", closed))
-                else:
-                    result = plan_route(world, task_query(task, self.horizon, self.objective), table)
-                route = result.route
-                if (
-                    route is None
-                    and result.infeasible is not None
-                    and result.infeasible.reason == "blocked-by-traffic"
-                ):
-                    route, pushed = self._push(world, task, routes, jobs, rank, now_step)
-                    for other in pushed:
-                        conflicts += 1
-                        queue.append(other)
-                    queue.sort(key=lambda d: rank.get(d, len(rank)))
-                merged: Route | None = None
-                if route is not None:
-                    merged = Route((*job.prefix.steps, *route.steps[1:]))
-                    table.add_route(drone, merged)
-                    parked.pop(drone, None)
-                    infeasible.pop(drone, None)
-                else:
-                    with search_budget(PARK_BUDGET):  # up to six pads are tried: each must be quick
-                        stay = park_route(world, table, task, self.horizon, self.objective)
-                    if stay is not None:
-                        merged = Route((*job.prefix.steps, *stay.steps[1:]))
-                        table.add_route(drone, merged, parked=True)
-                        parked[drone] = newly_parked[drone] = merged.end.cell
-                        infeasible.pop(drone, None)
-                    elif self._still_good(world, drone, now_step, job.reason):
-                        # A new goal or an operator's replan that cannot be served: fly on as before.
-                        merged = plan.routes[drone]
-                        goals[drone] = plan.goals[drone]
-                        table.add_route(drone, merged, parked=drone in parked)
-                        why = result.infeasible or Infeasible("blocked-by-traffic")
-                        failed[drone] = Infeasible(
-                            why.reason,
-                            f"replanning at step {start.step}: {why.detail}; kept its previous route",
-                        )
-                    else:
-                        why = result.infeasible or Infeasible("blocked-by-traffic")
-                        failed[drone] = infeasible[drone] = Infeasible(
-                            why.reason, f"replanning at step {start.step}: {why.detail}; no reachable pad"
-                        )
-                        parked.pop(drone, None)
-            if merged is not None:
-                routes[drone] = merged
-            else:
-                routes.pop(drone, None)
-            replanned[drone] = job.reason
-            planning_ms[drone] = planning_ms.get(drone, 0.0) + (time.perf_counter() - began) * 1000.0
-        tasks = {d: replace(t, goal=goals[d]) if d in goals else t for d, t in plan.tasks.items()}
+            pushed = self._serve(world, jobs[drone], jobs, rank, state, now_step)
+            if pushed:
+                state.conflicts += len(pushed)
+                queue.extend(pushed)
+                queue.sort(key=lambda d: rank.get(d, len(rank)))
+            state.replanned[drone] = jobs[drone].reason
+            state.planning_ms[drone] = state.planning_ms.get(drone, 0.0) + (time.perf_counter() - began) * 1000.0
+        tasks = {d: replace(t, goal=goals[d]) if goals.get(d, t.goal) != t.goal else t for d, t in plan.tasks.items()}
         new_plan = FleetPlan(
-            routes=routes,
-            goals=goals,
-            parked=parked,
-            infeasible=infeasible,
-            conflicts_resolved=conflicts,
-            planning_ms=planning_ms,
+            routes=state.routes,
+            goals=state.goals,
+            parked=state.parked,
+            infeasible=state.infeasible,
+            conflicts_resolved=state.conflicts,
+            planning_ms=state.planning_ms,
             order=list(plan.order),
             independent=plan.independent,
             elapsed_ms=plan.elapsed_ms,
             restarts=plan.restarts,
             tasks=tasks,
         )
-        return ReplanResult(new_plan, world, replanned, newly_parked, failed, 0.0)
-
-    def _still_good(self, world: World, drone: str, now_step: int, reason: str) -> bool:
-        """May ``drone`` keep its previous route (legal in ``world``, clear of everyone held now)?"""
-        route = self.plan.routes.get(drone)
-        if reason not in ("goal", "replan") or route is None:
-            return False
-        tail = route_tail(route, now_step, drone in self.plan.parked)
-        if tail is None:
-            return False
-        goal = None if drone in self.plan.parked else self.plan.goals.get(drone)
-        return (
-            not validate_route(
-                world,
-                tail,
-                start=tail.start.cell,
-                goal=goal,
-                start_step=tail.start.step,
-                start_fuel=tail.start.fuel,
-                reservations=self._table,
-            )
-            and self._table.first_conflict(tail, parked=drone in self.plan.parked) is None
+        return ReplanResult(
+            new_plan,
+            world,
+            state.replanned,
+            state.newly_parked,
+            state.failed,
+            0.0,
+            repaired=tuple(state.repaired),
+            rescued=tuple(state.rescued),
+            search_ms=state.search_ms,
         )
 
-    def _push(
-        self,
-        world: World,
-        task: DroneTask,
-        routes: dict[str, Route],
-        jobs: dict[str, _Job],
-        rank: dict[str, int],
-        now_step: int,
-    ) -> tuple[Route | None, list[str]]:
-        """Lower-priority drones yield: plan ``task`` ignoring them, then replan those it now clashes with.
-
-        Returns the route (None if even that fails) and the drones pushed to replan, as few as the route
-        needs: only those whose remaining route actually conflicts with it.
-        """
+    def _serve(
+        self, world: World, job: Job, jobs: dict[str, Job], rank: dict[str, int], state: ReplanPass, now_step: int
+    ) -> list[str]:
+        """Replan one drone from the end of its kept prefix (goal, else a pad, else its old route, else
+        nothing) and hold the result; returns the lower-priority drones it pushed to replan."""
+        drone = job.drone
         table = self._table
-        mine = rank.get(task.id, len(rank))
-        lower = [
-            d
-            for d in table.owners()
-            if d in routes
-            and d not in jobs
-            and rank.get(d, len(rank)) > mine
-            and (routes[d].end.step >= task.start_step or d in self.plan.parked)
-        ]
-        lifted = {d: routes[d] for d in lower}
-        for drone in lower:
-            table.remove(drone)
-        result = plan_route(world, task_query(task, self.horizon, self.objective), table)
-        for drone, route in lifted.items():
-            table.add_route(drone, route, parked=drone in self.plan.parked)
-        if result.route is None:
-            return None, []
-        mine_table = FleetTable(table.radius)
-        mine_table.add_route(task.id, result.route)
+        goals = state.goals
+        table.remove(drone)
+        arrived = next(
+            (i for i, e in enumerate(job.prefix.steps) if e.step >= now_step and e.cell == goals[drone]), None
+        )
+        if arrived is not None:
+            # The kept part already reaches the (new) goal: it lands there.
+            job.prefix = Route(job.prefix.steps[: arrived + 1])
+        start = job.prefix.end
+        task = DroneTask(drone, start.cell, goals[drone], start.step, start.fuel)
+        if len(job.prefix.steps) == 1 and start.step > now_step and drone not in state.parked:
+            # Not launched yet: it may wait on the ground until its start cell is free.
+            later = delayed_launch(table, task)
+            if later is not None:
+                task = later
+                start = replace(start, step=later.start_step)
+                job.prefix = Route((start,))
         pushed: list[str] = []
-        for drone in lower:
-            if (
-                mine_table.first_conflict(
-                    routes[drone], from_step=task.start_step, parked=drone in self.plan.parked
+        with table.excused(start.cell, start.step):
+            closed = goal_closed_for_good(world, start.cell, start.step, goals[drone])
+            if arrived is not None:
+                result = RouteResult(Route((start,)))
+            elif closed is not None:
+                # Proving this by search can take the search seconds; it is a look-up here.
+                result = RouteResult(None, Infeasible("unreachable", closed))
+            else:
+                searching = time.perf_counter()
+                result = self._repaired(world, job, task, state, now_step) or plan_route(
+                    world, task_query(task, self.horizon, self.objective), table
                 )
-                is not None
-            ):
-                keep = max(task.start_step, now_step)
-                prefix = self._prefix(world, drone, routes[drone], now_step, keep, None)
-                if prefix is None or mine_table.first_conflict(prefix, from_step=task.start_step) is not None:
-                    # It would have to leave its route inside the step it is already committed to.
-                    continue
-                jobs[drone] = _Job(drone, "conflict", prefix)
-                table.remove(drone)
-                table.add_route(drone, prefix)
-                pushed.append(drone)
-        if any(
-            mine_table.first_conflict(routes[d], from_step=task.start_step, parked=d in self.plan.parked)
-            is not None
-            for d in lower
-            if d not in pushed
-        ):
-            return None, pushed
-        return result.route, pushed
-
-    # --- validation ------------------------------------------------------------------------------------
-
-    def _check(self, world: World, result: ReplanResult, now_step: int) -> tuple[str, ...]:
-        """Validate the plan's future; raise InfeasiblePlan on a finding, return the present's facts.
-
-        The present (``now_step``) cannot be replanned: a drone already inside a new traffic buffer, or
-        observed next to another drone, is reported as a note, and its route must leave at once.
-        """
-        plan = result.plan
-        notes: list[str] = []
-        for drone in result.replanned:
-            route = plan.routes.get(drone)
-            here = route.cell_at(now_step) if route is not None else None
-            if here is not None:
-                self._table.remove(drone)
-                if not self._table.is_free(here, now_step):
-                    notes.append(f"{drone}: at step {now_step} already inside a held cell {tuple(here)}")
-                self._table.add_route(drone, route, parked=drone in plan.parked)  # type: ignore[arg-type]
-        if self.validation == "full":
-            future = Reservations()
-            for step, held in self._traffic_table.cells.items():
-                if step > now_step:
-                    future.cells[step] = set(held)
-            problems = []
-            for found in check_plan(world, plan, future, self.horizon, from_step=now_step):
-                if f" at step {now_step}" in found and ("collision in" in found or "closer than" in found):
-                    notes.append(found)
-                else:
-                    problems.append(found)
+                state.search_ms += (time.perf_counter() - searching) * 1000.0
+            route = result.route
+            if route is None and result.infeasible is not None and result.infeasible.reason == "blocked-by-traffic":
+                searching = time.perf_counter()
+                route, pushed = push(
+                    world, table, self.plan, task, state.routes, jobs, rank, now_step, self.horizon, self.objective
+                )
+                state.search_ms += (time.perf_counter() - searching) * 1000.0
+            if route is None and self.rescue:
+                searching = time.perf_counter()
+                route = self._rescued(world, job, task, state, now_step)
+                state.search_ms += (time.perf_counter() - searching) * 1000.0
+            merged = settle(world, self._table, self.plan, job, task, route, result.infeasible, state, now_step,
+                            self.horizon, self.objective)
+        if merged is not None:
+            state.routes[drone] = merged
         else:
-            problems = []
-            for drone in result.replanned:
-                route = plan.routes.get(drone)
-                if route is None:
-                    continue
-                self._table.remove(drone)
-                try:
-                    tail = route_tail(route, now_step, drone in plan.parked)
-                    if tail is not None:
-                        goal = None if drone in plan.parked else plan.goals.get(drone)
-                        with self._table.excused(tail.start.cell, tail.start.step):
-                            problems += [
-                                f"{drone}: {p}"
-                                for p in validate_route(
-                                    world,
-                                    tail,
-                                    start=tail.start.cell,
-                                    goal=goal,
-                                    start_step=tail.start.step,
-                                    start_fuel=tail.start.fuel,
-                                    reservations=self._table,
-                                )
-                            ]
-                            if (
-                                drone in plan.parked
-                                and self._table.first_conflict(tail, parked=True) is not None
-                            ):
-                                problems.append(
-                                    f"{drone}: parked cell {tuple(tail.end.cell)} is not free for good"
-                                )
-                finally:
-                    self._table.add_route(drone, route, parked=drone in plan.parked)
-        if problems:
-            raise InfeasiblePlan(problems)
-        return tuple(notes)
+            state.routes.pop(drone, None)
+        return pushed
+
+    def _repaired(
+        self, world: World, job: Job, task: DroneTask, state: ReplanPass, now_step: int
+    ) -> RouteResult | None:
+        """The old route repaired (planner.replan_repair) when that is provably near-optimal, else None."""
+        old = self.plan.routes.get(job.drone)
+        if not self.repair or not self._restrictive or old is None:
+            return None
+        if not repairable(self.plan, job.drone, old, job.reason, job.break_step):
+            return None
+        fixed = rejoin(world, self._table, old, job, task, state.found, state.track, now_step, self.objective)
+        if fixed is None:
+            return None
+        state.repaired.append(job.drone)
+        return RouteResult(fixed)
+
+    def _rescued(self, world: World, job: Job, task: DroneTask, state: ReplanPass, now_step: int) -> Route | None:
+        """When the search found no route: the old route rejoined past the change, with no bound, else None."""
+        old = self.plan.routes.get(job.drone)
+        if old is None or job.reason not in ("closure", "traffic", "wind") or job.drone in self.plan.parked:
+            return None
+        with search_budget(PARK_BUDGET):
+            fixed = rejoin(world, self._table, old, job, task, state.found, state.track, now_step, self.objective,
+                           slack=None)
+        if fixed is not None:
+            state.rescued.append(job.drone)
+        return fixed

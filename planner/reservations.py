@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 from planner.types import Cell
 
@@ -23,6 +24,8 @@ class Reservations:
     """(t, a, b): some drone moves from a (at t) to b (at t+1)."""
     forever: dict[Cell, int] = field(default_factory=dict)
     """cell -> first step from which it is held for good."""
+    _flat: Any = field(default=None, init=False, repr=False, compare=False)
+    """The cache behind ``flat()`` (a snapshot of the table and its array form)."""
 
     def is_free(self, cell: Cell, step: int) -> bool:
         held_from = self.forever.get(cell)
@@ -63,6 +66,33 @@ class Reservations:
             last = max(last, max(self.forever.values()))
         return last
 
+    def flat(self, size: tuple[int, int, int]) -> FlatReservations:
+        """This table as integer hash sets over flat cell indices (what the search kernel reads), cached.
+
+        The cache keeps a snapshot of the table and updates the sets by the difference, so a table that
+        changed by one route since the last call costs that route, not the whole table. The snapshot is
+        compared by value, so direct edits of ``cells``, ``swaps`` and ``forever`` (as FleetTable makes) are
+        seen too. Cells outside the grid are left out (no move lands there).
+
+        Args:
+            size: the grid size (flat index ``(x * Y + y) * Z + z``).
+
+        Returns:
+            The sets and ``last_step`` as of now (the arrays are updated in place by later calls).
+        """
+        cache: FlatReservations | None = self._flat
+        if cache is None or cache.size != size:
+            cache = FlatReservations(size)
+            self._flat = cache
+        cache.update(self)
+        return cache
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without the array cache (it is rebuilt on the next ``flat()``)."""
+        state = self.__dict__.copy()
+        state["_flat"] = None
+        return state
+
     def copy(self) -> Reservations:
         cells: dict[int, set[Cell]] = defaultdict(set)
         for step, held in self.cells.items():
@@ -77,3 +107,96 @@ def neighbourhood(cell: Cell, radius: int) -> list[Cell]:
     x, y, z = cell
     return [Cell(x + dx, y + dy, z + dz) for dx in range(-radius, radius + 1)
             for dy in range(-radius, radius + 1) for dz in range(-radius, radius + 1)]
+
+
+class FlatReservations:
+    """A Reservations table as open-addressing sets of int64 keys (see planner.search_primitives.set_contains).
+
+    ``held`` holds ``step * N + cell`` for each held (step, cell); ``swaps`` holds ``(t * N + a) * N + b``
+    for each swap (t, a, b); ``forever[cell]`` is the step a cell is held from for good (int64 max: never).
+    """
+
+    def __init__(self, size: tuple[int, int, int]) -> None:
+        import numpy as np
+
+        from planner.search_primitives import NO_STEP
+
+        self.size = size
+        self.count = size[0] * size[1] * size[2]
+        self.held = np.full(16, -1, dtype=np.int64)
+        self.swaps = np.full(16, -1, dtype=np.int64)
+        self.forever = np.full(self.count, NO_STEP, dtype=np.int64)
+        self.last_step = 0
+        self._used = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+        self._cells: dict[int, frozenset[Cell]] = {}
+        self._swaps: frozenset[tuple[int, Cell, Cell]] = frozenset()
+        self._forever: dict[Cell, int] = {}
+        self._held_last = 0
+        self._swap_last = 0
+        self._forever_last = 0
+
+    def _flat(self, cell: Cell) -> int:
+        nx, ny, nz = self.size
+        x, y, z = cell
+        if 0 <= x < nx and 0 <= y < ny and 0 <= z < nz:
+            return (x * ny + y) * nz + z
+        return -1
+
+    def update(self, table: Reservations) -> None:
+        """Bring the sets up to date with ``table`` (by the difference from the last snapshot)."""
+        import numpy as np
+
+        from planner.search_primitives import NO_STEP, set_update
+
+        count, flat = self.count, self._flat
+        added: list[int] = []
+        removed: list[int] = []
+        shrunk = False
+        snapshot = self._cells
+        for step, held in table.cells.items():
+            old = snapshot.get(step)
+            if old is None:
+                if held:
+                    added.extend(step * count + i for i in map(flat, held) if i >= 0)
+                    snapshot[step] = frozenset(held)
+                    self._held_last = max(self._held_last, step)
+            elif held != old:
+                added.extend(step * count + i for i in map(flat, held - old) if i >= 0)
+                gone = old - held
+                removed.extend(step * count + i for i in map(flat, gone) if i >= 0)
+                shrunk |= bool(gone)
+                snapshot[step] = frozenset(held)
+                if held:
+                    self._held_last = max(self._held_last, step)
+        stale = [s for s in snapshot if s not in table.cells]
+        for step in stale:
+            removed.extend(step * count + i for i in map(flat, snapshot.pop(step)) if i >= 0)
+        if stale or shrunk:
+            self._held_last = max((s for s, held in snapshot.items() if held), default=0)
+        if added or removed:
+            self.held = set_update(self.held, self._used[0], np.asarray(added, dtype=np.int64),
+                                   np.asarray(removed, dtype=np.int64))
+        if table.swaps != self._swaps:
+            new_swaps = table.swaps - self._swaps
+            gone_swaps = self._swaps - table.swaps
+
+            def keys(swaps: Iterable[tuple[int, Cell, Cell]]) -> np.ndarray:
+                out = [(t * count + a) * count + b for t, a, b in ((t, flat(a), flat(b)) for t, a, b in swaps)
+                       if a >= 0 and b >= 0]
+                return np.asarray(out, dtype=np.int64)
+
+            self.swaps = set_update(self.swaps, self._used[1], keys(new_swaps), keys(gone_swaps))
+            self._swaps = frozenset(table.swaps)
+            if gone_swaps:
+                self._swap_last = max((t + 1 for t, _, _ in self._swaps), default=0)
+            elif new_swaps:
+                self._swap_last = max(self._swap_last, max(t + 1 for t, _, _ in new_swaps))
+        if table.forever != self._forever:
+            self.forever[:] = NO_STEP
+            for cell, from_step in table.forever.items():
+                i = flat(cell)
+                if i >= 0:
+                    self.forever[i] = from_step
+            self._forever = dict(table.forever)
+            self._forever_last = max(self._forever.values(), default=0)
+        self.last_step = max(self._held_last, self._swap_last, self._forever_last)

@@ -258,3 +258,22 @@ def test_mission_with_separation_storms_and_announced_traffic() -> None:
             seen = traffic[0].cell_at(entry.step)
             if seen is not None and mission.world.in_bounds(seen):
                 assert max(abs(entry.cell[i] - seen[i]) for i in range(3)) >= 2
+
+
+def test_check_plan_reports_task_fuel_horizon_and_each_illegal_move_once() -> None:
+    world = empty_world((4, 1, 1))
+    route = Route(
+        (
+            RouteStep(0, C(0, 0), 15.0),
+            RouteStep(1, C(1, 0), 14.0, (1, 0, 0), (0, 0, 0), 1.0),
+            RouteStep(2, C(3, 0), 13.0, (1, 0, 0), (0, 0, 0), 1.0),  # one move cannot cover two cells
+        )
+    )
+    task = DroneTask("a", C(0, 0), C(3, 0))  # a full tank (20) expected at take-off
+    plan = FleetPlan({"a": route}, {"a": C(3, 0)}, {}, {}, 0, {"a": 0.0}, ["a"], tasks={"a": task})
+    problems = check_plan(world, plan, None, horizon=1)
+    assert any("starts with fuel 15.0, expected 20.0" in p for p in problems)
+    assert any("after the horizon step 1" in p for p in problems)
+    assert len([p for p in problems if "lands in" in p]) == 1
+    future = check_plan(world, plan, None, horizon=1, from_step=1)  # the tail from step 1: no task checks
+    assert len(future) == 1 and "step 2" in future[0] and "lands in (2, 0, 0)" in future[0]

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from planner.coordination import DroneTask, FleetPlan, plan_fleet, route_cost, validation_goals
+from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet, route_cost, validation_goals
 from planner.grid import Closure, World
 from planner.mission_model import Traffic
 from planner.replan import (
@@ -125,3 +125,19 @@ def test_replans_on_random_worlds_stay_valid_and_touch_only_what_changed(
         assert drone not in new.routes or new.routes[drone] is plan.routes[drone]
     for drone, pad in result.parked.items():
         assert new.routes[drone].end.cell == pad and result.world.is_pad(pad)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), drones=st.integers(2, 4), lead=st.integers(0, 3))
+def test_replans_with_route_repair_stay_valid(seed: int, drones: int, lead: int) -> None:
+    world, tasks, horizon = fleet_case(seed, drones, 0)
+    plan = plan_fleet(world, tasks, horizon=horizon)
+    rng = np.random.default_rng(seed + 7)
+    replanner = FleetReplanner(world, plan, horizon=horizon, validation="incremental", repair=True)
+    for now in (0, 2):  # two changes in a row: the second sees the first's routes
+        result = replanner.apply([random_change(replanner.world, replanner.plan, rng, now)], now, lead)
+        assert set(result.repaired) <= set(result.replanned) and set(result.rescued) <= set(result.replanned)
+        for drone in result.repaired:
+            assert result.plan.routes[drone].end.cell == result.plan.goals[drone]
+    # The future after the present (a deviation may put a drone next to another at step 2: a note, not a plan).
+    assert check_plan(replanner.world, replanner.plan, None, horizon, from_step=3) == []
