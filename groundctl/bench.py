@@ -122,8 +122,23 @@ def main(argv: list[str] | None = None) -> int:
           f"({', '.join(f'{k} {v}' for k, v in sorted(report.replans_by_reason.items())) or 'none'}); latency "
           f"p50 {percentile(latency, 50):.1f} ms, p95 {percentile(latency, 95):.1f} ms")
     uploads = controller.upload_latency_ms
-    print(f"  uploads: {len(uploads)}, latency p50 {percentile(uploads, 50):.0f} ms, p95 {percentile(uploads, 95):.0f} ms")
+    print(f"  uploads: {len(uploads)}, latency p50 {percentile(uploads, 50):.0f} ms, "
+          f"p95 {percentile(uploads, 95):.0f} ms")
     print(f"  stale-plan steps (upload landed after the route changed): {int(timing['stale_plan_steps'])}")
+    safety = [r for r in controller.events.records if r.kind == "safety"]
+    holds = sum(1 for r in safety if "holding (LOITER)" in r.message)
+    resumed = sum(1 for r in safety if "AUTO again" in r.message)
+    landed = sum(1 for r in safety if "landing where it is" in r.message)
+    pads = sum(1 for r in controller.events.records if r.kind == "parked" and "low on fuel" in r.message)
+    print(f"  safety rules: {holds} holds before a closure, {resumed} resumed, {pads} sent to a pad on low fuel, "
+          f"{landed} landed where they were")
+    rescues = controller.rescue_latency_ms
+    if rescues:
+        print(f"  low-fuel pad searches: {len(rescues)} jobs, latency p50 {percentile(rescues, 50):.0f} ms, "
+              f"p95 {percentile(rescues, 95):.0f} ms")
+    planner = [r.message for r in controller.events.records if r.kind == "planner"]
+    if planner:
+        print(f"  planner process: {len(planner)} events ({planner[-1]})")
     print(f"  initial fleet plan: {report.initial_planning_ms:.0f} ms")
     return report.exit_code()
 

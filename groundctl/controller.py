@@ -15,30 +15,35 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from groundctl import bringup, commands
+from groundctl import commands
 from groundctl import fleet_links as links
 from groundctl.airspace import Airspace, _replan
-from groundctl.errors import CommandFailed, GroundctlError, LinkError
+from groundctl.errors import GroundctlError
 from groundctl.eventlog import EventLog
 from groundctl.fleet_state import EventRecord, FleetSnapshot
+from groundctl.guard import GuardMixin
+from groundctl.launch import LAUNCH_ATTEMPTS, LaunchMixin  # noqa: F401  (re-exported)
+from groundctl.low_fuel import LowFuelMixin, RescuePlanner
 from groundctl.missionclock import MissionClockError, TelemetryClock, WallClock
+from groundctl.operator import OperatorMixin
+from groundctl.planner_process import PlannerFailed, ReplannerProcess
+from groundctl.replanning import ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
-from groundctl.replanning import ReplannerProcess, ReplanningMixin
 from groundctl.vehicle_runtime import DroneRuntime
+from planner.grid import Closure
 from planner.mission_model import Mission
-from planner.types import Cell
+from planner.route import Route
 
 LAUNCH_MARGIN_S = 2.0
 """T0 lies this much wall time (at least) after the uploads: arming and AUTO must fit before it."""
 LAUNCH_MARGIN_PER_LOSS_S = 15.0
 """Extra margin per unit of packet loss (20% loss: 3 s more), for the command retries."""
-LAUNCH_ATTEMPTS = 3
 FINISH_GRACE_STEPS = 6
 """A lost drone is given up (its end unknown) this many steps after its plan says it lands."""
 
 
-class FleetController(ReplanningMixin):
+class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, OperatorMixin):
     """Flies one mission; implements groundctl.fleet_state.OperatorCommands for the front ends."""
 
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
@@ -86,71 +91,25 @@ class FleetController(ReplanningMixin):
         self._started_s = clock()
         self._tasks: set[asyncio.Task[object]] = set()
         self._message = ""
-
-    # --- front-end API ---------------------------------------------------------------------------------
-
-    def add_listener(self, on_event: Callable[[EventRecord], None],
-                     on_snapshot: Callable[[FleetSnapshot], None] | None = None) -> None:
-        self._event_listeners.append(on_event)
-        self.events.add_listener(on_event)
-        if on_snapshot is not None:
-            self._snapshot_listeners.append(on_snapshot)
-
-    def snapshot(self) -> FleetSnapshot:
-        from groundctl.vehicle_runtime import make_snapshot
-        return make_snapshot(self)
-
-    def pause(self) -> None:
-        self.paused = True
-        self._spawn(self._all(lambda d: links.set_mode(d, "LOITER")), "pause")
-        self._emit("operator", None, "pause: every drone holds (LOITER)")
-
-    def resume(self) -> None:
-        # They held while paused and are behind their plans now: back in AUTO, the deviation check (paused
-        # meanwhile) sees it at once and replans each from where it really is, with the usual prediction.
-        self.paused = False
-        self._spawn(self._all(lambda d: links.set_mode(d, "AUTO")), "resume")
-        self._emit("operator", None, "resume: AUTO again; drones are replanned from where they are")
-        self._replan_wakeup.set()
-
-    def replan_all(self) -> None:
-        if self.replanner is None:
-            self._emit("error", None, "replan all: no replanner in this flight")
-            return
-        self._changes.append(("operator", _replan().ReplanAll(), "operator asked to replan all"))
-        self._replan_wakeup.set()
-
-    def reassign_goal(self, drone_id: str, goal: Cell) -> str | None:
-        drone = self.drones.get(drone_id)
-        if drone is None:
-            return f"unknown drone {drone_id!r}"
-        if not self.world.in_bounds(goal):
-            return f"goal {tuple(goal)} is outside the {'x'.join(map(str, self.world.size))} grid"
-        if not self.airspace.world.is_open(Cell(*goal), max(self.step, 0)):
-            return f"goal {tuple(goal)} is an obstacle or closed"
-        if drone.ended:
-            return f"{drone_id} has already {drone.state}"
-        if self.replanner is None:
-            return "no replanner in this flight (planner.replan is missing)"
-        self._changes.append(("goal", _replan().GoalChange(drone_id, Cell(*goal)), f"operator: goal {tuple(goal)}"))
-        self._replan_wakeup.set()
-        return None
-
-    def land(self, drone_id: str) -> None:
-        self.land_now(drone_id, "operator", "land now")
-
-    def land_now(self, drone_id: str, kind: str, why: str) -> None:
-        """Send LAND to one drone; ``kind`` and ``why`` are the event-log line (operator or a safety rule)."""
-        drone = self.drones.get(drone_id)
-        if drone is not None:
-            self._spawn(commands.land(drone.link), f"land {drone_id}")
-            drone.state = "landing"
-            self._emit(kind, drone_id, why)
-
-    def shutdown(self, land_all: bool) -> None:
-        self._land_all = land_all
-        self._message = "shut down by the operator" + (" (landing every drone)" if land_all else "")
-        self._stop.set()
+        self._deferred: list[tuple[str, object, str]] = []
+        """Changes kept back for drones whose link is down (goal changes), handed over when they rejoin."""
+        self.replan_running = False
+        self.replan_started_s = 0.0
+        """A replan job is in the planner process now."""
+        self.planner_state = "ok"
+        """ok, restarting (its process died; the next job starts a new one), down (failed again and again)."""
+        self.known_closures: list[Closure] = []
+        """Every closure learnt (announced, reported), applied by the replanner or not: the guard's world."""
+        self._guard_cache: tuple[object, object] | None = None
+        self.rescue = RescuePlanner()
+        """The low-fuel rule's own planner process (groundctl.low_fuel)."""
+        self.rescued: dict[str, Route] = {}
+        """Drones sent to a pad (or their goal) by the low-fuel rule: their route from the rescue planner."""
+        self.rescue_latency_ms: list[float] = []
+        self._rescue_queue: list[DroneRuntime] = []
+        self._rescue_task: asyncio.Task[None] | None = None
+        self.command_latency_ms: list[float] = []
+        """Round trips of mode commands (launch, holds): how early a safety hold must be sent."""
 
     # --- the flight ------------------------------------------------------------------------------------
 
@@ -200,12 +159,22 @@ class FleetController(ReplanningMixin):
             self._emit("error", None, f"planner.replan cannot be imported ({exc}): flying the initial plan "
                        "without replans")
             self.airspace.enabled = False
-            plan = await asyncio.to_thread(plan_fleet, self.world, tasks, horizon=options.horizon,
-                                           objective=options.objective)
+            try:
+                plan = await asyncio.to_thread(plan_fleet, self.world, tasks, horizon=options.horizon,
+                                               objective=options.objective)
+            except Exception as exc:  # whatever the planner raised: no plan, no flight
+                self._not_launched()
+                text = str(exc).splitlines()[0][:200] if str(exc) else ""
+                raise PlannerFailed(f"the initial plan failed ({type(exc).__name__}: {text})") from None
         else:
             # Planned in the replanner's own process, which keeps the search tables warm for the replans.
             self.replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
-            plan = await self.replanner.plan(tasks)
+            try:
+                plan = await self.replanner.plan(tasks)
+            except PlannerFailed:
+                self.replanner = None
+                self._not_launched()
+                raise
         self.initial_planning_ms = (time.perf_counter() - began) * 1000.0
         for drone in self.drones.values():
             if drone.ended:
@@ -227,6 +196,12 @@ class FleetController(ReplanningMixin):
                        steps=route.length, fuel=route.fuel_burned)
         self._emit("plan", None, f"fleet planned in {self.initial_planning_ms:.0f} ms "
                    f"({plan.conflicts_resolved} conflicts resolved)")
+
+    def _not_launched(self) -> None:
+        """No plan: every vehicle stays on the ground, disarmed (nothing was uploaded or armed)."""
+        for drone in self.drones.values():
+            if not drone.ended:
+                drone.state, drone.ended, drone.status = "not launched", True, "failed"
 
     async def _launch(self) -> None:
         """Upload every route, fix T0, then fly: the step loop runs while the vehicles take off."""
@@ -257,63 +232,6 @@ class FleetController(ReplanningMixin):
                 fly.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
                     await fly
-
-    async def _prepare(self, drone: DroneRuntime) -> None:
-        try:
-            await links.start_streams(self, drone)
-        except (LinkError, GroundctlError) as exc:
-            self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
-        await self._upload(drone, drone.route, initial=True)  # type: ignore[arg-type]
-
-    async def _set_t0(self, t0: int) -> None:
-        """PARAM_SET SIM_T0 on every vehicle at once (it applies to the whole world; the first answer wins)."""
-        async def one(drone: DroneRuntime) -> bool:
-            try:
-                await commands.param_set(drone.link, "SIM_T0", float(t0))
-                return True
-            except (LinkError, GroundctlError):
-                return False
-
-        pending = {asyncio.ensure_future(one(d)) for d in self.drones.values() if not d.ended}
-        try:
-            while pending:
-                done, pending = await asyncio.wait(pending, return_when=asyncio.FIRST_COMPLETED)
-                if any(task.result() for task in done):
-                    return
-        finally:
-            for task in pending:
-                task.cancel()
-        raise GroundctlError("no vehicle accepted SIM_T0")
-
-    async def _takeoff(self, drone: DroneRuntime) -> None:
-        route = drone.route
-        assert route is not None
-        alt_m = self.world.frame.cell_to_local_m(route.start.cell)[2]
-        speed = self.world.frame.cell_m / self.step_s
-        drone.state = "takeoff"
-        for attempt in range(1, LAUNCH_ATTEMPTS + 1):
-            try:
-                if drone.spec.endpoint is None:
-                    # The emulator takes off by item 1 when AUTO comes while armed on the ground: no hovering
-                    # in GUIDED (burning fuel the plan does not know of) between takeoff and AUTO.
-                    await links.set_mode(drone, "GUIDED")
-                    await links.arm(drone)
-                else:
-                    await bringup.launch(drone.link, drone.telemetry, alt_m)
-                    if isinstance(self.clock, WallClock):
-                        await asyncio.sleep(max(0.0, self.clock.wall_time_of_step(0) - self._clock()))
-                await links.set_mode(drone, "AUTO")
-                drone.state = "flying"
-                self._spawn(links.change_speed(drone, speed), f"{drone.id} speed")
-                if self.clock.step() > route.start.step:
-                    self._emit("launch", drone.id, f"in AUTO late, at step {self.clock.step()}")
-                return
-            except (LinkError, CommandFailed) as exc:
-                self._emit("error", drone.id, f"launch attempt {attempt} failed: {exc}")
-        drone.state = "failed"
-        drone.ended = True
-        drone.status = "failed"
-        self._emit("failed", drone.id, "could not be launched")
 
     async def _fly(self) -> None:
         worker = asyncio.get_running_loop().create_task(self._replan_worker())
@@ -360,7 +278,10 @@ class FleetController(ReplanningMixin):
                        + (f" (cells {len(event.cells)})" if event.cells else ""))
         for drone in self.drones.values():
             drone.on_step(self, step)
-        self._changes.extend(self.airspace.take_changes())
+        taken = self.airspace.take_changes()
+        self.note_closures(taken)
+        self._changes.extend(taken)
+        self.guard_step(step)
         if self._changes and not self.paused:
             self._replan_wakeup.set()
         snap = self.snapshot()
@@ -408,6 +329,7 @@ class FleetController(ReplanningMixin):
                 drone.upload.cancel()
         if self.replanner is not None:
             self.replanner.close()
+        self.rescue.close()
         self.referee = await links.close_links(self)
         if self._tlog is not None:
             self._tlog.close()

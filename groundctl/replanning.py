@@ -1,16 +1,13 @@
-"""Replanning and uploads for the flight controller: one replan job at a time in a planner process, then the
-changed routes go to their vehicles (a mixin of groundctl.controller.FleetController, which owns the state).
+"""Replanning and uploads for the flight controller: one replan job at a time in the planner process
+(groundctl.planner_process), then the changed routes go to their vehicles (a mixin of
+groundctl.controller.FleetController, which owns the state).
 """
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
-import multiprocessing
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any
 
@@ -18,117 +15,22 @@ from groundctl import fleet_links as links
 from groundctl import mission as mission_client
 from groundctl.airspace import _replan
 from groundctl.errors import LinkError, MissionRejected
+from groundctl.planner_process import PlannerFailed, ReplannerProcess  # noqa: F401  (re-exported)
 from groundctl.report import percentile
 from groundctl.vehicle_runtime import DroneRuntime, divergence_step, merge_route, seq_for_step
-from planner.route import Route
+from planner.route import Route, RouteStep
 from planner.types import Cell
 
 REPLAN_ATTEMPTS = 3
 """A replan that raises is retried this many times (the last time as ReplanAll) before its changes drop."""
 
+PLANNER_RETRY_S = 2.0
+"""After a replan has failed REPLAN_ATTEMPTS + 1 times in a row, pending deviations ask again this much later."""
+
 MAX_LEAD_STEPS = 8
 """The adaptive lead never exceeds this (nor goes below run.lead_steps)."""
-PLANNER_NICENESS = 5
-"""The planner process runs at a lower priority than the ground station's loop (measured: at equal priority
-on 2 cores, a long search plus the emulator starved the loop of 100 links for seconds)."""
-
-_child_replanner: Any = None
-"""The FleetReplanner living in the planner process (one per process)."""
-
-
-def _child_init() -> None:
-    # Background work: the event loop and the emulator must keep real time; searches take what is left.
-    with contextlib.suppress(OSError, AttributeError):
-        os.nice(PLANNER_NICENESS)
-
-
-def _make_child_replanner(world: Any, plan: Any, horizon: int, objective: str) -> None:
-    global _child_replanner
-    from planner.replan import FleetReplanner
-
-    # Incremental validation checks each replanned route against everybody else's reservations:
-    # equivalent to the full check when unaffected routes are unchanged, and far faster.
-    _child_replanner = FleetReplanner(world, plan, horizon=horizon, objective=objective,  # type: ignore[arg-type]
-                                      validation="incremental")
-
-
-def _child_plan(world: Any, tasks: list[Any], horizon: int, objective: str) -> Any:
-    from planner.coordination import plan_fleet
-
-    plan = plan_fleet(world, tasks, horizon=horizon, objective=objective)  # type: ignore[arg-type]
-    _make_child_replanner(world, plan, horizon, objective)
-    return plan
-
-
-def _child_apply(changes: list[Any], now_step: int, lead_steps: int) -> Any:
-    return _child_replanner.apply(changes, now_step, lead_steps)
-
-
-class ReplannerProcess:
-    """The fleet planner in a process of its own, so that a long search never holds the interpreter lock
-    the event loop needs (measured: a 1 s search in a thread stalled the loop of 100 links for a second).
-
-    The initial fleet plan is made in that process too: the search's outcome and heuristic tables it builds
-    stay warm there for the replans (measured on fleet100: a replanner that started cold spent the first
-    seconds of the flight rebuilding them, and an announced storm arrived before any replan finished).
-    It keeps the FleetReplanner's state between calls; after a crash it is started again from the last
-    result it returned.
-    """
-
-    def __init__(self, world: Any, *, horizon: int, objective: str) -> None:
-        self._world = world
-        self._plan: Any = None
-        self._horizon = horizon
-        self._objective = objective
-        self._pool: ProcessPoolExecutor | None = None
-        self._child_has_replanner = False
-        """Whether the current planner process holds a FleetReplanner (a new process after a crash does not)."""
-
-    def _start(self) -> ProcessPoolExecutor:
-        if self._pool is None:
-            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_child_init)
-        return self._pool
-
-    async def plan(self, tasks: list[Any]) -> Any:
-        """plan_fleet in the planner process; its replanner then starts from that plan."""
-        loop = asyncio.get_running_loop()
-        self._plan = await loop.run_in_executor(self._start(), _child_plan, self._world, tasks, self._horizon,
-                                                self._objective)
-        self._child_has_replanner = True
-        return self._plan
-
-    async def _ensure_replanner(self) -> None:
-        """After a crash the new process has no replanner: rebuild it from the last known state."""
-        if self._child_has_replanner:
-            return
-        await asyncio.get_running_loop().run_in_executor(self._start(), _make_child_replanner, self._world,
-                                                         self._plan, self._horizon, self._objective)
-        self._child_has_replanner = True
-
-    async def apply(self, changes: list[Any], now_step: int, lead_steps: int) -> Any:
-        """FleetReplanner.apply in the planner process (raises what it raises)."""
-        loop = asyncio.get_running_loop()
-        try:
-            await self._ensure_replanner()
-            result = await loop.run_in_executor(self._start(), _child_apply, changes, now_step, lead_steps)
-        except BrokenProcessPool:
-            self.close()
-            raise
-        self._world, self._plan = result.world, result.plan
-        return result
-
-    def close(self) -> None:
-        pool, self._pool = self._pool, None
-        self._child_has_replanner = False
-        if pool is None:
-            return
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in processes:  # only our own planner child; a search in progress is not waited for
-            if process.is_alive():
-                process.terminate()
-            process.join(timeout=2.0)
+MAX_HOLD_LEAD_STEPS = 100
+"""A replan from a hold keeps the drone holding at most this many steps ahead (hold_lead)."""
 
 
 class ReplanningMixin:
@@ -152,13 +54,29 @@ class ReplanningMixin:
         # is caught by the deviation check anyway.
         return max(self.lead, min(MAX_LEAD_STEPS, math.ceil(need_s / self._wall_step_s()) + 1))
 
+    def hold_lead(self) -> int:
+        """The lead of a replan from a hold: all of the recent replan and upload latency, not capped.
+
+        A held drone's state is known exactly (it stays put), so a long prediction does not drift; a route from
+        the hold that comes after its hold is over cannot be flown (it is asked again, with the latency
+        measured meanwhile), so the typical (median) replan is counted, not the p90: every step of hold burns
+        fuel. Measured on fleet100's storm: with the p90 (one 1.3 s storm job among 0.1 s ones) the routes
+        from the holds started 18 steps ahead, after more holding than the tanks held.
+        """
+        recent = self.replan_latency_ms[-20:]
+        uploads = self.upload_latency_ms[-20:]
+        need_s = ((percentile(recent, 50) if recent else 0.0) + (percentile(uploads, 90) if uploads else 0.0)) / 1000.0
+        return max(self.lead, min(MAX_HOLD_LEAD_STEPS, math.ceil(need_s / self._wall_step_s()) + 2))
+
     # --- replanning ------------------------------------------------------------------------------------
 
     async def _replan_worker(self) -> None:
         while True:
             await self._replan_wakeup.wait()
             self._replan_wakeup.clear()
-            deviating = any(d.deviation is not None and not d.deviation_sent for d in self.drones.values())
+            pinned = self.pinned_drones()
+            deviating = any(d.deviation is not None and not d.deviation_sent and d.id not in pinned
+                            and not d.ended and d.state in ("flying", "holding") for d in self.drones.values())
             if not (self._changes or deviating) or self.paused or self.replanner is None:
                 continue
             # A breath (a quarter step) so the battery reading of a deviating step and the other reports of
@@ -166,26 +84,65 @@ class ReplanningMixin:
             await asyncio.sleep(min(0.05, self._wall_step_s() / 4))
             now = max(self.clock.step(), 0)
             batch, self._changes = self._changes, []
+            pinned = self.pinned_drones()  # again: links may have changed during the breath
+            replan = _replan()
+            # A goal for a drone that cannot be told waits until its link is back (it rejoins then).
+            self._deferred += [b for b in batch if isinstance(b[1], replan.GoalChange) and b[1].drone in pinned]
+            batch = [b for b in batch if not (isinstance(b[1], replan.GoalChange) and b[1].drone in pinned)]
             changes = [c for _, c, _ in batch]
             # Deviating drones are predicted in the world as this job will leave it (a closure just
             # reported is where the vehicle holds).
             preview = self.airspace.preview(changes)
-            changes += [d.state_change(self, now, preview) for d in self.drones.values() if d.deviation is not None]
+            # A pinned drone's deviation waits (nothing could be uploaded to it; the rescued ones ask the rescue).
+            changes += [d.state_change(self, now, preview) for d in self.drones.values()
+                        if d.deviation is not None and d.id not in pinned and not d.ended
+                        and d.state in ("flying", "holding")]  # a drone landing meanwhile needs no route
             changes = [c for c in changes if c is not None]
             began = time.perf_counter()
+            self.replan_running = True
+            self.replan_started_s = time.monotonic()
             try:
-                result = await self.replanner.apply(changes, now, self.effective_lead())
-            except Exception as exc:  # a planner bug must not crash the flight: report it, try again
+                result = await self.replanner.apply(changes, now, self.effective_lead(), pinned)
+            except Exception as exc:  # a planner bug or a dead process must not end the flight: say so, retry
                 self._replan_failed(batch, exc)
                 continue
+            finally:
+                self.replan_running = False
             self._replan_failures = 0
+            if self.planner_state != "ok":
+                self.planner_state = "ok"
+                self._emit("planner", None, "planner process running again (restarted from the last plan)")
             self.replan_latency_ms.append((time.perf_counter() - began) * 1000.0)
             self._apply_result(result, batch, now)
+
+    def rejoin(self, drone: DroneRuntime) -> None:
+        """Its link is back: the goal changes kept for it go to the replanner; a failed upload is sent again."""
+        back = [b for b in self._deferred if getattr(b[1], "drone", None) == drone.id]
+        self._deferred = [b for b in self._deferred if getattr(b[1], "drone", None) != drone.id]
+        if back:
+            self._changes.extend(back)
+            self._replan_wakeup.set()
+        if drone.unsent is not None and not drone.ended:
+            self._start_upload(drone, drone.unsent)
+        if drone.deviation is not None:
+            drone.deviation_sent = False  # judged again from where it is now
+            self._replan_wakeup.set()
+
+    def pinned_drones(self) -> frozenset[str]:
+        """Drones whose link is down: they fly their last uploaded mission, which stays reserved as it is."""
+        return frozenset(d.id for d in self.drones.values()
+                         if not d.ended and (not d.link.is_up or d.id in self.rescued))
 
     def _replan_failed(self, batch: list[tuple[str, object, str]], exc: Exception) -> None:
         """Keep what was learnt for the next attempt (a step later, deviations re-predicted); give up after 3."""
         self._replan_failures += 1
         text = str(exc)[:200]
+        if isinstance(exc, BrokenProcessPool):
+            # Visible, and the next job starts a new process from the last plan it returned; meanwhile the
+            # safety rules (groundctl.guard) hold the drones that would fly into a closure.
+            self.planner_state = "restarting"
+            self._emit("planner", None, "planner process died; starting a new one from the last plan "
+                       f"(attempt {self._replan_failures})")
         for drone in self.drones.values():
             if drone.deviation is not None:
                 drone.deviation_sent = False
@@ -198,7 +155,11 @@ class ReplanningMixin:
             loop.call_later(self._wall_step_s(), self._replan_wakeup.set)
         else:
             self._replan_failures = 0
+            if isinstance(exc, BrokenProcessPool):
+                self.planner_state = "down"
             self._emit("error", None, f"replan failed {REPLAN_ATTEMPTS + 1} times, changes dropped: {text}")
+            # Drones still waiting for a route (held, deviating) ask again later: never left waiting for good.
+            asyncio.get_running_loop().call_later(PLANNER_RETRY_S, self._replan_wakeup.set)
 
     def _apply_result(self, result: object, batch: list[tuple[str, object, str]], now: int) -> None:
         self.airspace.adopt(result.world)  # type: ignore[attr-defined]
@@ -208,10 +169,14 @@ class ReplanningMixin:
         for drone_id, reason in result.replanned.items():  # type: ignore[attr-defined]
             drone = self.drones.get(drone_id)
             new = result.plan.routes.get(drone_id)  # type: ignore[attr-defined]
-            if drone is None or new is None or drone.ended:
+            if drone is None or new is None or drone.ended or drone_id in self.rescued:
                 continue
+            from_hold = reason == "deviation" and drone.state == "holding" and drone.prefix_hold
             prefix = drone.take_prefix(new.start.step)
             merged = merge_route(drone.route, prefix, new)
+            if from_hold and prefix is not None:
+                drone.hold_plan = merged  # AUTO again once this is on the vehicle
+                drone.hold_until = prefix[-1].step
             self.replans_by_reason[reason] = self.replans_by_reason.get(reason, 0) + 1
             drone.replans += 1
             goal = result.plan.goals.get(drone_id)  # type: ignore[attr-defined]
@@ -288,7 +253,27 @@ class ReplanningMixin:
         self.upload_latency_ms.append(took_ms)
         drone.flying = route
         drone.unsent = None
-        drone.deviation = None
+        drone.guard_asked = False
+        if drone.state != "holding":
+            drone.deviation = None
+        elif route is drone.hold_plan and drone.hold_until >= 1 << 30:
+            await self.resume_auto(drone)  # the avoiding route it was held for: flown late, judged as it goes
+        elif route is drone.hold_plan:
+            if self.clock.step() > drone.hold_until:
+                # It should have left the hold already: flying it now would chase waypoints in a straight line
+                # (across the closure, for an autopilot that does not know it). It holds on; asked again.
+                self._emit("safety", drone.id, f"route from the hold came {self.clock.step() - drone.hold_until} "
+                           "step(s) late: still holding, replanning with a longer hold")
+                drone.hold_plan = None
+                if self.rescued.pop(drone.id, None) is not None:
+                    drone.pad_asked = False  # the rescue planner is asked again, with a longer hold
+                drone.deviation = RouteStep(self.clock.step(), drone.hold_cell, drone.track.last_fuel or 0.0)
+                drone.deviation_sent = False
+                self._replan_wakeup.set()
+            else:
+                if drone.id in self.rescued:
+                    drone.pad_asked = False  # a deviation on the rescue route asks the rescue planner again
+                await self.resume_auto(drone)  # planned from the hold, current item set: fly it
         late = 0
         if previous is not None and not initial:
             landed_at = self.clock.step()

@@ -38,6 +38,19 @@ EMERGENCY_RESERVE_FUEL = 2.0
 pad burns 1.0 * alpha a step: this leaves the one or two steps a LAND needs)."""
 
 
+def landing_reserve(ctl: Any) -> float:
+    """Fuel below which a drone off its plan with no route lands: EMERGENCY_RESERVE_FUEL, or more when the LAND
+    needs longer to arrive (the command latency and the loop lag in steps, each hovering step burning 1.0).
+
+    Measured on fleet100's storm with another process taking a core: the loop lagged a step behind and drones
+    landing at 2.0 ran dry before the LAND arrived.
+    """
+    need = getattr(ctl, "guard_need_steps", None)
+    if need is None:
+        return EMERGENCY_RESERVE_FUEL
+    return max(EMERGENCY_RESERVE_FUEL, HOVER_BURN * (math.ceil(need()) + 1))
+
+
 def current_item(telemetry: VehicleTelemetry) -> int | None:
     """The item the vehicle flies to: MISSION_CURRENT, or one past the last MISSION_ITEM_REACHED if later
     (reached reports come at once; a streamed MISSION_CURRENT can be a few steps old)."""
@@ -115,6 +128,22 @@ class DroneRuntime:
     landed_step: int | None = None
     status: str = ""
     fuel_history: deque[float] = field(default_factory=lambda: deque(maxlen=120))
+    hold_cell: Cell | None = None
+    """Where the safety rules hold it (LOITER) before a closure (state ``holding``); None when not held."""
+    hold_since: int = 0
+    """The step from which it holds at ``hold_cell`` (reports of later steps elsewhere correct it)."""
+    hold_plan: Route | None = None
+    """The route planned from its hold: once it is on the vehicle, it goes back to AUTO."""
+    hold_until: int = 0
+    """The last step of the hold in ``hold_plan`` (a hold plan confirmed later than that is not flown)."""
+    prefix_hold: bool = False
+    """The pending prefix is a hold in place (not a prediction of its mission)."""
+    guard_busy: bool = False
+    """A safety command (LOITER, AUTO) is on its way."""
+    pad_asked: bool = False
+    """The low-fuel rule has looked for a pad for it (once per flight)."""
+    guard_asked: bool = False
+    """The safety rules asked for a replan of its route since its last confirmed upload."""
 
     @property
     def id(self) -> str:
@@ -155,6 +184,8 @@ class DroneRuntime:
             return
         snap = snap_position(ctl.world.frame, t.lat_deg, t.lon_deg, t.alt_m)
         self.track.record(step, snap.cell, None)
+        if self.state == "holding" and snap.cell is not None:
+            ctl.held_seen(self, step, snap.cell)
         self._check(ctl, step, snap.cell, None)
 
     def _on_battery(self, ctl: FleetController, now_step: int) -> None:
@@ -244,14 +275,14 @@ class DroneRuntime:
         if up != self.link_was_up:
             self.link_was_up = up
             if up:
-                ctl._emit("link-restored", self.id, "link back")
-                if self.unsent is not None and not self.ended:
-                    ctl._start_upload(self, self.unsent)
+                ctl._emit("link-restored", self.id, "link back: it rejoins (tracked and replanned again)")
+                ctl.rejoin(self)
             else:
                 ctl._emit("link-lost", self.id, f"silent ({self.link.last_error or 'no telemetry'}); "
                           "it keeps flying its uploaded mission, its plan stands for it")
         if self.track.last_fuel is not None:
             self.fuel_history.append(self.track.last_fuel)
+        self._park_before_fuel_out(ctl)
         self._land_before_fuel_out(ctl)
         t = self.telemetry
         if self.ended or not self.was_airborne or t.landed_state != mavlink2.MAV_LANDED_STATE_ON_GROUND:
@@ -276,17 +307,28 @@ class DroneRuntime:
             ctl._emit("arrival", self.id, f"landed away from its goal, at {tuple(cell or ())}")
 
     def _land_before_fuel_out(self, ctl: FleetController) -> None:
-        """Last resort: off its plan (its replan has not arrived) with the tank nearly dry, land where it is.
+        """Last resort: off its plan (no new route yet) with the tank nearly dry, land where it is.
+
+        Before that, below the fuel the nearest pad needs, the low-fuel rule (``_park_before_fuel_out``,
+        groundctl.low_fuel) has tried to route it to the nearest pad it can reach.
 
         Measured on fleet100 with a storm announced 1 s ahead: replans took ~4 s and the drones they were for
         held at the storm's edge, burning a unit a step, until they fell out of the sky. Landing away from the
         goal is a failed delivery, not a crash.
         """
         fuel = self.track.last_fuel
-        if (self.ended or self.state != "flying" or self.deviation is None or fuel is None
-                or fuel >= EMERGENCY_RESERVE_FUEL):
+        if self.ended or self.state not in ("flying", "holding") or self.deviation is None or fuel is None:
             return
-        ctl.land_now(self.id, "deviation", f"fuel {fuel:.1f} with no new route yet: landing where it is")
+        if fuel < landing_reserve(ctl):
+            ctl.land_now(self.id, "safety", f"fuel {fuel:.1f} with no new route yet: landing where it is")
+
+    def _park_before_fuel_out(self, ctl: FleetController) -> None:
+        """Off its plan with less fuel than the nearest pad needs: routed there (groundctl.low_fuel)."""
+        fuel = self.track.last_fuel
+        if self.ended or self.state not in ("flying", "holding") or self.deviation is None or fuel is None:
+            return
+        if fuel >= landing_reserve(ctl):
+            ctl.low_fuel(self, fuel)
 
     def state_change(self, ctl: FleetController, now: int, world: World | None = None) -> Any:
         """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""
@@ -298,12 +340,25 @@ class DroneRuntime:
         if fuel is not None:  # the battery reading of that step came after the position
             observed = RouteStep(observed.step, observed.cell, fuel)
         route = self.flying
-        seq = self.deviation_seq if self.deviation_seq is not None else observed.step - route.start.step + 2
-        waypoints = [(s.cell, s.action == WAIT) for s in route.steps[max(0, seq - 1):]]
-        until = max(now + ctl.effective_lead(), observed.step)
+        self.prefix_hold = self.state == "holding" and self.hold_cell is not None
         world = world if world is not None else ctl.airspace.world
-        predicted, _ = predict_flight(world, observed, waypoints, until)
-        prefix = [observed, *predicted]
+        lead = ctl.effective_lead()
+        if self.prefix_hold:
+            lead = ctl.hold_lead()
+            burn = 0.0 if world.is_pad(self.hold_cell) else HOVER_BURN * world.alpha_at(self.hold_cell)
+            if burn > 0:
+                # A route that starts after the tank is half spent on holding cannot go far: ask for an earlier
+                # start (if it comes late, it is asked again with the latency measured meanwhile).
+                lead = min(lead, max(ctl.lead, int(observed.fuel / (2.0 * burn))))
+        until = max(now + lead, observed.step)
+        if self.prefix_hold:
+            # Held in LOITER by the safety rules: it stays where it is until the new route is on board.
+            prefix = [RouteStep(observed.step, Cell(*self.hold_cell), observed.fuel)]  # type: ignore[misc]
+        else:
+            seq = self.deviation_seq if self.deviation_seq is not None else observed.step - route.start.step + 2
+            waypoints = [(s.cell, s.action == WAIT) for s in route.steps[max(0, seq - 1):]]
+            predicted, _ = predict_flight(world, observed, waypoints, until)
+            prefix = [observed, *predicted]
         while prefix[-1].step < until:  # blocked or out of waypoints: it holds there, burning
             # Marked as waits so that the upload makes it hold (param1 = step_s) rather than skip ahead:
             # the emulator's hold off a pad burns HOVER_BURN * alpha (docs/emulator.md).

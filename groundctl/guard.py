@@ -1,0 +1,279 @@
+"""Safety rules of the flight loop: no drone flies into a closure because its replan is late (issue 5).
+
+A mixin of groundctl.controller.FleetController (which owns the state). Every step, for every drone in the
+air with a link, the route on the vehicle (the last confirmed upload) is checked against every closure the
+ground station knows of, applied by the replanner or not yet (groundctl.safety.closure_threat):
+
+- clear: nothing to do;
+- it enters a closure later and a safe hold cell lies before it: nothing yet if an avoiding route can still
+  land in time (a replan or an upload in flight is not second-guessed); at the last moment (the hold step
+  minus the command latency in steps) it is put in LOITER, where ArduCopter holds position, and replanned
+  from the hold; the route from the hold is uploaded, its current item set, and then it goes back to AUTO;
+- it is inside an area about to close with no safe hold before the closure: at the last moment it lands.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING, Any
+
+from groundctl import fleet_links as links
+from groundctl.airspace import _replan
+from groundctl.errors import CommandFailed, GroundctlError, LinkError
+from groundctl.report import percentile
+from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_closures
+from groundctl.vehicle_runtime import DroneRuntime, current_item
+from planner.grid import Closure, World
+from planner.route import Route, RouteStep
+from planner.types import Cell
+
+GUARD_SLACK_STEPS = 0.25
+"""Added to the measured command time (in steps) when judging whether a hold can still wait a step ..."""
+GUARD_SLACK_S = 0.1
+"""... or this much wall time if more: at 10 steps/s the loop's lag spikes beyond its p95 (measured on
+fleet100's storm: with 0.25 steps only, a hold took effect a step late, inside the storm's footprint)."""
+DEFAULT_COMMAND_S = 0.3
+"""Command round trip assumed before any was measured (the loopback command timeout)."""
+
+
+class GuardMixin:
+    """Holds, resumes and lands drones whose confirmed route meets a closure (state lives in FleetController)."""
+
+    if TYPE_CHECKING:  # provided by FleetController
+        def __getattr__(self, name: str) -> Any: ...
+
+    # --- the world the guard judges by ------------------------------------------------------------------
+
+    def note_closures(self, changes: list[tuple[str, object, str]]) -> None:
+        """Remember every closure learnt (the guard sees it at once, before any replan has applied it).
+
+        Not the obstacles a vehicle reports: its autopilot already holds short of them, and the deviation check
+        replans it from where it holds. A LOITER on top of that only made its flight lag its new route (in 1 of
+        4 runs of the dynamic scenario a neighbour then met it: a collision).
+        """
+        replan = _replan()
+        for kind, change, _ in changes:
+            if kind != "obstacle" and isinstance(change, replan.ClosureChange):
+                self.known_closures.append(change.closure)
+
+    def guard_world(self) -> World:
+        """The believed world plus every closure learnt that the replanner has not applied yet."""
+        base = self.airspace.world
+        key = (id(base), len(self.known_closures))
+        cached = self._guard_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]  # type: ignore[no-any-return]
+        applied = set(base.closures)
+        world = base
+        for closure in self.known_closures:
+            if closure not in applied:
+                world = world.with_closure(closure)
+        self._guard_cache = (key, world)
+        return world
+
+    def unapplied_closures(self) -> list[Closure]:
+        applied = set(self.airspace.world.closures)
+        return [c for c in self.known_closures if c not in applied]
+
+    def guard_need_steps(self) -> float:
+        """Steps a safety command needs to take effect: the p90 mode-command round trip plus the p95 loop lag.
+
+        A hold must take effect before the tick that carries the drone past its hold cell, i.e. by the start of
+        step ``hold_step + 1``. Checked at each step ``s``, it is sent when waiting one more step would leave
+        less than this: ``s + 1 + need > hold_step + 1``. Measured: sending it a step earlier than that (the
+        rule first used here) held a drone of the dynamic scenario whose avoiding route was still uploading
+        under 20% loss, and landed a step later.
+        """
+        commands_ms = self.command_latency_ms[-50:]
+        need_s = (percentile(commands_ms, 90) / 1000.0 if commands_ms else DEFAULT_COMMAND_S)
+        lag = self.lag_ms[-50:]
+        need_s += percentile(lag, 95) / 1000.0 if lag else 0.0
+        wall_step_s = self._wall_step_s()
+        return need_s / wall_step_s + max(GUARD_SLACK_STEPS, GUARD_SLACK_S / wall_step_s)
+
+    # --- every step -----------------------------------------------------------------------------------
+
+    def guard_step(self, step: int) -> None:
+        """Apply the safety rules at mission ``step`` (called by the step loop after the drones' own step)."""
+        if step < 0 or self.paused:
+            return
+        world = self.guard_world()
+        if not live_closures(world, step):
+            return
+        need = self.guard_need_steps()
+        for drone in self.drones.values():
+            if drone.ended or drone.flying is None or not drone.link.is_up or drone.guard_busy:
+                continue
+            if drone.state == "holding":
+                self._keep_holding(drone, step, world, need)
+                continue
+            if drone.state != "flying":
+                continue
+            threat = closure_threat(world, drone.flying, step, window_steps=math.ceil(need))
+            if threat is None:
+                continue
+            avoiding = (drone.route is not None and drone.route is not drone.flying
+                        and closure_threat(world, drone.route, step) is None)
+            if threat.hold_step is not None:
+                if step + need <= threat.hold_step:  # it can still wait a step
+                    self._ask_replan(drone, step, threat, avoiding)
+                    continue
+                self._start_hold(drone, step, threat, avoiding)
+            else:
+                if step + 1 + need <= threat.danger_step - 1:  # out (or landed) by the tick into it
+                    self._ask_replan(drone, step, threat, avoiding)
+                    continue
+                seen_step = max(drone.track.cells) if drone.track.cells else None
+                seen = drone.track.cells[seen_step] if seen_step is not None and seen_step >= step - 1 else None
+                if seen is not None and hold_safe(live_closures(world, step), seen, step):
+                    # Not where its route says (an autopilot that refused the closed cell holds short of it):
+                    # where it really is, it can hold.
+                    self._start_hold(drone, step, threat, avoiding)
+                    continue
+                self.land_now(drone.id, "safety", f"{threat.describe()}, no way out confirmed: landing where "
+                              "it is")
+
+    def _ask_replan(self, drone: DroneRuntime, step: int, threat: ClosureThreat, avoiding: bool) -> None:
+        """No avoiding route anywhere (none planned, none uploading, no job that may bring one): ask for one."""
+        if avoiding or self.replanner is None or self.replan_running or self._changes or drone.guard_asked:
+            return
+        if drone.deviation is not None:
+            return  # a replan from its observed state is on its way already
+        missing = self.unapplied_closures()
+        if missing:
+            # Changes dropped after failed replans (a dead planner process): hand them over again.
+            replan = _replan()
+            self._changes.extend(("closure", replan.ClosureChange(c), "closure learnt, not yet applied")
+                                 for c in missing)
+        else:
+            cell = drone.track.cells.get(step) or drone.flying.cell_at(step)
+            planned = drone.flying.steps[max(0, min(len(drone.flying.steps) - 1, step - drone.flying.start.step))]
+            fuel = drone.track.last_fuel if drone.track.last_fuel is not None else planned.fuel
+            drone.deviation = RouteStep(step, cell, fuel)
+            drone.deviation_sent = False
+            drone.deviation_seq = current_item(drone.telemetry)
+        drone.guard_asked = True
+        self._emit("safety", drone.id, f"{threat.describe()} and no avoiding route: replan asked")
+        self._replan_wakeup.set()
+
+    def _start_hold(self, drone: DroneRuntime, step: int, threat: ClosureThreat, avoiding: bool) -> None:
+        drone.guard_busy = True
+        why = " (its avoiding route is still on its way)" if avoiding else ""
+        self._emit("safety", drone.id, f"{threat.describe()}: holding (LOITER) before it{why}",
+                   danger_step=threat.danger_step)
+        self._spawn(self._hold(drone, threat, awaiting=drone.route if avoiding else None), f"hold {drone.id}")
+
+    async def _hold(self, drone: DroneRuntime, threat: ClosureThreat | None, awaiting: Route | None = None) -> None:
+        """LOITER now; then it is replanned from where it holds (the replan worker gets a deviation).
+
+        ``awaiting``: an avoiding route still uploading. It is not superseded (under packet loss a new upload
+        would take seconds more): the drone holds until it lands, then flies it, a step or two late, and the
+        deviation check has it replanned from where it is.
+        """
+        began = time.perf_counter()
+        try:
+            await links.set_mode(drone, "LOITER")
+        except (LinkError, CommandFailed, GroundctlError) as exc:
+            self._emit("error", drone.id, f"hold (LOITER) not confirmed: {exc}")
+            drone.guard_busy = False  # the next step tries again (or lands it when it is too late)
+            return
+        self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
+        if drone.ended or drone.state not in ("flying", "holding"):
+            drone.guard_busy = False  # landing meanwhile (low fuel, the operator): that stands
+            return
+        at = max(self.clock.step(), 0)
+        route = drone.flying
+        track = drone.track
+        # Where it holds: where it was last seen, if that is recent (the vehicle may be off its route, e.g.
+        # held short of a closed cell by its own autopilot); else where its route has it now.
+        seen_step = max(track.cells) if track.cells else None
+        seen = track.cells[seen_step] if seen_step is not None else None
+        planned_now = route.cell_at(at) if route is not None else None
+        if seen_step is not None and seen_step >= at:
+            cell = seen
+        elif seen_step is not None and route is not None and route.cell_at(seen_step) == seen \
+                and planned_now is not None and self.guard_world().is_open(planned_now, at):
+            cell = planned_now  # on its route when last seen: where its route has it now (if it can be there)
+        else:
+            cell = seen if seen is not None else planned_now  # off its route: where it was last seen
+        if cell is None:
+            cell = threat.hold_cell if threat is not None else None
+        if cell is None:
+            self._emit("error", drone.id, "held, but where is not known: landing")
+            self.land_now(drone.id, "safety", "held at an unknown cell: landing where it is")
+            drone.guard_busy = False
+            return
+        entry = route.steps[max(0, min(len(route.steps) - 1, at - route.start.step))] if route is not None else None
+        fuel = drone.track.last_fuel if drone.track.last_fuel is not None else (entry.fuel if entry else 0.0)
+        drone.state = "holding"
+        drone.hold_cell = cell
+        drone.hold_since = at
+        drone.hold_plan = None
+        drone.guard_busy = False
+        if awaiting is not None and drone.upload is not None and not drone.upload.done() \
+                and drone.route is awaiting:
+            drone.hold_plan = awaiting
+            drone.hold_until = 1 << 30  # flown late on purpose (see above)
+            return
+        # The replan starts from the hold: the route uploaded holds there first, then avoids the closure.
+        drone.deviation = RouteStep(at, cell, fuel)
+        drone.deviation_sent = False
+        drone.deviation_seq = None
+        self._replan_wakeup.set()
+
+    def held_seen(self, drone: DroneRuntime, step: int, cell: Cell) -> None:
+        """A position report of a held drone: if it holds elsewhere than assumed, it is replanned from there."""
+        hold = drone.hold_cell
+        if hold is None or step <= drone.hold_since or tuple(cell) == tuple(hold) or drone.guard_busy:
+            return
+        self._emit("info", drone.id, f"holds at {tuple(cell)}, not {tuple(hold)}: replanning from there")
+        drone.hold_cell = Cell(*cell)
+        drone.hold_since = step
+        drone.hold_plan = None  # planned from the wrong cell
+        fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
+        drone.deviation = RouteStep(step, Cell(*cell), fuel)
+        drone.deviation_sent = False
+        self._replan_wakeup.set()
+
+    def _keep_holding(self, drone: DroneRuntime, step: int, world: World, need: float) -> None:
+        """A held drone whose replan was lost (failed, superseded) asks again; resumes when its route is on.
+
+        If it came to hold in a cell that closes before long (its hold took effect a step late, or a closure
+        was learnt meanwhile) and it is still held there at the last moment, it lands.
+        """
+        if drone.hold_plan is not None and drone.flying is drone.hold_plan:
+            self._spawn(self.resume_auto(drone), f"resume {drone.id}")
+            return
+        cell = drone.hold_cell
+        if cell is not None and any(c.from_step <= step + need + 2 and cell in c.cells
+                                    for c in live_closures(world, step)):
+            self.land_now(drone.id, "safety", f"held in {tuple(cell)}, which closes at once, with no route out: "
+                          "landing where it is")
+            return
+        awaiting = drone.hold_plan is not None and drone.upload is not None and not drone.upload.done()
+        if drone.deviation is None and drone.hold_cell is not None and not self.replan_running and not awaiting:
+            fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
+            drone.deviation = RouteStep(step, drone.hold_cell, fuel)
+            drone.deviation_sent = False
+            self._replan_wakeup.set()
+
+    async def resume_auto(self, drone: DroneRuntime) -> None:
+        """The route from the hold is on the vehicle (current item set): back to AUTO."""
+        if drone.guard_busy or drone.state != "holding":
+            return
+        drone.guard_busy = True
+        began = time.perf_counter()
+        try:
+            await links.set_mode(drone, "AUTO")
+        except (LinkError, CommandFailed, GroundctlError) as exc:
+            self._emit("error", drone.id, f"resume (AUTO) not confirmed: {exc}; trying again")
+            return
+        finally:
+            drone.guard_busy = False
+        self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
+        drone.state = "flying"
+        drone.hold_cell = drone.hold_plan = None
+        drone.deviation = None
+        drone.guard_asked = False
+        self._emit("safety", drone.id, "avoiding route confirmed: AUTO again")
