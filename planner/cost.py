@@ -151,6 +151,8 @@ class _Geometry:
 _GEOMETRY: dict[tuple[int, int, int], _Geometry] = {}
 _AGAINST = np.array([1.0, 0.0, -0.5])
 """dw indexed by sign(u . w) + 1: +1 against the wind, 0 across it, -0.5 with it."""
+_MOVE_COLUMNS = tuple(np.asarray(MOVES, dtype=np.int64)[:, k : k + 1] for k in range(3))
+"""dx, dy, dz of the 26 moves in MOVES order, as (26, 1) columns that broadcast against (K,) cells."""
 
 
 def geometry(size: tuple[int, int, int]) -> _Geometry:
@@ -279,25 +281,31 @@ def batch_outcomes_rows(open_next: np.ndarray, field: np.ndarray | None, alpha: 
     flat_field = None if field is None else field.reshape(-1, 3)
     landing = np.full((len(BATCH_ACTIONS), origins.size), -1, dtype=np.int64)
     burned = np.zeros((len(BATCH_ACTIONS), origins.size), dtype=np.float64)
-    for column, (dx, dy, dz) in enumerate(MOVES):
-        intended = geo.intended[column][origins]
-        ok = geo.inside[column][origins] & open_flat[intended]
-        climb = 1.0 + (1.0 if dz != 0 else 0.0)
-        if flat_field is None:
-            land = intended
-            cost = (climb + 0.0) * alpha_flat[land]
-        else:
-            local = flat_field[intended].astype(np.int64)
-            wx, wy, wz = local[:, 0], local[:, 1], local[:, 2]
-            lx = np.clip(xs + (dx + wx), 0, nx - 1)
-            ly = np.clip(ys + (dy + wy), 0, ny - 1)
-            lz = np.clip(zs + (dz + wz), 0, nz - 1)
-            land = (lx * ny + ly) * nz + lz
-            ok &= open_flat[land]
-            against = _AGAINST[np.sign(dx * wx + dy * wy + dz * wz) + 1]
-            cost = (climb + against) * alpha_flat[land]
-        landing[column] = np.where(ok, land, -1)
-        burned[column] = np.where(ok, cost, 0.0)
+    # All 26 moves at once, as (26, K) arrays: a patch is ~100-200 rows, so a loop over the moves paid numpy's
+    # per-call overhead 26 times (~1 ms per patch, several patches per replan). Same elementwise arithmetic
+    # as the loop of batch_outcomes_by_action (integer index sums, then (climb + against) * alpha), so the
+    # rows are bit-identical (tests/planner/test_replan_speed.py::test_rows_equal_the_full_batch).
+    dx, dy, dz = _MOVE_COLUMNS
+    ix, iy, iz = xs + dx, ys + dy, zs + dz
+    inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny) & (iz >= 0) & (iz < nz)
+    intended = np.where(inside, (ix * ny + iy) * nz + iz, 0)  # 0 off the grid, as geometry() has it
+    ok = inside & open_flat[intended]
+    climb = np.where(dz != 0, 2.0, 1.0)  # 1.0 + (1.0 if dz != 0 else 0.0)
+    if flat_field is None:
+        land = intended
+        cost = (climb + 0.0) * alpha_flat[land]
+    else:
+        local = flat_field[intended].astype(np.int64)
+        wx, wy, wz = local[..., 0], local[..., 1], local[..., 2]
+        lx = np.clip(xs + (dx + wx), 0, nx - 1)
+        ly = np.clip(ys + (dy + wy), 0, ny - 1)
+        lz = np.clip(zs + (dz + wz), 0, nz - 1)
+        land = (lx * ny + ly) * nz + lz
+        ok &= open_flat[land]
+        against = _AGAINST[np.sign(dx * wx + dy * wy + dz * wz) + 1]
+        cost = (climb + against) * alpha_flat[land]
+    landing[: len(MOVES)] = np.where(ok, land, -1)
+    burned[: len(MOVES)] = np.where(ok, cost, 0.0)
     waits = pads.reshape(-1)[origins] & open_flat[origins]
     landing[len(MOVES)] = np.where(waits, origins, -1)
     return np.ascontiguousarray(landing.T), np.ascontiguousarray(burned.T)

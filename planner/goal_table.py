@@ -23,8 +23,13 @@ from planner.types import Cell
 KernelGraph = tuple[np.ndarray, np.ndarray, np.ndarray]
 """The transposed relaxed graph as CSR arrays (int32 indptr, int32 indices, float64 data)."""
 
-_STATE_BUDGET_CELLS = 4_000_000
-"""Cached paused states hold at most this many cells in total (33 bytes each: 132 MB)."""
+_STATE_BUDGET_CELLS = 12_000_000
+"""Cached paused states hold at most this many cells in total (33 bytes each: 396 MB at most).
+
+fleet100 (30^3) keeps ~400 states alive (its drones' goals times their epoch suffixes); at 4 M cells (148
+states) a replan of a drone planned long ago found its states evicted and re-settled them (49 of 103
+goal states new over 40 closure replans; 8 at 12 M). Measured peak RSS of a fleet100 plan plus 40 closure
+replans: 662 MB at 4 M, 808 MB at 12 M (the states are filled only as far as the searches ask)."""
 
 _GRAPHS: WeakKeyDictionary[RelaxedGraph, KernelGraph] = WeakKeyDictionary()
 _STATES: OrderedDict[tuple[object, ...], GoalState] = OrderedDict()

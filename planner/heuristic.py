@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import weakref
 from array import array
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -154,12 +155,26 @@ def world_bounds(world: World, step: int) -> Bounds:
     winds: set[Wind] = set()
     if epoch < 0:
         winds.add((0, 0, 0))
-    for e in world.wind.epochs[max(epoch, 0):]:
-        winds |= _winds_of(e.field)
+    first = max(epoch, 0)
+    for digest, e in zip(fields[first:], world.wind.epochs[first:], strict=True):
+        # Per field content: a wind replan changes one epoch, so the other fields' vectors are known.
+        known = _WINDS.get(digest)
+        if known is None:
+            known = _WINDS[digest] = frozenset(_winds_of(e.field))
+            while len(_WINDS) > 1024:
+                _WINDS.popitem(last=False)
+        winds |= known
     if not winds:
         winds.add((0, 0, 0))
     alpha_min = max(0.0, float(np.min(world.alpha))) if world.alpha is not None else 1.0
-    found = bounds_for(step_types(winds, alpha_min))
+    # Per set of vectors: a local gust seldom adds a vector, so the bounds are those of the old suffix
+    # (step_types + bounds_for cost ~0.5 ms per epoch suffix, several per replan before this cache).
+    types_key = (frozenset(winds), alpha_min)
+    found = _TYPE_BOUNDS.get(types_key)
+    if found is None:
+        found = _TYPE_BOUNDS[types_key] = bounds_for(step_types(winds, alpha_min))
+        while len(_TYPE_BOUNDS) > 256:
+            _TYPE_BOUNDS.popitem(last=False)
     per_world[epoch] = found
     _BOUNDS[content] = found
     while len(_BOUNDS) > 256:
@@ -168,6 +183,10 @@ def world_bounds(world: World, step: int) -> Bounds:
 
 
 _BOUNDS: OrderedDict[tuple[object, ...], Bounds] = OrderedDict()
+_WINDS: OrderedDict[bytes, frozenset[Wind]] = OrderedDict()
+"""_winds_of per wind field digest."""
+_TYPE_BOUNDS: OrderedDict[tuple[frozenset[Wind], float], Bounds] = OrderedDict()
+"""bounds_for(step_types(winds, alpha_min)) per (winds, alpha_min): pure functions of them."""
 
 
 def calm_fuel_to_go(move_costs_alpha: float, delta: Move) -> float:
@@ -207,14 +226,43 @@ def _digest(array: np.ndarray) -> bytes:
 
 
 _DIGESTS: WeakKeyDictionary[World, tuple[bytes, bytes, tuple[bytes, ...]]] = WeakKeyDictionary()
+_ARRAY_DIGESTS: dict[int, tuple[weakref.ref[np.ndarray], bytes]] = {}
+"""Digest per live array, by identity (the entry goes when the array does)."""
+_ONES_DIGESTS: dict[tuple[int, ...], bytes] = {}
+"""Digest of np.ones(size), the turbulence of a world without alpha."""
+
+
+def _shared_digest(values: np.ndarray) -> bytes:
+    """``_digest(values)``, computed once per array object.
+
+    Every replan builds a new World (with_closure/with_wind) that shares its parent's obstacle, turbulence
+    and unchanged wind arrays; hashing them again cost ~1.5 ms per replan on 30^3. Same assumption as the
+    per-World cache above: a World's arrays are not mutated once it is built (the digests are its content).
+    """
+    key = id(values)
+    entry = _ARRAY_DIGESTS.get(key)
+    if entry is not None and entry[0]() is values:
+        return entry[1]
+    digest = _digest(values)
+
+    def forget(_: weakref.ref[np.ndarray]) -> None:
+        # Runs when the array is freed, before its id can be reused by another object.
+        _ARRAY_DIGESTS.pop(key, None)
+
+    _ARRAY_DIGESTS[key] = (weakref.ref(values, forget), digest)
+    return digest
 
 
 def _world_digests(world: World) -> tuple[bytes, bytes, tuple[bytes, ...]]:
     """Content digests of the obstacles, turbulence and wind fields (a new World from with_* shares them)."""
     found = _DIGESTS.get(world)
     if found is None:
-        alpha = world.alpha if world.alpha is not None else np.ones(world.size)
-        found = (_digest(world.blocked), _digest(alpha), tuple(_digest(e.field) for e in world.wind.epochs))
+        if world.alpha is not None:
+            alpha = _shared_digest(world.alpha)
+        else:
+            alpha = _ONES_DIGESTS.get(world.size) or _ONES_DIGESTS.setdefault(world.size,
+                                                                                _digest(np.ones(world.size)))
+        found = (_shared_digest(world.blocked), alpha, tuple(_shared_digest(e.field) for e in world.wind.epochs))
         _DIGESTS[world] = found
     return found
 

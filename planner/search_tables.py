@@ -81,6 +81,8 @@ class _Content:
     field: np.ndarray | None
     closed: frozenset[int]
     pair: _Pair
+    packed: np.ndarray | None = None
+    """``field`` packed one integer per cell (``_packed``), made on the first comparison."""
 
 
 @dataclass
@@ -203,6 +205,7 @@ def _derive(world: World, tables: _Tables, step: int, field: np.ndarray | None, 
     base: _Content | None = None
     best_changed = _PATCH_MAX_CHANGED + 1
     best_winds = np.zeros(0, dtype=np.int64)
+    packed: np.ndarray | None = None  # _packed(field), made once on the first comparison that needs it
     for content in reversed(tables.static.pairs.values()):
         if (content.field is None) != (field is None):
             continue
@@ -212,7 +215,9 @@ def _derive(world: World, tables: _Tables, step: int, field: np.ndarray | None, 
         if content.field_digest == digest:
             winds = np.zeros(0, dtype=np.int64)
         elif field is not None and content.field is not None:
-            winds = _field_diff(content, field, digest)
+            if packed is None and (content.field_digest, digest) not in _FIELD_DIFFS:
+                packed = _packed(field)
+            winds = _field_diff(content, field, digest, packed)
         else:
             continue
         if extra + winds.size < best_changed:
@@ -253,12 +258,41 @@ def _derive(world: World, tables: _Tables, step: int, field: np.ndarray | None, 
 _FIELD_DIFFS: OrderedDict[tuple[bytes | None, bytes | None], np.ndarray] = OrderedDict()
 
 
-def _field_diff(content: _Content, field: np.ndarray, digest: bytes | None) -> np.ndarray:
-    """Flat indices of the cells whose wind differs between ``content``'s field and ``field`` (cached)."""
+def _packed(wind: np.ndarray) -> np.ndarray | None:
+    """``wind`` (X, Y, Z, 3) as one integer per cell, equal exactly where all three components are equal.
+
+    A (cells, 3) comparison followed by ``any(axis=-1)`` costs ~0.4 ms on 30^3; one int32 per cell ~7 us,
+    and _derive compares a new field with every cached pair's (~50 on fleet100: ~10 ms per wind search before).
+    Components of 1 or 2 bytes (int8 fields are the house's) are padded to 4 and viewed as one integer;
+    None for wider ones (the caller compares them component-wise).
+    """
+    size = wind.dtype.itemsize
+    if size not in (1, 2):
+        return None
+    cells = np.ascontiguousarray(wind).reshape(-1, 3)
+    padded = np.zeros((cells.shape[0], 4), dtype=wind.dtype)
+    padded[:, :3] = cells
+    return padded.view(np.int32 if size == 1 else np.int64).reshape(-1)
+
+
+def _field_diff(content: _Content, wind: np.ndarray, digest: bytes | None,
+                packed: np.ndarray | None = None) -> np.ndarray:
+    """Flat indices of the cells whose wind differs between ``content``'s field and ``wind`` (cached).
+
+    ``packed`` is ``_packed(wind)`` when the caller has it (it compares many contents with one field).
+    """
     key = (content.field_digest, digest)
     found = _FIELD_DIFFS.get(key)
     if found is None:
-        found = np.flatnonzero(np.any(content.field != field, axis=-1))
+        if content.field is None:  # a calm content: the caller never compares it with a field
+            raise ValueError("no wind field to compare with")
+        if packed is not None and content.packed is None:
+            content.packed = _packed(content.field)
+        # Same dtype only: the packed form compares bytes (int8 -1 and uint8 255 would look equal).
+        if packed is not None and content.packed is not None and content.field.dtype == wind.dtype:
+            found = np.flatnonzero(content.packed != packed)
+        else:
+            found = np.flatnonzero(np.any(content.field != wind, axis=-1))
         _FIELD_DIFFS[key] = found
         while len(_FIELD_DIFFS) > 1024:
             _FIELD_DIFFS.popitem(last=False)
