@@ -22,8 +22,9 @@ Weights must be >= 0 (the relaxed graph's are > 0). Each settled value is the sa
 scipy's (the minimum over settled predecessors of dist + weight); on dyadic weights such as the relaxed
 graph's burns the tables are bit-identical to scipy.sparse.csgraph.dijkstra (tests/planner/test_goal_search.py).
 
-Caching caveat: numba's on-disk cache of an njit function that calls these is not invalidated when this file
-changes (numba issue #1833); a caller compiled with cache=True must then have its cache cleared.
+Caching: numba's on-disk cache of an njit function that calls these is not invalidated when this file changes
+(numba issue #1833), so planner.jit_cache, imported first, drops the kernel's cache when any of its sources
+changed.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+
+import planner.jit_cache  # noqa: F401  (before any njit function is compiled or loaded)
 
 NOT_QUEUED = -1
 """``pos`` of a cell that is not in the heap (never reached, or settled already)."""
