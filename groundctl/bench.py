@@ -122,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
           f"({', '.join(f'{k} {v}' for k, v in sorted(report.replans_by_reason.items())) or 'none'}); latency "
           f"p50 {percentile(latency, 50):.1f} ms, p95 {percentile(latency, 95):.1f} ms")
     uploads = controller.upload_latency_ms
-    print(f"  uploads: {len(uploads)}, latency p50 {percentile(uploads, 50):.0f} ms, p95 {percentile(uploads, 95):.0f} ms")
+    print(f"  uploads: {len(uploads)}, latency p50 {percentile(uploads, 50):.0f} ms, "
+          f"p95 {percentile(uploads, 95):.0f} ms")
     print(f"  stale-plan steps (upload landed after the route changed): {int(timing['stale_plan_steps'])}")
     print(f"  initial fleet plan: {report.initial_planning_ms:.0f} ms")
     return report.exit_code()

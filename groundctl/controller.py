@@ -22,9 +22,9 @@ from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.eventlog import EventLog
 from groundctl.fleet_state import EventRecord, FleetSnapshot
 from groundctl.missionclock import MissionClockError, TelemetryClock, WallClock
+from groundctl.replanning import ReplannerProcess, ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
-from groundctl.replanning import ReplannerProcess, ReplanningMixin
 from groundctl.vehicle_runtime import DroneRuntime
 from planner.mission_model import Mission
 from planner.types import Cell
