@@ -306,6 +306,12 @@ class Airspace:
         pending, self._pending = self._wind_changes() + self._pending, []
         return pending
 
+    def take_obstacles(self) -> list[tuple[str, Change, str]]:
+        """The queued obstacle reports only (taken off the queue); the rest waits for the step's take_changes."""
+        taken = [p for p in self._pending if p[0] == "obstacle"]
+        self._pending = [p for p in self._pending if p[0] != "obstacle"]
+        return taken
+
     def has_pending(self) -> bool:
         return bool(self._pending) or self._wind_step is not None
 

@@ -141,8 +141,18 @@ async def upload(link: VehicleLink, items: Sequence[MissionItem], mission_type: 
                 if msg.get_type() == "MISSION_ACK":
                     if msg.type != mavlink2.MAV_MISSION_ACCEPTED:
                         raise _rejected("upload", msg.type)
-                    if count == 0 or requested:
+                    if count == 0 or len(requested) == count:
                         return
+                    if requested:
+                        # It finished another transfer (ours superseded one whose MISSION_COUNT it never got,
+                        # and it went on asking for that one's items, answered with ours): it holds a short
+                        # mix of both. Start over. Measured in the dynamic scenario under 20% loss: the route
+                        # taken as uploaded was not on board, and the vehicle chased a waypoint of the mix
+                        # into an obstacle for 8 steps.
+                        requested.clear()
+                        last = link.mav.mission_count_encode(link.target_system or 0, link.target_component,
+                                                             count, mission_type)
+                        link.send(last)
                     continue  # an ACCEPTED left over from an earlier transfer: not ours
                 if not 0 <= msg.seq < count:
                     raise _rejected("upload", mavlink2.MAV_MISSION_INVALID_SEQUENCE,

@@ -83,6 +83,13 @@ class ReplanningMixin:
             # this step join the same job.
             await asyncio.sleep(min(0.05, self._wall_step_s() / 4))
             now = max(self.clock.step(), 0)
+            # An obstacle reported during this step (the step loop takes the airspace's queue only at the next
+            # one) goes into this job: a deviating drone holding short of it is predicted in a world that has
+            # it. Without it the prediction flew the drone through the obstacle ("replanning from (9, 10, 2) ...
+            # seen at (3, 12, 2)" in the dynamic scenario) and the routes planned from there were wrong.
+            reported = self.airspace.take_obstacles()
+            self.note_closures(reported)
+            self._changes.extend(reported)
             batch, self._changes = self._changes, []
             pinned = self.pinned_drones()  # again: links may have changed during the breath
             replan = _replan()

@@ -75,6 +75,19 @@ def test_obstacle_report_closes_the_cell_once() -> None:
     assert change == ClosureChange(Closure(7, None, frozenset({Cell(4, 5, 1)}), "obstacle"))
 
 
+def test_obstacle_reports_can_be_taken_mid_step_leaving_the_rest_queued() -> None:
+    # The replan worker takes the obstacles reported during a step into its job (a deviating drone holds short
+    # of one); traffic and wind wait for the step loop's take_changes.
+    airspace = Airspace(mission(), traffic_horizon_steps=10)
+    assert airspace.report_obstacle("Obstacle at 4,5,1: holding", 7) == Cell(4, 5, 1)
+    assert airspace.report_traffic(0xABC, "AC1", Cell(0, 4, 2), 7, (1, 0, 0)) is not None
+    ((reason, change, _),) = airspace.take_obstacles()
+    assert reason == "obstacle"
+    assert change == ClosureChange(Closure(7, None, frozenset({Cell(4, 5, 1)}), "obstacle"))
+    assert airspace.take_obstacles() == []
+    assert [reason for reason, _, _ in airspace.take_changes()] == ["traffic"]
+
+
 def test_adsb_track_is_predicted_from_consecutive_reports_and_reissued_only_when_it_turns() -> None:
     airspace = Airspace(mission(), traffic_horizon_steps=10)
     assert airspace.report_traffic(0x10, "AC1", Cell(0, 4, 2), 5, None) is None  # one report: no velocity yet

@@ -103,6 +103,33 @@ def test_upload_answers_every_request_in_any_order(knobs: dict[str, bool]) -> No
     run(body())
 
 
+class StaleTransferVehicle(FakeVehicle):
+    """Misses the first MISSION_COUNT and finishes the older, 3-item transfer it was in with our items."""
+
+    def handle(self, msg: Any) -> None:
+        if msg.get_type() == "MISSION_COUNT" and not getattr(self, "stale_done", False):
+            self.stale_done = True
+            self._type = msg.mission_type
+            self._incoming = [msg, None, None]  # item 0 came from the older upload
+            self._incoming_count = 3
+            self._order = [1, 2]
+            self._request(1, self._type)
+            return
+        super().handle(msg)
+
+
+def test_upload_restarts_when_the_vehicle_acks_another_transfer() -> None:
+    async def body() -> None:
+        vehicle = StaleTransferVehicle()
+        link = await connected(vehicle)
+        items = route_to_items(sample_route(), FRAME)
+        await mission.upload(link, items, **FAST)
+        assert len(vehicle.of_type("MISSION_COUNT")) == 2  # the early ACK was not taken for ours
+        assert [(m.seq, m.command) for m in vehicle.mission] == [(it.seq, it.command) for it in items]
+        await link.close()
+    run(body())
+
+
 def test_upload_survives_loss_and_download_compares() -> None:
     async def body() -> None:
         vehicle = FakeVehicle(reorder=True)
