@@ -9,6 +9,8 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
+from functools import partial
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -18,6 +20,8 @@ from planner.heuristic import clear_goal_tables, goal_table, relaxed_graph
 from planner.route import RouteQuery
 from planner.types import MOVES, Cell
 from planner.wind import seeded_schedule
+
+T = TypeVar("T")
 
 
 def _percentile(values: Sequence[float], q: float) -> float:
@@ -36,7 +40,7 @@ def bench_pairs(world: World, count: int, seed: int) -> list[tuple[Cell, Cell]]:
     """``count`` seeded (start, goal) pairs of distinct free cells."""
     rng = np.random.default_rng(seed)
     free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
-    pairs = []
+    pairs: list[tuple[Cell, Cell]] = []
     while len(pairs) < count:
         a, b = (free[int(i)] for i in rng.integers(len(free), size=2))
         if a != b:
@@ -44,7 +48,7 @@ def bench_pairs(world: World, count: int, seed: int) -> list[tuple[Cell, Cell]]:
     return pairs
 
 
-def nx_graph(world: World) -> object:
+def nx_graph(world: World) -> Any:
     """The calm-air move graph of ``world`` as a networkx DiGraph (weight 1, or 2 with a vertical component)."""
     import networkx as nx
 
@@ -59,7 +63,7 @@ def nx_graph(world: World) -> object:
     return graph
 
 
-def _timed(fn: Callable[[], object]) -> tuple[float, object]:
+def _timed(fn: Callable[[], T]) -> tuple[float, T]:
     t0 = time.perf_counter()
     value = fn()
     return (time.perf_counter() - t0) * 1000.0, value
@@ -91,10 +95,10 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budg
     ours_exp: list[int] = []
     ours_cost: list[float | None] = []
     for start, goal in pairs:
-        elapsed, result = _timed(lambda s=start, g=goal: plan_route(world, RouteQuery(s, g, horizon=10_000)))
+        elapsed, result = _timed(partial(plan_route, world, RouteQuery(start, goal, horizon=10_000)))
         ours_ms.append(elapsed)
-        ours_exp.append(result.expansions)  # type: ignore[attr-defined]
-        route = result.route  # type: ignore[attr-defined]
+        ours_exp.append(result.expansions)
+        route = result.route
         ours_cost.append(None if route is None else route.fuel_burned)
 
     def h(a: tuple[int, int, int], b: tuple[int, int, int]) -> float:
@@ -118,7 +122,7 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budg
         elapsed, cost = _timed(run)
         nx_ms.append(elapsed)
         nx_calls.append(calls[0])
-        nx_cost.append(cost)  # type: ignore[arg-type]
+        nx_cost.append(cost)
 
     mismatches = [i for i, (a, b) in enumerate(zip(ours_cost, nx_cost, strict=True))
                   if (a is None) != (b is None) or (a is not None and b is not None and abs(a - b) > 1e-9)]
@@ -139,9 +143,9 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budg
     print("full model: 6 wind epochs of 5 steps, fuel 20, refuel 10, 150 stations, horizon 200")
     table_ms, _ = _timed(lambda: warm(full))
     graph_ms, _ = _timed(lambda: relaxed_graph(full, 0))
-    goal_ms = [_timed(lambda g=goal: goal_table(full, g, "fuel", 0))[0] for _, goal in pairs[:20]]
+    goal_ms = [_timed(partial(goal_table, full, goal, "fuel", 0))[0] for _, goal in pairs[:20]]
     # Calm world, same obstacles: what a goal table would cost there (why calm queries keep the closed form).
-    calm_goal_ms = [_timed(lambda g=goal: goal_table(world, g, "fuel", 0))[0] for _, goal in pairs[:5]]
+    calm_goal_ms = [_timed(partial(goal_table, world, goal, "fuel", 0))[0] for _, goal in pairs[:5]]
     print(f"setup: outcome arrays (11 phase pairs) {table_ms:.0f} ms; relaxed graphs (all 6 epoch suffixes) "
           f"{graph_ms:.0f} ms; per-goal Dijkstra median {statistics.median(goal_ms):.1f} ms "
           f"(p95 {_percentile(goal_ms, 0.95):.1f}; calm world {statistics.median(calm_goal_ms):.1f} ms vs a calm "
@@ -154,10 +158,10 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budg
     for start, goal in pairs[:full_queries]:
         if time.perf_counter() - began > full_budget_s:
             break
-        elapsed, result = _timed(lambda s=start, g=goal: plan_route(full, RouteQuery(s, g, horizon=200)))
+        elapsed, result = _timed(partial(plan_route, full, RouteQuery(start, goal, horizon=200)))
         full_ms.append(elapsed)
-        full_exp.append(result.expansions)  # type: ignore[attr-defined]
-        info = result.infeasible  # type: ignore[attr-defined]
+        full_exp.append(result.expansions)
+        info = result.infeasible
         verdict = "ok" if info is None else info.reason
         verdicts[verdict] = verdicts.get(verdict, 0) + 1
     cut = "" if len(full_ms) == full_queries else f" (stopped after {full_budget_s:.0f} s)"

@@ -41,9 +41,9 @@ def kernel_graph(graph: RelaxedGraph) -> KernelGraph:
     found = _GRAPHS.get(graph)
     if found is None:
         matrix = graph.fuel
-        found = (np.ascontiguousarray(matrix.indptr, dtype=np.int32),  # type: ignore[attr-defined]
-                 np.ascontiguousarray(matrix.indices, dtype=np.int32),  # type: ignore[attr-defined]
-                 np.ascontiguousarray(matrix.data, dtype=np.float64))  # type: ignore[attr-defined]
+        found = (np.ascontiguousarray(matrix.indptr, dtype=np.int32),
+                 np.ascontiguousarray(matrix.indices, dtype=np.int32),
+                 np.ascontiguousarray(matrix.data, dtype=np.float64))
         _GRAPHS[graph] = found
     return found
 
@@ -75,7 +75,7 @@ def goal_state(world: World, goal: Cell, objective: str, from_step: int) -> tupl
     found = _STATES.get(key)
     if found is None:
         _, ny, nz = world.size
-        found = new_state(graph.fuel.shape[0], (goal[0] * ny + goal[1]) * nz + goal[2])  # type: ignore[attr-defined]
+        found = new_state(graph.fuel.shape[0], (goal[0] * ny + goal[1]) * nz + goal[2])
         _remember(_STATES, key, found)
     else:
         _STATES.move_to_end(key)

@@ -34,8 +34,10 @@ import math
 import weakref
 from array import array
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import product
+from typing import Any
 from weakref import WeakKeyDictionary
 
 import numpy as np
@@ -102,7 +104,7 @@ def step_types(winds: set[Wind], alpha_min: float) -> list[tuple[tuple[int, int,
 
 def bounds_for(types: list[tuple[tuple[int, int, int], float]]) -> Bounds:
     """The largest weights for which each norm stays below the cost of every step type."""
-    norms = (
+    norms: tuple[Callable[[tuple[int, int, int]], int], ...] = (
         lambda d: abs(d[2]) + max(abs(d[0]), abs(d[1]), abs(d[2])),
         lambda d: max(abs(d[0]), abs(d[1]), abs(d[2])),
         lambda d: max(abs(d[0]), abs(d[1])),
@@ -285,7 +287,7 @@ def has_relaxed_graph(world: World, from_step: int) -> bool:
 class RelaxedGraph:
     """G(from_step) transposed (row = landing, column = origin), for Dijkstra from the goal."""
 
-    fuel: object
+    fuel: Any
     """scipy.sparse csr_matrix of the minimum burns."""
     positive: bool
     """Every edge costs more than zero (scipy drops zero weights, so a zero-cost graph is not used)."""
@@ -293,7 +295,7 @@ class RelaxedGraph:
 
 
 _GRAPHS: OrderedDict[tuple[object, ...], RelaxedGraph] = OrderedDict()
-_GOALS: OrderedDict[tuple[object, ...], array] = OrderedDict()
+_GOALS: OrderedDict[tuple[object, ...], array[float]] = OrderedDict()
 
 
 def relaxed_graph(world: World, from_step: int) -> RelaxedGraph:
@@ -407,7 +409,7 @@ def goal_table(world: World, goal: Cell, objective: str, from_step: int) -> np.n
     return None if found is None else np.array(found, dtype=np.float64)
 
 
-def _goal_array(world: World, goal: Cell, objective: str, from_step: int) -> array | None:
+def _goal_array(world: World, goal: Cell, objective: str, from_step: int) -> array[float] | None:
     """goal_table as an array('d') (fast scalar reads in the search's inner loop); None as there."""
     from scipy.sparse.csgraph import dijkstra
 
@@ -455,10 +457,10 @@ def use_goal_table(world: World, from_step: int) -> bool:
     return found
 
 
-_VIAS: OrderedDict[tuple[object, ...], array] = OrderedDict()
+_VIAS: OrderedDict[tuple[object, ...], array[float]] = OrderedDict()
 
 
-def via_array(world: World, goal: Cell, from_step: int) -> array:
+def via_array(world: World, goal: Cell, from_step: int) -> array[float]:
     """Fuel-aware companion of the fuel goal table: min over stations s != goal of d(c, s) + d(s, goal).
 
     Proof that h(c, f) = max(d(c), v(c)) if f < d(c) else d(c) is admissible and consistent, with d the fuel
