@@ -18,7 +18,8 @@ grid:
 stations: [[6, 12, 2]]
 safe_zones: [[3, 8, 2], [12, 4, 2]]
 wind: {model: calm}
-fuel: {capacity: 30, refuel: 10}   # headroom: holding at an obstacle or fighting a crosswind burns fuel
+fuel: {capacity: 40, refuel: 10}   # headroom: holding at an obstacle or fighting a crosswind burns fuel (at 30,
+# c ran dry in 1 of about 10 runs after repeated deviation replans in the unannounced crosswind; see docs/flight.md)
 separation: 0
 fleet:
   drones:
