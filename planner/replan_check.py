@@ -9,6 +9,8 @@ from planner.fleet_plan import FleetPlan, check_plan, route_tail
 from planner.fleet_table import FleetTable
 from planner.grid import World
 from planner.reservations import Reservations
+from planner.route import Route
+from planner.types import Cell
 from planner.validate import validate_route
 
 
@@ -60,16 +62,7 @@ def check_replanned(
             if tail is not None:
                 goal = None if parked else plan.goals.get(drone)
                 with table.excused(tail.start.cell, tail.start.step):
-                    found = validate_route(
-                        world,
-                        tail,
-                        start=tail.start.cell,
-                        goal=goal,
-                        start_step=tail.start.step,
-                        start_fuel=tail.start.fuel,
-                        reservations=table,
-                    )
-                    problems += [f"{drone}: {p}" for p in found]
+                    problems += [f"{drone}: {p}" for p in _tail_problems(world, tail, goal, table)]
                     if parked and table.first_conflict(tail, parked=True) is not None:
                         problems.append(f"{drone}: parked cell {tuple(tail.end.cell)} is not free for good")
         finally:
@@ -103,15 +96,10 @@ def still_good(world: World, plan: FleetPlan, table: FleetTable, drone: str, now
     if tail is None:
         return False
     goal = None if parked else plan.goals.get(drone)
-    return (
-        not validate_route(
-            world,
-            tail,
-            start=tail.start.cell,
-            goal=goal,
-            start_step=tail.start.step,
-            start_fuel=tail.start.fuel,
-            reservations=table,
-        )
-        and table.first_conflict(tail, parked=parked) is None
-    )
+    return not _tail_problems(world, tail, goal, table) and table.first_conflict(tail, parked=parked) is None
+
+
+def _tail_problems(world: World, tail: Route, goal: Cell | None, table: FleetTable) -> list[str]:
+    """The validator's findings on ``tail``, a route's rest flown from its own first entry (cell, step, fuel)."""
+    return validate_route(world, tail, start=tail.start.cell, goal=goal, start_step=tail.start.step,
+                          start_fuel=tail.start.fuel, reservations=table)
