@@ -173,6 +173,8 @@ class ReplanningMixin:
         why = "; ".join(text for _, _, text in batch if text)[:160]
         if not result.replanned and why:  # type: ignore[attr-defined]
             self._emit("airspace", None, f"learnt, no route affected: {why}")
+        for note in result.notes:  # type: ignore[attr-defined]
+            self._emit("conflict", None, f"cannot be replanned away: {note}")
         for drone_id, reason in result.replanned.items():  # type: ignore[attr-defined]
             drone = self.drones.get(drone_id)
             new = result.plan.routes.get(drone_id)  # type: ignore[attr-defined]
@@ -191,7 +193,7 @@ class ReplanningMixin:
                 drone.goal = Cell(*goal)
             drone.parked = drone_id in result.plan.parked  # type: ignore[attr-defined]
             if reason in ("traffic", "conflict"):
-                what = "traffic" if reason == "traffic" else "a higher-priority drone's new route"
+                what = "traffic" if reason == "traffic" else "another drone's new route or flight"
                 self._emit("conflict", drone_id, f"predicted conflict with {what}; rerouted")
             self._emit("replan", drone_id, f"{reason}: {len(merged.steps) - 1} steps to "
                        f"{tuple(merged.end.cell)}" + (f" ({why})" if why and reason != "deviation" else ""),

@@ -367,17 +367,11 @@ class DroneRuntime:
             prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9)), WAIT,
                                     (0, 0, 0), burn))
         self.prefix = prefix
-        for entry in prefix[1:]:  # the prefix is flown before anyone can change it: say if it meets a plan
-            for other in ctl.drones.values():
-                route = other.route
-                if other is not self and not other.ended and route is not None \
-                        and route.cell_at(entry.step) == entry.cell:
-                    ctl._emit("conflict", self.id, f"predicted to meet {other.id} at {tuple(entry.cell)} at step "
-                              f"{entry.step} while its new route is on its way", other=other.id, step_at=entry.step)
         end = prefix[-1]
         ctl._emit("info", self.id, f"replanning from {tuple(end.cell)} with fuel {end.fuel:.2f} at step {end.step}"
                   f" (seen at {tuple(observed.cell)} at step {observed.step})")
-        return _replan().StateChange(self.id, end.cell, end.fuel, end.step)
+        # Its flight until then is held for it: the replanner moves whoever it would meet.
+        return _replan().StateChange(self.id, end.cell, end.fuel, end.step, flown=tuple(prefix))
 
     def take_prefix(self, new_start_step: int) -> list[RouteStep] | None:
         prefix, self.prefix = self.prefix, None

@@ -32,6 +32,7 @@ from planner.replan_changes import (
 )
 from planner.replan_check import check_replanned
 from planner.replan_detect import Job, RouteIndex, goal_closed_for_good, kept_prefix, touched
+from planner.replan_flown import flown_facts, flown_owner, meeting
 from planner.replan_outcome import PARK_BUDGET, ReplanPass, settle
 from planner.replan_push import push
 from planner.replan_repair import rejoin, repairable
@@ -151,16 +152,24 @@ class FleetReplanner:
         jobs: dict[str, Job] = {}
 
         def need(drone: str, reason: str, break_step: int | None = None) -> None:
-            if drone in jobs or drone not in routes:
+            """A job for ``drone``; a second cause breaking its route sooner cuts the kept prefix sooner."""
+            if drone not in routes:
+                return
+            job = jobs.get(drone)
+            if job is not None and (job.reason in ("deviation", "retry") or break_step is None
+                                    or break_step >= job.prefix.end.step):
                 return
             prefix = kept_prefix(world, routes[drone], drone in plan.parked, now_step, keep_step, break_step)
             if prefix is not None:
-                jobs[drone] = Job(drone, reason, prefix)
+                jobs[drone] = Job(drone, reason if job is None else job.reason, prefix)
 
         for drone, observed in found.states.items():
             if drone in routes:
                 start = RouteStep(observed.step, observed.cell, observed.fuel)
                 jobs[drone] = Job(drone, "deviation", Route((start,)))
+        flown = self._hold_flown(found.states, now_step)
+        for drone, step in meeting(flown, routes, plan.parked, found.states, now_step):
+            need(drone, "conflict", step - 1)
         landed: dict[str, Infeasible] = {}
         for drone in found.goals:
             need(drone, "goal")
@@ -189,6 +198,7 @@ class FleetReplanner:
         hold_traffic(self._table, world, found.traffic, self._horizon_end(now_step))
         if found.traffic:
             self._traffic_table = self._table.traffic_only()
+        flown_notes = flown_facts(flown, found.states, self._traffic_table, now_step)
         # A drone in flight needs an answer in time, not a proof; and tables it would wait for are skipped.
         with search_budget(REPLAN_BUDGET), lazy_tables():
             result = self._replan(world, routes, jobs, retry, new_goals, now_step, found, track)
@@ -207,7 +217,19 @@ class FleetReplanner:
         self.world = world
         self.plan = result.plan
         self._index.update(result.plan.routes)
-        return replace(result, elapsed_ms=(time.perf_counter() - began) * 1000.0, notes=notes)
+        return replace(result, elapsed_ms=(time.perf_counter() - began) * 1000.0, notes=(*flown_notes, *notes))
+
+    def _hold_flown(self, states: dict[str, StateChange], now_step: int) -> FleetTable:
+        """Hold each state's flight from now on (replacing the drone's last one); a table of these alone."""
+        alone = FleetTable(self._table.radius)
+        for drone, change in states.items():
+            owner = flown_owner(drone)
+            self._table.remove(owner)
+            entries = tuple(s for s in change.flown if s.step >= now_step)
+            if entries:
+                self._table.add_route(owner, Route(entries))
+                alone.add_route(owner, Route(entries))
+        return alone
 
     # --- replanning ------------------------------------------------------------------------------------
 
@@ -291,8 +313,10 @@ class FleetReplanner:
             job.prefix = Route(job.prefix.steps[: arrived + 1])
         start = job.prefix.end
         task = DroneTask(drone, start.cell, goals[drone], start.step, start.fuel)
-        if len(job.prefix.steps) == 1 and start.step > now_step and drone not in state.parked:
-            # Not launched yet: it may wait on the ground until its start cell is free.
+        if len(job.prefix.steps) == 1 and start.step > now_step and drone not in state.parked \
+                and job.reason != "deviation":
+            # Not launched yet: it may wait on the ground until its start cell is free (a deviating drone is in
+            # the air: it will be at its start then, whoever else holds the cell).
             later = delayed_launch(table, task)
             if later is not None:
                 task = later

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from planner.fleet_plan import FleetPlan
 from planner.grid import Closure, World
 from planner.mission_model import Traffic
-from planner.route import Infeasible
+from planner.route import Infeasible, RouteStep
 from planner.types import Cell
 from planner.wind import WindEpoch
 
@@ -44,12 +44,20 @@ class GoalChange:
 
 @dataclass(frozen=True)
 class StateChange:
-    """``drone`` was observed AT ``cell`` with ``fuel`` at ``step`` (off its route)."""
+    """``drone`` will be AT ``cell`` with ``fuel`` at ``step`` (off its route): replan it from there.
+
+    ``flown``: where it flies until then, whatever the replan does (its vehicle keeps its old mission until
+    a new one is on board), ``step``'s entry last. The replanner holds it in the reservation table (nobody is
+    routed through it) and replans every other drone whose route meets it, from before the meeting (reason
+    "conflict"). It is the vehicle's own flight, not a planned one: it may hover off a pad, and it is not
+    validated as a route. Empty: nothing is known of the way there (only the state is held).
+    """
 
     drone: str
     cell: Cell
     fuel: float
     step: int
+    flown: tuple[RouteStep, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -205,3 +205,46 @@ def test_goal_closed_for_good_is_parked_without_a_search(monkeypatch: pytest.Mon
     assert all(getattr(q, "goal", None) != C(9, 3) for q in calls), "no search towards a goal closed for good"
     assert goal_closed_for_good(result.world, C(8, 3), 20, C(9, 3)) is not None
     assert goal_closed_for_good(result.world, C(6, 3), 0, C(9, 3)) is None  # it could land before step 4
+
+
+def crossing() -> tuple[World, FleetPlan]:
+    """a flies east along y=5, b north along x=5 of a flat 10x10x1 world (they cross at (5, 5))."""
+    world = empty_world((10, 10, 1))
+    plan = plan_fleet(world, [DroneTask("a", C(0, 5), C(9, 5)), DroneTask("b", C(5, 0), C(5, 9))])
+    return world, plan
+
+
+def hover(cell: Cell, steps: range, fuel: float) -> tuple[RouteStep, ...]:
+    return tuple(RouteStep(s, cell, fuel) for s in steps)
+
+
+def test_a_deviating_drones_flight_is_held_and_whoever_meets_it_is_replanned_before_the_meeting() -> None:
+    world, plan = crossing()
+    b = plan.routes["b"]
+    met = b.cell_at(4)
+    assert met is not None
+    # a hovers (off any pad) in the cell b is planned through at step 4, from step 2 until its replan starts.
+    flight = hover(met, range(2, 7), 12.0)
+    replanner = FleetReplanner(world, plan, validation="incremental")
+    result = replanner.apply([StateChange("a", met, 12.0, 6, flown=flight)], now_step=2, lead_steps=4)
+    assert result.replanned == {"a": "deviation", "b": "conflict"}
+    new_b = result.plan.routes["b"]
+    assert kept(b, new_b, 3)  # changed from the step before the meeting, not from the lead
+    assert all(new_b.cell_at(s) != met for s in range(3, 7))
+    assert new_b.end.cell == C(5, 9)
+    assert result.plan.routes["a"].start == RouteStep(6, met, 12.0)
+    assert_future_valid(result.world, result.plan, 2)
+    # The flight stays held: a later replan of b does not route it through the hover either.
+    again = replanner.apply([GoalChange("b", C(6, 9))], now_step=3, lead_steps=0)
+    assert again.replanned == {"b": "goal"}
+    assert all(again.plan.routes["b"].cell_at(s) != met for s in range(3, 7))
+
+
+def test_a_flight_nobody_can_move_out_of_the_way_is_reported() -> None:
+    world, plan = crossing()
+    replanner = FleetReplanner(world, plan, validation="incremental")  # as groundctl flies it
+    tfc = Traffic("T1", 0x1, C(0, 8), (1, 0, 0), 0, 20)  # east along y=8; its buffer covers y 7-9
+    replanner.apply([TrafficChange(tfc)], now_step=0, lead_steps=1)
+    flight = hover(C(3, 7), range(1, 4), 12.0)  # a, pushed north, hovers inside the buffer at step 3
+    result = replanner.apply([StateChange("a", C(3, 7), 12.0, 3, flown=flight)], now_step=1, lead_steps=2)
+    assert any(n.startswith("a: its flight until step 3 enters traffic's buffer at (3, 7, 0)") for n in result.notes)
