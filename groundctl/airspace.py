@@ -317,6 +317,10 @@ class Airspace:
 
     # --- view ------------------------------------------------------------------------------------------
 
+    def predicted_traffic(self) -> list[Traffic]:
+        """Every tracked aircraft's predicted straight track (the newest report of each)."""
+        return [t.predicted for t in self.tracks.values() if t.predicted is not None]
+
     def traffic_at(self, step: int) -> tuple[tuple[str, Cell], ...]:
         """Each tracked aircraft's predicted cell at ``step`` (inside the grid)."""
         seen = []

@@ -22,6 +22,7 @@ from groundctl import fleet_links as links
 from groundctl.airspace import _replan
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.report import percentile
+from groundctl.meeting import expected_flight, hold_is_clear, meetings
 from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_closures
 from groundctl.vehicle_runtime import DroneRuntime, current_item
 from planner.grid import Closure, World
@@ -99,14 +100,16 @@ class GuardMixin:
         if step < 0 or self.paused:
             return
         world = self.guard_world()
-        if not live_closures(world, step):
-            return
         need = self.guard_need_steps()
         for drone in self.drones.values():
-            if drone.ended or drone.flying is None or not drone.link.is_up or drone.guard_busy:
-                continue
-            if drone.state == "holding":
+            if drone.state == "holding" and not drone.ended and drone.flying is not None and drone.link.is_up \
+                    and not drone.guard_busy:
                 self._keep_holding(drone, step, world, need)
+        self._guard_meetings(step, world, need)
+        if not live_closures(world, step):
+            return
+        for drone in self.drones.values():
+            if drone.ended or drone.flying is None or not drone.link.is_up or drone.guard_busy:
                 continue
             if drone.state != "flying":
                 continue
@@ -133,6 +136,76 @@ class GuardMixin:
                     continue
                 self.land_now(drone.id, "safety", f"{threat.describe()}, no way out confirmed: landing where "
                               "it is")
+
+    def _guard_meetings(self, step: int, world: World, need: float) -> None:
+        """Hold a drone whose flight meets another drone or an aircraft sooner than any upload can change it.
+
+        The flights are predicted from where each drone was last seen (groundctl.meeting); a meeting at step
+        ``m`` is acted on at the last moment a hold can still stop the move into it (``m - 1`` is the first
+        step the hold may take effect). Of two drones, the one off its plan is held first; a hold must be clear
+        of every other flight and aircraft for the steps looked at, else the other drone is held; a drone that
+        meets an aircraft and cannot hold clear of it lands.
+        """
+        act_by = step + 1 + math.ceil(need)
+        until = act_by + 2
+        flights = self._flights(step, world, until)
+        traffic = self.airspace.predicted_traffic()
+        for meeting in meetings(flights, traffic, step):
+            if meeting.step > act_by:
+                continue
+            candidates = [meeting.drone] if meeting.traffic else self._hold_order(meeting.drone, meeting.other, step)
+            held = False
+            for drone_id in candidates:
+                drone = self.drones[drone_id]
+                if drone.state == "holding" or drone.guard_busy or not drone.link.is_up:
+                    continue
+                flight = flights[drone_id]
+                cells = {s.cell for s in flight if s.step <= step + 1}  # where a hold can take effect
+                if all(hold_is_clear(c, step + 1, until, drone_id, flights, traffic) for c in cells):
+                    self._emit("safety", drone_id, f"predicted to meet {meeting.other} at {tuple(meeting.cell)} at "
+                               f"step {meeting.step}, sooner than a new route can be on board: holding (LOITER)",
+                               other=meeting.other, step_at=meeting.step)
+                    drone.guard_busy = True
+                    self._spawn(self._hold(drone, None), f"hold {drone_id}")
+                    flights[drone_id] = [s for s in flight if s.step <= step + 1]  # it stops: re-judged as such
+                    held = True
+                    break
+            if not held and meeting.traffic:
+                drone = self.drones[meeting.drone]
+                if drone.state in ("flying", "holding") and not drone.guard_busy and drone.link.is_up:
+                    self.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
+                                  f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold: landing where it is")
+
+    def _flights(self, step: int, world: World, until: int) -> dict[str, list[RouteStep]]:
+        """Each airborne drone's flight from where it was last seen (a held one hovers; a silent one flies its
+        route), up to ``until``."""
+        flights: dict[str, list[RouteStep]] = {}
+        for drone in self.drones.values():
+            route = drone.flying
+            if drone.ended or route is None or drone.state not in ("flying", "holding", "lost"):
+                continue
+            track = drone.track
+            seen_step = track.last_step
+            cell = track.cells.get(seen_step) if seen_step is not None else None
+            if drone.state == "holding" and drone.hold_cell is not None:
+                flights[drone.id] = [RouteStep(s, drone.hold_cell, 0.0) for s in range(step, until + 1)]
+                continue
+            if not drone.link.is_up or cell is None or seen_step is None or seen_step < step - 1:
+                flights[drone.id] = [s for s in route.steps if step <= s.step <= until]  # as planned
+                continue
+            fuel = track.fuel.get(seen_step, track.last_fuel if track.last_fuel is not None else 0.0)
+            seen = RouteStep(seen_step, cell, fuel)
+            flights[drone.id] = expected_flight(world, route, seen, current_item(drone.telemetry), until)
+        return flights
+
+    def _hold_order(self, first: str, second: str, step: int) -> list[str]:
+        """Who to hold of two drones that meet: the one off its route first (it is the one flying late)."""
+        def off_route(drone_id: str) -> bool:
+            drone = self.drones[drone_id]
+            cell = drone.track.cells.get(step)
+            return drone.deviation is not None or (cell is not None and drone.flying is not None
+                                                   and drone.flying.cell_at(step) != cell)
+        return sorted((first, second), key=lambda d: not off_route(d))
 
     def _ask_replan(self, drone: DroneRuntime, step: int, threat: ClosureThreat, avoiding: bool) -> None:
         """No avoiding route anywhere (none planned, none uploading, no job that may bring one): ask for one."""

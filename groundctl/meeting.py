@@ -1,0 +1,90 @@
+"""Meetings no upload can prevent: where drones really fly in the next few steps (pure: no I/O, no clock).
+
+A replan changes a route from its lead step on; until a new mission is on board the vehicle flies its old one.
+The fleet plan is collision-free, but a drone pushed off its route flies that old mission late (its autopilot
+flies to the waypoints, not to their times), and an aircraft seen on ADS-B may cross where a drone already
+flies. groundctl.guard checks, every step, the flights predicted from where each drone was last seen against
+each other and against the traffic tracks, and holds a drone (LOITER) when they meet sooner than any upload.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from groundctl.tracking import predict_flight
+from planner.grid import World
+from planner.mission_model import Traffic
+from planner.route import Route, RouteStep
+from planner.types import WAIT, Cell
+
+
+@dataclass(frozen=True)
+class Meeting:
+    """``drone``'s flight meets ``other`` (a drone id or an aircraft's ident) in ``cell`` at ``step``."""
+
+    drone: str
+    other: str
+    step: int
+    cell: Cell
+    traffic: bool
+
+
+def expected_flight(world: World, route: Route, seen: RouteStep, seq: int | None, until: int) -> list[RouteStep]:
+    """Where a vehicle flying ``route`` (on board) is from ``seen`` (its last observed state) to ``until``.
+
+    On its route: the route's own entries. Off it: its autopilot's flight to the remaining waypoints from
+    item ``seq`` (groundctl.tracking.predict_flight), hovering where it is blocked; after its last waypoint
+    it has landed. ``seen`` first.
+    """
+    if route.cell_at(seen.step) == seen.cell:
+        return [seen, *(s for s in route.steps if seen.step < s.step <= until)]
+    first = seq if seq is not None else seen.step - route.start.step + 2
+    waypoints = [(s.cell, s.action == WAIT) for s in route.steps[max(0, first - 1):]]
+    predicted, reached = predict_flight(world, seen, waypoints, until)
+    flight = [seen, *predicted]
+    if reached < len(waypoints):  # blocked (or short of fuel) on the way: it hovers there
+        while flight[-1].step < until:
+            last = flight[-1]
+            flight.append(RouteStep(last.step + 1, last.cell, last.fuel, WAIT))
+    return flight
+
+
+def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int) -> list[Meeting]:
+    """Every first meeting after ``from_step``: two flights in one cell (or swapping), a flight in an aircraft's cell.
+
+    Each pair of drones is reported once (under the first id in ``flights`` order); each drone's first meeting
+    with each aircraft once.
+    """
+    found: list[Meeting] = []
+    cells = {d: {s.step: s.cell for s in f} for d, f in flights.items()}
+    ids = list(flights)
+    for i, drone in enumerate(ids):
+        mine = cells[drone]
+        for other in ids[i + 1:]:
+            theirs = cells[other]
+            for step in sorted(mine):
+                if step <= from_step or step not in theirs:
+                    continue
+                swapped = (mine.get(step - 1) == theirs[step] and theirs.get(step - 1) == mine[step])
+                if mine[step] == theirs[step] or swapped:
+                    found.append(Meeting(drone, other, step, mine[step], False))
+                    break
+        for aircraft in traffic:
+            for step in sorted(mine):
+                if step <= from_step:
+                    continue
+                there, before = aircraft.cell_at(step), aircraft.cell_at(step - 1)
+                if there == mine[step] or (before is not None and before == mine[step]
+                                           and there == mine.get(step - 1)):
+                    found.append(Meeting(drone, aircraft.ident, step, mine[step], True))
+                    break
+    return found
+
+
+def hold_is_clear(cell: Cell, from_step: int, until: int, drone: str, flights: dict[str, list[RouteStep]],
+                  traffic: list[Traffic]) -> bool:
+    """Whether nobody else's flight and no aircraft enters ``cell`` in ``from_step .. until`` (a safe hold)."""
+    for other, flight in flights.items():
+        if other != drone and any(s.cell == cell and from_step <= s.step <= until for s in flight):
+            return False
+    return not any(a.cell_at(step) == cell for a in traffic for step in range(from_step, until + 1))

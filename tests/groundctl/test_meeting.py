@@ -1,0 +1,54 @@
+"""The meeting rules of the safety guard: flights predicted from where drones are, and who meets whom."""
+
+from __future__ import annotations
+
+from groundctl.meeting import expected_flight, hold_is_clear, meetings
+from planner.grid import empty_world
+from planner.mission_model import Traffic
+from planner.route import Route, RouteStep
+from planner.types import WAIT, Cell
+
+
+def east(y: int, start_step: int = 0, length: int = 6) -> Route:
+    """A route one cell east per step along row ``y`` of a flat world."""
+    return Route(tuple(RouteStep(start_step + i, Cell(i, y, 0), 20.0 - i, (1, 0, 0) if i else None)
+                       for i in range(length)))
+
+
+def test_a_drone_on_its_route_flies_the_route() -> None:
+    world = empty_world((10, 10, 1))
+    route = east(2)
+    flight = expected_flight(world, route, RouteStep(2, Cell(2, 2, 0), 18.0), 3, 4)
+    assert [(s.step, s.cell) for s in flight] == [(2, Cell(2, 2, 0)), (3, Cell(3, 2, 0)), (4, Cell(4, 2, 0))]
+
+
+def test_a_drone_pushed_off_its_route_flies_it_late() -> None:
+    world = empty_world((10, 10, 1))
+    route = east(2)
+    # At step 2 it is still at (1, 2) (held back a step): its autopilot flies the same waypoints a step late.
+    flight = expected_flight(world, route, RouteStep(2, Cell(1, 2, 0), 18.0), 3, 4)
+    assert [(s.step, s.cell) for s in flight] == [(2, Cell(1, 2, 0)), (3, Cell(2, 2, 0)), (4, Cell(3, 2, 0))]
+
+
+def test_meetings_in_a_cell_by_a_swap_and_with_an_aircraft() -> None:
+    a = [RouteStep(s, Cell(s, 0, 0), 9.0) for s in range(5)]
+    b = [RouteStep(s, Cell(4 - s, 0, 0), 9.0) for s in range(5)]  # head-on along the same row
+    c = [RouteStep(s, Cell(3, 5, 0), 9.0, WAIT) for s in range(5)]
+    found = meetings({"a": a, "b": b, "c": c}, [], 0)
+    assert [(m.drone, m.other, m.step) for m in found] == [("a", "b", 2)]  # both in (2, 0, 0) at step 2
+    tfc = Traffic("T1", 1, Cell(3, 9, 0), (0, -1, 0), 0, 20)  # south along x=3: in (3, 5) at step 4
+    found = meetings({"c": c}, [tfc], 0)
+    assert [(m.drone, m.other, m.step, m.cell, m.traffic) for m in found] == [("c", "T1", 4, Cell(3, 5, 0), True)]
+    swap_a = [RouteStep(0, Cell(0, 0, 0), 9.0), RouteStep(1, Cell(1, 0, 0), 9.0)]
+    swap_b = [RouteStep(0, Cell(1, 0, 0), 9.0), RouteStep(1, Cell(0, 0, 0), 9.0)]
+    assert [(m.drone, m.step) for m in meetings({"a": swap_a, "b": swap_b}, [], 0)] == [("a", 1)]
+    assert meetings({"a": a, "b": b}, [], 2) == []  # only meetings after from_step
+
+
+def test_a_hold_is_clear_unless_someone_flies_through_it() -> None:
+    a = [RouteStep(s, Cell(s, 0, 0), 9.0) for s in range(5)]
+    tfc = Traffic("T1", 1, Cell(3, 9, 0), (0, -1, 0), 0, 20)
+    assert not hold_is_clear(Cell(3, 0, 0), 1, 4, "b", {"a": a}, [])
+    assert hold_is_clear(Cell(3, 0, 0), 4, 6, "b", {"a": a}, [])
+    assert hold_is_clear(Cell(3, 0, 0), 1, 4, "a", {"a": a}, [])  # its own flight does not count
+    assert not hold_is_clear(Cell(3, 5, 0), 1, 4, "b", {}, [tfc])
