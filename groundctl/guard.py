@@ -21,11 +21,12 @@ from typing import TYPE_CHECKING, Any
 from groundctl import fleet_links as links
 from groundctl.airspace import _replan
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
+from groundctl.meeting import Meeting, expected_flight, hold_is_clear, meetings
 from groundctl.report import percentile
-from groundctl.meeting import expected_flight, hold_is_clear, meetings
 from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_closures
 from groundctl.vehicle_runtime import DroneRuntime, current_item
 from planner.grid import Closure, World
+from planner.mission_model import Traffic
 from planner.route import Route, RouteStep
 from planner.types import Cell
 
@@ -140,18 +141,25 @@ class GuardMixin:
     def _guard_meetings(self, step: int, world: World, need: float) -> None:
         """Hold a drone whose flight meets another drone or an aircraft sooner than any upload can change it.
 
-        The flights are predicted from where each drone was last seen (groundctl.meeting); a meeting at step
-        ``m`` is acted on at the last moment a hold can still stop the move into it (``m - 1`` is the first
-        step the hold may take effect). Of two drones, the one off its plan is held first; a hold must be clear
-        of every other flight and aircraft for the steps looked at, else the other drone is held; a drone that
-        meets an aircraft and cannot hold clear of it lands.
+        The flights are predicted from where each drone was last seen (groundctl.meeting). A meeting of two
+        drones at step ``m`` is acted on at the last moment a hold can still stop the move into it (a replan may
+        move the other drone first); a meeting with an aircraft before a new route can be flown, at once. Of two
+        drones, the one off its plan is held first; a hold must be clear of every other flight and aircraft for
+        the steps looked at, else the other drone is held; a drone that is about to meet an aircraft and cannot
+        hold clear of it lands.
         """
         act_by = step + 1 + math.ceil(need)
-        until = act_by + 2
+        unchangeable = step + self.effective_lead() + 1  # no new route can be flown before this step
+        until = max(act_by, unchangeable) + 2
         flights = self._flights(step, world, until)
         traffic = self.airspace.predicted_traffic()
         for meeting in meetings(flights, traffic, step):
-            if meeting.step > act_by:
+            urgent = meeting.step <= act_by
+            # Another drone may yet be replanned out of the way (planner.replan_flown): wait for the last moment.
+            # An aircraft will not be: hold at once, while a clear hold is at hand.
+            if not urgent and not (meeting.traffic and meeting.step <= unchangeable):
+                continue
+            if not urgent and self._avoiding_on_its_way(meeting, traffic, until):
                 continue
             candidates = [meeting.drone] if meeting.traffic else self._hold_order(meeting.drone, meeting.other, step)
             held = False
@@ -170,11 +178,12 @@ class GuardMixin:
                     flights[drone_id] = [s for s in flight if s.step <= step + 1]  # it stops: re-judged as such
                     held = True
                     break
-            if not held and meeting.traffic:
+            if not held and meeting.traffic and urgent:
                 drone = self.drones[meeting.drone]
                 if drone.state in ("flying", "holding") and not drone.guard_busy and drone.link.is_up:
                     self.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
-                                  f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold: landing where it is")
+                                  f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold: landing where "
+                                  "it is")
 
     def _flights(self, step: int, world: World, until: int) -> dict[str, list[RouteStep]]:
         """Each airborne drone's flight from where it was last seen (a held one hovers; a silent one flies its
@@ -197,6 +206,17 @@ class GuardMixin:
             seen = RouteStep(seen_step, cell, fuel)
             flights[drone.id] = expected_flight(world, route, seen, current_item(drone.telemetry), until)
         return flights
+
+    def _avoiding_on_its_way(self, meeting: Meeting, traffic: list[Traffic], until: int) -> bool:
+        """Whether the drone's newest plan, not on board yet, keeps it out of the aircraft's way (it may land in
+        time: the hold waits for the last moment)."""
+        drone = self.drones[meeting.drone]
+        route = drone.route
+        if route is None or route is drone.flying or drone.upload is None or drone.upload.done():
+            return False
+        planned = {meeting.drone: [s for s in route.steps if meeting.step - 1 <= s.step <= until]}
+        aircraft = [a for a in traffic if a.ident == meeting.other]
+        return not meetings(planned, aircraft, meeting.step - 2)
 
     def _hold_order(self, first: str, second: str, step: int) -> list[str]:
         """Who to hold of two drones that meet: the one off its route first (it is the one flying late)."""
