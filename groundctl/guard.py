@@ -168,14 +168,17 @@ class GuardMixin:
                 if drone.state == "holding" or drone.guard_busy or not drone.link.is_up:
                     continue
                 flight = flights[drone_id]
-                cells = {s.cell for s in flight if s.step <= step + 1}  # where a hold can take effect
+                # Where it stops: the cell it is in when the command lands (by the next tick when it needs less
+                # than a step, which it does over loopback and radio alike).
+                stops_at = step + max(0, math.ceil(need) - 1)
+                cells = {s.cell for s in flight if s.step <= stops_at}
                 if all(hold_is_clear(c, step + 1, until, drone_id, flights, traffic) for c in cells):
                     self._emit("safety", drone_id, f"predicted to meet {meeting.other} at {tuple(meeting.cell)} at "
                                f"step {meeting.step}, sooner than a new route can be on board: holding (LOITER)",
                                other=meeting.other, step_at=meeting.step)
                     drone.guard_busy = True
                     self._spawn(self._hold(drone, None), f"hold {drone_id}")
-                    flights[drone_id] = [s for s in flight if s.step <= step + 1]  # it stops: re-judged as such
+                    flights[drone_id] = [s for s in flight if s.step <= stops_at]  # it stops: re-judged as such
                     held = True
                     break
             if not held and meeting.traffic and urgent:

@@ -100,6 +100,10 @@ def test_fleet5_flown_and_steered_through_the_ui(tmp_path: Path) -> None:
             await wait_until(pilot, lambda: "PAUSED" not in header_text(app), 10, "resumed")
 
             await wait_until(pilot, lambda: app.flight_done, 120, "the flight to end")
+            # The last events reach the screen as a message after the flight ends: wait for them to be shown.
+            arrivals = sum(r.kind == "arrival" for r in controller.events.records)
+            await wait_until(pilot, lambda: screen.event_log.kinds.get("arrival", 0) >= arrivals, 10,
+                             "every arrival on screen")
             assert "FINISHED" in header_text(app)
             arrivals_on_screen = screen.event_log.kinds.get("arrival", 0)
             await pilot.press("q")
