@@ -178,7 +178,9 @@ class GuardMixin:
                                other=meeting.other, step_at=meeting.step)
                     drone.guard_busy = True
                     self._spawn(self._hold(drone, None), f"hold {drone_id}")
-                    flights[drone_id] = [s for s in flight if s.step <= stops_at]  # it stops: re-judged as such
+                    kept = [s for s in flight if s.step <= stops_at]  # it stops there: judged so from now on
+                    flights[drone_id] = kept + [RouteStep(s, kept[-1].cell, 0.0) for s in range(kept[-1].step + 1,
+                                                                                               until + 1)]
                     held = True
                     break
             if not held and meeting.traffic and urgent:
