@@ -143,13 +143,14 @@ class GuardMixin:
 
         The flights are predicted from where each drone was last seen (groundctl.meeting). A meeting of two
         drones at step ``m`` is acted on at the last moment a hold can still stop the move into it (a replan may
-        move the other drone first); a meeting with an aircraft before a new route can be flown, at once. Of two
+        move the other drone first); a meeting with an aircraft sooner than a route replanned now could be flown,
+        at once (later ones are the replanner's: it routes around the aircraft's track). Of two
         drones, the one off its plan is held first; a hold must be clear of every other flight and aircraft for
         the steps looked at, else the other drone is held; a drone that is about to meet an aircraft and cannot
         hold clear of it lands.
         """
         act_by = step + 1 + math.ceil(need)
-        unchangeable = step + self.effective_lead() + 1  # no new route can be flown before this step
+        unchangeable = step + self.reroute_steps()  # no route replanned now can be flown before this step
         until = max(act_by, unchangeable) + 2
         flights = self._flights(step, world, until)
         traffic = self.airspace.predicted_traffic()

@@ -45,14 +45,19 @@ class ReplanningMixin:
         A route may change only after the vehicle can have it: the lead must cover the replan and the
         upload. The recent p90 of both (in steps, plus one for the step in progress) raises it when needed.
         """
+        if not self.replan_latency_ms and not self.upload_latency_ms:
+            return self.lead
+        # Capped (in reroute_steps): a prediction much longer than that drifts (holds burning fuel, stale items);
+        # a late upload is caught by the deviation check anyway.
+        return max(self.lead, self.reroute_steps())
+
+    def reroute_steps(self) -> int:
+        """Steps from now before a route replanned now can be flown: the recent p90 replan plus upload time, in
+        steps, plus one for the step in progress (the measured part of effective_lead, without its floor)."""
         recent = self.replan_latency_ms[-20:]
         uploads = self.upload_latency_ms[-20:]
-        if not recent and not uploads:
-            return self.lead
         need_s = ((percentile(recent, 90) if recent else 0.0) + (percentile(uploads, 90) if uploads else 0.0)) / 1000.0
-        # Capped: a prediction much longer than that drifts (holds burning fuel, stale items); a late upload
-        # is caught by the deviation check anyway.
-        return max(self.lead, min(MAX_LEAD_STEPS, math.ceil(need_s / self._wall_step_s()) + 1))
+        return min(MAX_LEAD_STEPS, math.ceil(need_s / self._wall_step_s()) + 1)
 
     def hold_lead(self) -> int:
         """The lead of a replan from a hold: all of the recent replan and upload latency, not capped.
