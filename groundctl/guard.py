@@ -170,8 +170,9 @@ class GuardMixin:
                     continue
                 flight = flights[drone_id]
                 # Where it stops: the cell it is in when the command lands (by the next tick when it needs less
-                # than a step, which it does over loopback and radio alike).
-                stops_at = step + max(0, math.ceil(need) - 1)
+                # than a step). A command that may land later can still be early: stopping short of the meeting
+                # is what is judged (a LAND would come as late).
+                stops_at = min(step + max(0, math.ceil(need) - 1), meeting.step - 1)
                 cells = {s.cell for s in flight if s.step <= stops_at}
                 if all(hold_is_clear(c, step + 1, until, drone_id, flights, traffic) for c in cells):
                     self._emit("safety", drone_id, f"predicted to meet {meeting.other} at {tuple(meeting.cell)} at "
@@ -188,8 +189,9 @@ class GuardMixin:
                 drone = self.drones[meeting.drone]
                 if drone.state in ("flying", "holding") and not drone.guard_busy and drone.link.is_up:
                     self.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
-                                  f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold: landing where "
-                                  "it is")
+                                  f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (need "
+                                  f"{need:.2f} steps, flight {[tuple(s.cell) for s in flights[meeting.drone]]}): "
+                                  "landing where it is")
 
     def _flights(self, step: int, world: World, until: int) -> dict[str, list[RouteStep]]:
         """Each airborne drone's flight from where it was last seen (a held one hovers; a silent one flies its
