@@ -7,6 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet, route_cost, validation_goals
+from planner.fleet_table import FleetTable
 from planner.grid import Closure, World
 from planner.mission_model import Traffic
 from planner.replan import (
@@ -18,8 +19,8 @@ from planner.replan import (
     TrafficChange,
     WindChange,
 )
-from planner.route import INFEASIBLE_REASONS
-from planner.types import Cell
+from planner.route import INFEASIBLE_REASONS, Route, RouteStep
+from planner.types import MOVES, Cell
 from planner.validate import validate_fleet
 from planner.wind import WindEpoch
 from tests.planner.worlds import random_world
@@ -141,3 +142,39 @@ def test_replans_with_route_repair_stay_valid(seed: int, drones: int, lead: int)
             assert result.plan.routes[drone].end.cell == result.plan.goals[drone]
     # The future after the present (a deviation may put a drone next to another at step 2: a note, not a plan).
     assert check_plan(replanner.world, replanner.plan, None, horizon, from_step=3) == []
+
+
+def random_flight(world: World, rng: np.random.Generator, now: int, steps: int) -> tuple[RouteStep, ...]:
+    """A vehicle's flight from now: a random walk (hovering or one move a step) through free cells."""
+    free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
+    cell = free[int(rng.integers(len(free)))]
+    fuel = world.fuel.capacity
+    flight = [RouteStep(now, cell, fuel)]
+    for step in range(now + 1, now + steps + 1):
+        move = MOVES[int(rng.integers(len(MOVES)))]
+        nxt = Cell(cell[0] + move[0], cell[1] + move[1], cell[2] + move[2])
+        if rng.random() < 0.7 and world.in_bounds(nxt) and not world.is_obstacle(nxt):
+            cell = nxt
+        flight.append(RouteStep(step, cell, fuel))
+    return tuple(flight)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000), drones=st.integers(2, 4), lead=st.integers(1, 4))
+def test_nobody_is_routed_through_a_deviating_drones_flight(seed: int, drones: int, lead: int) -> None:
+    world, tasks, horizon = fleet_case(seed, drones, 0)
+    plan = plan_fleet(world, tasks, horizon=horizon)
+    rng = np.random.default_rng(seed + 5)
+    now = int(rng.integers(0, 3))
+    deviating = sorted(plan.routes)[int(rng.integers(len(plan.routes)))] if plan.routes else "d0"
+    flight = random_flight(world, rng, now, lead)
+    end = flight[-1]
+    replanner = FleetReplanner(world, plan, horizon=horizon, validation="incremental")
+    result = replanner.apply([StateChange(deviating, end.cell, end.fuel, end.step, flown=flight)], now, lead)
+    held = FleetTable(world.separation)
+    held.add_route("flown", Route(flight))
+    for drone, route in result.plan.routes.items():
+        if drone != deviating:
+            assert held.first_conflict(route, from_step=now + 1) is None, (drone, flight, route)
+        if drone not in result.replanned:
+            assert route is plan.routes[drone]
