@@ -109,13 +109,13 @@ class LazyWindMap(dict[Cell, Wind]):
         self._fill()
         return super().__eq__(other)
 
-    __hash__ = None  # type: ignore[assignment]
+    __hash__ = None
 
     def __repr__(self) -> str:
         self._fill()
         return super().__repr__()
 
-    def get(self, key: Cell, default: Any = None) -> Any:  # type: ignore[override]
+    def get(self, key: Cell, default: Any = None) -> Any:
         self._fill()
         return super().get(key, default)
 

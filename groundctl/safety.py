@@ -99,7 +99,7 @@ def closure_threat(world: World, route: Route, now_step: int, horizon_steps: int
         if closed is None and index > 0 and entry.step > now_step and entry.action not in (None, WAIT):
             prev = steps[index - 1].cell
             move = entry.action
-            intended = Cell(prev[0] + move[0], prev[1] + move[1], prev[2] + move[2])  # type: ignore[index]
+            intended = Cell(prev[0] + move[0], prev[1] + move[1], prev[2] + move[2])
             closed = _closure_at(closures, intended, entry.step)
             if closed is not None:
                 return ClosureThreat(entry.step, intended, closed.kind, *(hold or loose or (None, None)))
