@@ -12,7 +12,7 @@ import contextlib
 import math
 import statistics
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from pathlib import Path
 
 from groundctl import commands
@@ -31,7 +31,7 @@ from groundctl.replanning import ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
 from groundctl.vehicle_runtime import DroneRuntime
-from planner.grid import Closure
+from planner.grid import Closure, World
 from planner.mission_model import Mission
 from planner.route import Route
 
@@ -100,7 +100,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         """ok, restarting (its process died; the next job starts a new one), down (failed again and again)."""
         self.known_closures: list[Closure] = []
         """Every closure learnt (announced, reported), applied by the replanner or not: the guard's world."""
-        self._guard_cache: tuple[object, object] | None = None
+        self._guard_cache: tuple[tuple[int, int], World] | None = None
         self.rescue = RescuePlanner()
         """The low-fuel rule's own planner process (groundctl.low_fuel)."""
         self.rescued: dict[str, Route] = {}
@@ -302,19 +302,19 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
     def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None:
         self.events.emit(max(self.step, -1), kind, drone, message, **data)
 
-    def _spawn(self, coro: object, what: str) -> None:
+    def _spawn(self, coro: Awaitable[object], what: str) -> None:
         async def guarded() -> None:
             try:
-                await coro  # type: ignore[misc]
+                await coro
             except (GroundctlError, OSError) as exc:
                 self._emit("error", None, f"{what}: {exc}")
 
         task = asyncio.get_running_loop().create_task(guarded())
-        self._tasks.add(task)  # type: ignore[arg-type]
-        task.add_done_callback(self._tasks.discard)  # type: ignore[arg-type]
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
-    async def _all(self, action: Callable[[DroneRuntime], object]) -> None:
-        results = await asyncio.gather(*(action(d) for d in self.drones.values() if not d.ended),  # type: ignore[misc]
+    async def _all(self, action: Callable[[DroneRuntime], Awaitable[object]]) -> None:
+        results = await asyncio.gather(*(action(d) for d in self.drones.values() if not d.ended),
                                        return_exceptions=True)
         for result in results:
             if isinstance(result, BaseException) and not isinstance(result, GroundctlError):

@@ -27,6 +27,7 @@ from planner.types import Cell
 
 if TYPE_CHECKING:
     from groundctl.controller import FleetController
+    from groundctl.controller_host import ControllerHost
 
 READY_TIMEOUT_S = 60.0
 UP_TIMEOUT_S = 15.0
@@ -135,7 +136,7 @@ async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
         ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
 
 
-async def start_streams(ctl: FleetController, drone: DroneRuntime) -> None:
+async def start_streams(ctl: ControllerHost, drone: DroneRuntime) -> None:
     """The flight telemetry: position and battery at twice the step rate (every step seen, stamped), WIND
     at the step rate, the rest slowly (100 vehicles at 10 steps/s: about 5,400 messages a second)."""
     steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s

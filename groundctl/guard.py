@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from typing import cast
 
 from groundctl import fleet_links as links
 from groundctl.airspace import _replan
+from groundctl.controller_host import ControllerMixin
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.meeting import Meeting, expected_flight, hold_is_clear, meetings
 from groundctl.report import percentile
@@ -39,11 +40,8 @@ DEFAULT_COMMAND_S = 0.3
 """Command round trip assumed before any was measured (the loopback command timeout)."""
 
 
-class GuardMixin:
+class GuardMixin(ControllerMixin):
     """Holds, resumes and lands drones whose confirmed route meets a closure (state lives in FleetController)."""
-
-    if TYPE_CHECKING:  # provided by FleetController
-        def __getattr__(self, name: str) -> Any: ...
 
     # --- the world the guard judges by ------------------------------------------------------------------
 
@@ -65,7 +63,7 @@ class GuardMixin:
         key = (id(base), len(self.known_closures))
         cached = self._guard_cache
         if cached is not None and cached[0] == key:
-            return cached[1]  # type: ignore[no-any-return]
+            return cached[1]
         applied = set(base.closures)
         world = base
         for closure in self.known_closures:
@@ -246,7 +244,9 @@ class GuardMixin:
             self._changes.extend(("closure", replan.ClosureChange(c), "closure learnt, not yet applied")
                                  for c in missing)
         else:
-            cell = drone.track.cells.get(step) or drone.flying.cell_at(step)
+            assert drone.flying is not None  # guard_step asks only for drones with a confirmed route
+            # cast, not a check: None (a drone in AUTO before its route starts) is passed on as it always was.
+            cell = cast(Cell, drone.track.cells.get(step) or drone.flying.cell_at(step))
             planned = drone.flying.steps[max(0, min(len(drone.flying.steps) - 1, step - drone.flying.start.step))]
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else planned.fuel
             drone.deviation = RouteStep(step, cell, fuel)

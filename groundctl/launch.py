@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import asyncio
 import time
-from typing import TYPE_CHECKING, Any
 
 from groundctl import bringup, commands
 from groundctl import fleet_links as links
+from groundctl.controller_host import ControllerMixin
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.missionclock import WallClock
 from groundctl.vehicle_runtime import DroneRuntime
@@ -16,11 +16,8 @@ from groundctl.vehicle_runtime import DroneRuntime
 LAUNCH_ATTEMPTS = 3
 
 
-class LaunchMixin:
+class LaunchMixin(ControllerMixin):
     """Per-vehicle launch steps."""
-
-    if TYPE_CHECKING:  # provided by FleetController
-        def __getattr__(self, name: str) -> Any: ...
 
     async def _prepare(self, drone: DroneRuntime) -> None:
         try:

@@ -23,9 +23,10 @@ import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from groundctl.airspace import _replan
+from groundctl.controller_host import ControllerMixin
 from groundctl.planner_process import _child_init, stop_pool
 from groundctl.report import percentile
 from groundctl.vehicle_runtime import EMERGENCY_RESERVE_FUEL, HOVER_BURN, DroneRuntime, merge_route
@@ -108,11 +109,8 @@ class RescuePlanner:
             stop_pool(pool)
 
 
-class LowFuelMixin:
+class LowFuelMixin(ControllerMixin):
     """The low-fuel rule (state lives in FleetController)."""
-
-    if TYPE_CHECKING:  # provided by FleetController
-        def __getattr__(self, name: str) -> Any: ...
 
     def low_fuel(self, drone: DroneRuntime, fuel: float) -> None:
         """Called every step for a drone off its plan with no new route yet (fuel above the landing reserve)."""
@@ -171,6 +169,7 @@ class LowFuelMixin:
             prefixes[drone.id] = prefix
             changes.append(_replan().StateChange(drone.id, cell, prefix[-1].fuel, prefix[-1].step))
         process = self.replanner
+        assert process is not None  # low_fuel asks only when there is one (it is never dropped in flight)
         plan = process.last_plan
         if self.rescued:  # the pad routes given so far are reserved too
             plan = dataclasses.replace(plan, routes={**plan.routes, **self.rescued},

@@ -6,20 +6,17 @@ Implements groundctl.fleet_state.OperatorCommands; the state lives in groundctl.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
 
 from groundctl import commands
 from groundctl import fleet_links as links
 from groundctl.airspace import _replan
+from groundctl.controller_host import ControllerMixin
 from groundctl.fleet_state import EventRecord, FleetSnapshot
 from planner.types import Cell
 
 
-class OperatorMixin:
+class OperatorMixin(ControllerMixin):
     """Listeners, snapshots and the operator's commands."""
-
-    if TYPE_CHECKING:  # provided by FleetController
-        def __getattr__(self, name: str) -> Any: ...
 
     # --- front-end API ---------------------------------------------------------------------------------
 

@@ -9,11 +9,12 @@ import asyncio
 import math
 import time
 from concurrent.futures.process import BrokenProcessPool
-from typing import TYPE_CHECKING, Any
+from typing import cast
 
 from groundctl import fleet_links as links
 from groundctl import mission as mission_client
 from groundctl.airspace import _replan
+from groundctl.controller_host import ControllerMixin
 from groundctl.errors import LinkError, MissionRejected
 from groundctl.planner_process import PlannerFailed, ReplannerProcess  # noqa: F401  (re-exported)
 from groundctl.report import percentile
@@ -33,11 +34,8 @@ MAX_HOLD_LEAD_STEPS = 100
 """A replan from a hold keeps the drone holding at most this many steps ahead (hold_lead)."""
 
 
-class ReplanningMixin:
+class ReplanningMixin(ControllerMixin):
     """The replan worker, the application of its results and the uploads (state lives in FleetController)."""
-
-    if TYPE_CHECKING:  # provided by FleetController
-        def __getattr__(self, name: str) -> Any: ...
 
     def effective_lead(self) -> int:
         """The lead used for replans: run.lead_steps, or more when replanning plus uploading has been slower.
@@ -281,7 +279,9 @@ class ReplanningMixin:
                 drone.hold_plan = None
                 if self.rescued.pop(drone.id, None) is not None:
                     drone.pad_asked = False  # the rescue planner is asked again, with a longer hold
-                drone.deviation = RouteStep(self.clock.step(), drone.hold_cell, drone.track.last_fuel or 0.0)
+                # cast, not a check: a held drone has its hold cell (guard._hold sets both).
+                drone.deviation = RouteStep(self.clock.step(), cast(Cell, drone.hold_cell),
+                                            drone.track.last_fuel or 0.0)
                 drone.deviation_sent = False
                 self._replan_wakeup.set()
             else:

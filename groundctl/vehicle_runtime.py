@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -26,6 +27,7 @@ from planner.types import WAIT, Cell
 
 if TYPE_CHECKING:
     from groundctl.controller import FleetController
+    from groundctl.controller_host import ControllerHost
 
 HOVER_BURN = 1.0
 """A vehicle holding off a pad burns this much per step times alpha (the emulator's documented rule)."""
@@ -38,14 +40,14 @@ EMERGENCY_RESERVE_FUEL = 2.0
 pad burns 1.0 * alpha a step: this leaves the one or two steps a LAND needs)."""
 
 
-def landing_reserve(ctl: Any) -> float:
+def landing_reserve(ctl: object) -> float:
     """Fuel below which a drone off its plan with no route lands: EMERGENCY_RESERVE_FUEL, or more when the LAND
     needs longer to arrive (the command latency and the loop lag in steps, each hovering step burning 1.0).
 
     Measured on fleet100's storm with another process taking a core: the loop lagged a step behind and drones
     landing at 2.0 ran dry before the LAND arrived.
     """
-    need = getattr(ctl, "guard_need_steps", None)
+    need: Callable[[], float] | None = getattr(ctl, "guard_need_steps", None)
     if need is None:
         return EMERGENCY_RESERVE_FUEL
     return max(EMERGENCY_RESERVE_FUEL, HOVER_BURN * (math.ceil(need()) + 1))
@@ -330,7 +332,7 @@ class DroneRuntime:
         if fuel >= landing_reserve(ctl):
             ctl.low_fuel(self, fuel)
 
-    def state_change(self, ctl: FleetController, now: int, world: World | None = None) -> Any:
+    def state_change(self, ctl: ControllerHost, now: int, world: World | None = None) -> Any:
         """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""
         if self.deviation is None or self.deviation_sent or self.flying is None:
             return None
@@ -344,6 +346,7 @@ class DroneRuntime:
         world = world if world is not None else ctl.airspace.world
         lead = ctl.effective_lead()
         if self.prefix_hold:
+            assert self.hold_cell is not None  # prefix_hold says so (set just above)
             lead = ctl.hold_lead()
             burn = 0.0 if world.is_pad(self.hold_cell) else HOVER_BURN * world.alpha_at(self.hold_cell)
             if burn > 0:
@@ -400,7 +403,7 @@ class DroneRuntime:
 # --- snapshot ----------------------------------------------------------------------------------
 
 
-def make_snapshot(ctl: FleetController) -> FleetSnapshot:
+def make_snapshot(ctl: ControllerHost) -> FleetSnapshot:
     step = ctl.step
     links_up = sum(1 for d in ctl.drones.values() if d.link.is_up)
     time_s = step * ctl.step_s
