@@ -172,6 +172,7 @@ class LowFuelMixin(ControllerMixin):
         assert process is not None  # low_fuel asks only when there is one (it is never dropped in flight)
         plan = process.last_plan
         if self.rescued:  # the pad routes given so far are reserved too
+            assert plan is not None  # low_fuel asks only once there is one (a plan is never dropped)
             plan = dataclasses.replace(plan, routes={**plan.routes, **self.rescued},
                                        parked={**plan.parked, **{d: r.end.cell for d, r in self.rescued.items()}})
         began = time.perf_counter()

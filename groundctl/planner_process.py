@@ -14,9 +14,15 @@ import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from groundctl.errors import GroundctlError
+
+if TYPE_CHECKING:
+    from planner.coordination import DroneTask
+    from planner.fleet_plan import FleetPlan
+    from planner.grid import World
+    from planner.replan_changes import ReplanResult
 
 PLANNER_NICENESS = 5
 """The planner process runs at a lower priority than the ground station's loop (measured: at equal priority
@@ -103,9 +109,9 @@ class ReplannerProcess:
     result it returned.
     """
 
-    def __init__(self, world: Any, *, horizon: int, objective: str) -> None:
+    def __init__(self, world: World, *, horizon: int, objective: str) -> None:
         self._world = world
-        self._plan: Any = None
+        self._plan: FleetPlan | None = None
         self._horizon = horizon
         self._objective = objective
         self._pool: ProcessPoolExecutor | None = None
@@ -119,12 +125,12 @@ class ReplannerProcess:
         return self._pool
 
     @property
-    def last_plan(self) -> Any:
+    def last_plan(self) -> FleetPlan | None:
         """The fleet plan of the last result (or the initial plan); None before the first."""
         return self._plan
 
     @property
-    def last_world(self) -> Any:
+    def last_world(self) -> World:
         return self._world
 
     @property
@@ -141,7 +147,7 @@ class ReplannerProcess:
         processes = list((getattr(self._pool, "_processes", None) or {}).values())
         return processes[0].pid if processes else None
 
-    async def plan(self, tasks: list[Any]) -> Any:
+    async def plan(self, tasks: list[DroneTask]) -> FleetPlan:
         """plan_fleet in the planner process; its replanner then starts from that plan.
 
         Raises:
@@ -149,8 +155,8 @@ class ReplannerProcess:
         """
         loop = asyncio.get_running_loop()
         try:
-            self._plan = await loop.run_in_executor(self._start(), _child_plan, self._world, tasks, self._horizon,
-                                                    self._objective)
+            plan: FleetPlan = await loop.run_in_executor(self._start(), _child_plan, self._world, tasks, self._horizon,
+                                                         self._objective)
         except asyncio.CancelledError:
             self.close()
             raise
@@ -161,8 +167,9 @@ class ReplannerProcess:
             self.close()
             text = str(exc).splitlines()[0][:200] if str(exc) else ""
             raise PlannerFailed(f"the initial plan failed ({type(exc).__name__}: {text})") from None
+        self._plan = plan
         self._child_has_replanner = True
-        return self._plan
+        return plan
 
     async def _ensure_replanner(self) -> None:
         """After a crash the new process has no replanner: rebuild it from the last known state."""
@@ -173,7 +180,7 @@ class ReplannerProcess:
         self._child_has_replanner = True
 
     async def apply(self, changes: list[Any], now_step: int, lead_steps: int,
-                    pinned: frozenset[str] = frozenset()) -> Any:
+                    pinned: frozenset[str] = frozenset()) -> ReplanResult:
         """FleetReplanner.apply in the planner process (raises what it raises), ``pinned`` drones untouched.
 
         A dead process (BrokenProcessPool) is closed here; the next call starts a new one from the last result.
@@ -181,8 +188,8 @@ class ReplannerProcess:
         loop = asyncio.get_running_loop()
         try:
             await self._ensure_replanner()
-            result = await loop.run_in_executor(self._start(), _child_apply, changes, now_step, lead_steps,
-                                                frozenset(pinned))
+            result: ReplanResult = await loop.run_in_executor(self._start(), _child_apply, changes, now_step,
+                                                              lead_steps, frozenset(pinned))
         except BrokenProcessPool:
             self.close()
             raise

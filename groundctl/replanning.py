@@ -9,7 +9,7 @@ import asyncio
 import math
 import time
 from concurrent.futures.process import BrokenProcessPool
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 from groundctl import fleet_links as links
 from groundctl import mission as mission_client
@@ -21,6 +21,9 @@ from groundctl.report import percentile
 from groundctl.vehicle_runtime import DroneRuntime, divergence_step, merge_route, seq_for_step
 from planner.route import Route, RouteStep
 from planner.types import Cell
+
+if TYPE_CHECKING:
+    from planner.replan_changes import ReplanResult
 
 REPLAN_ATTEMPTS = 3
 """A replan that raises is retried this many times (the last time as ReplanAll) before its changes drop."""
@@ -171,16 +174,16 @@ class ReplanningMixin(ControllerMixin):
             # Drones still waiting for a route (held, deviating) ask again later: never left waiting for good.
             asyncio.get_running_loop().call_later(PLANNER_RETRY_S, self._replan_wakeup.set)
 
-    def _apply_result(self, result: object, batch: list[tuple[str, object, str]], now: int) -> None:
-        self.airspace.adopt(result.world)  # type: ignore[attr-defined]
+    def _apply_result(self, result: ReplanResult, batch: list[tuple[str, object, str]], now: int) -> None:
+        self.airspace.adopt(result.world)
         why = "; ".join(text for _, _, text in batch if text)[:160]
-        if not result.replanned and why:  # type: ignore[attr-defined]
+        if not result.replanned and why:
             self._emit("airspace", None, f"learnt, no route affected: {why}")
-        for note in result.notes:  # type: ignore[attr-defined]
+        for note in result.notes:
             self._emit("conflict", None, f"cannot be replanned away: {note}")
-        for drone_id, reason in result.replanned.items():  # type: ignore[attr-defined]
+        for drone_id, reason in result.replanned.items():
             drone = self.drones.get(drone_id)
-            new = result.plan.routes.get(drone_id)  # type: ignore[attr-defined]
+            new = result.plan.routes.get(drone_id)
             if drone is None or new is None or drone.ended or drone_id in self.rescued:
                 continue
             from_hold = reason == "deviation" and drone.state == "holding" and drone.prefix_hold
@@ -191,27 +194,27 @@ class ReplanningMixin(ControllerMixin):
                 drone.hold_until = prefix[-1].step
             self.replans_by_reason[reason] = self.replans_by_reason.get(reason, 0) + 1
             drone.replans += 1
-            goal = result.plan.goals.get(drone_id)  # type: ignore[attr-defined]
+            goal = result.plan.goals.get(drone_id)
             if goal is not None:
                 drone.goal = Cell(*goal)
-            drone.parked = drone_id in result.plan.parked  # type: ignore[attr-defined]
+            drone.parked = drone_id in result.plan.parked
             if reason in ("traffic", "conflict"):
                 what = "traffic" if reason == "traffic" else "another drone's new route or flight"
                 self._emit("conflict", drone_id, f"predicted conflict with {what}; rerouted")
             self._emit("replan", drone_id, f"{reason}: {len(merged.steps) - 1} steps to "
                        f"{tuple(merged.end.cell)}" + (f" ({why})" if why and reason != "deviation" else ""),
                        reason=reason, from_step=new.start.step)
-            if drone_id in result.parked:  # type: ignore[attr-defined]
+            if drone_id in result.parked:
                 self._emit("parked", drone_id, f"cannot reach its goal: sent to pad {tuple(merged.end.cell)}")
             # After a deviation the old mission is flown along the predicted prefix: the new route only
             # differs from what the vehicle does from the end of that prefix on.
             self._diverge[id(merged)] = prefix[-1].step if prefix else None
             self._start_upload(drone, merged, fresh=reason == "deviation")
-        for drone_id, infeasible in result.failed.items():  # type: ignore[attr-defined]
+        for drone_id, infeasible in result.failed.items():
             drone = self.drones.get(drone_id)
             if drone is None or drone.ended:
                 continue
-            if drone_id not in result.replanned:  # type: ignore[attr-defined]
+            if drone_id not in result.replanned:
                 # e.g. a goal change for a drone that lands before it could take effect: it flies on.
                 self._emit("info", drone_id, f"change not applied ({infeasible.reason}: {infeasible.detail})")
                 continue
