@@ -144,7 +144,7 @@ class ControllerHost:
     def land_now(self, drone_id: str, kind: str, why: str) -> None: ...
 
 
-# The base of every FleetController mixin: the host protocol for mypy, ``object`` at run time.
+# The base of every FleetController mixin: ControllerHost for mypy, ``object`` at run time.
 if TYPE_CHECKING:
     ControllerMixin = ControllerHost
 else:
