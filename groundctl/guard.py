@@ -187,9 +187,8 @@ class GuardMixin(ControllerMixin):
                 drone = self.drones[meeting.drone]
                 if drone.state in ("flying", "holding") and not drone.guard_busy and drone.link.is_up:
                     self.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
-                                  f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (need "
-                                  f"{need:.2f} steps, flight {[tuple(s.cell) for s in flights[meeting.drone]]}): "
-                                  "landing where it is")
+                                  f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
+                                  f"needs {need:.2f} steps): landing where it is")
 
     def _flights(self, step: int, world: World, until: int) -> dict[str, list[RouteStep]]:
         """Each airborne drone's flight from where it was last seen (a held one hovers; a silent one flies its

@@ -32,7 +32,7 @@ from planner.replan_changes import (
 )
 from planner.replan_check import check_replanned
 from planner.replan_detect import Job, RouteIndex, goal_closed_for_good, kept_prefix, touched
-from planner.replan_flown import flown_facts, flown_owner, meeting
+from planner.replan_flown import flown_facts, flown_owner, flown_rest, meeting
 from planner.replan_outcome import PARK_BUDGET, ReplanPass, settle
 from planner.replan_push import push
 from planner.replan_repair import rejoin, repairable
@@ -225,10 +225,10 @@ class FleetReplanner:
         for drone, change in states.items():
             owner = flown_owner(drone)
             self._table.remove(owner)
-            entries = tuple(s for s in change.flown if s.step >= now_step)
-            if entries:
-                self._table.add_route(owner, Route(entries))
-                alone.add_route(owner, Route(entries))
+            rest = flown_rest(change, now_step)
+            if rest is not None:
+                self._table.add_route(owner, rest)
+                alone.add_route(owner, rest)
         return alone
 
     # --- replanning ------------------------------------------------------------------------------------

@@ -24,12 +24,18 @@ def flown_owner(drone: str) -> str:
     return FLOWN_PREFIX + drone
 
 
+def flown_rest(change: StateChange, now_step: int) -> Route | None:
+    """The part of ``change``'s flight from ``now_step`` on (None: nothing of it is left)."""
+    rest = tuple(s for s in change.flown if s.step >= now_step)
+    return Route(rest) if rest else None
+
+
 def meeting(
     flown: FleetTable, routes: dict[str, Route], parked: dict[str, Cell], states: dict[str, StateChange],
     now_step: int,
 ) -> Iterator[tuple[str, int]]:
     """(drone, first step) for every route, other than a deviating drone's, that meets a held flight after now."""
-    if not any(True for _ in flown.owners()):
+    if not any(flown.holds(flown_owner(d)) for d in states):
         return
     for drone, route in routes.items():
         if drone in states:
@@ -43,15 +49,12 @@ def flown_facts(flown: FleetTable, states: dict[str, StateChange], traffic: Rese
                 ) -> list[str]:
     """What meets a held flight and cannot be replanned away: another deviating drone's flight, traffic."""
     facts: list[str] = []
-    for drone in states:
-        owner = flown_owner(drone)
-        if not flown.holds(owner):
-            continue
-        mine = Route(tuple(s for s in states[drone].flown if s.step >= now_step))
+    rests = {d: r for d, c in states.items() if flown.holds(flown_owner(d)) and (r := flown_rest(c, now_step))}
+    for drone, mine in rests.items():
         others = FleetTable(flown.radius)
-        for other in states:
-            if other != drone and flown.holds(flown_owner(other)):
-                others.add_route(other, Route(tuple(s for s in states[other].flown if s.step >= now_step)))
+        for other, theirs in rests.items():
+            if other != drone:
+                others.add_route(other, theirs)
         step = others.first_conflict(mine, from_step=now_step + 1)
         if step is not None:
             facts.append(f"{drone}: its flight until step {mine.end.step} meets another deviating drone's at "
@@ -62,4 +65,3 @@ def flown_facts(flown: FleetTable, states: dict[str, StateChange], traffic: Rese
                              f"{tuple(entry.cell)} at step {entry.step}")
                 break
     return facts
-
