@@ -126,6 +126,20 @@ def percentile(values: list[float], pct: float) -> float:
     return ordered[rank]
 
 
+def with_truth(status: str, referee_state: str | None) -> str:
+    """A drone's final status, the referee's truth overriding what the ground station made of its telemetry.
+
+    The referee says "arrived" (landed at its goal) or "landed" (elsewhere): a drone whose link died may have
+    arrived unseen, and a drone landed by a safety rule can look arrived to the ground station (its landing
+    column or mission item matched its route's end) when the referee saw it come down elsewhere.
+    """
+    if referee_state == "arrived":
+        return "arrived"
+    if referee_state == "landed" and status == "arrived":
+        return "landed"
+    return status
+
+
 def referee_counts(summary: dict[str, object]) -> dict[str, object]:
     """The counts of an emulator summary JSON (``counts`` if it nests them, else its top-level numbers)."""
     counts = summary.get("counts")
@@ -203,8 +217,7 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
     for drone in ctl.drones.values():
         status = drone.status or ("lost" if drone.state == "lost" else "flying" if not drone.ended else drone.state)
         truth = referee_vehicles.get(drone.id, {})
-        if truth.get("state") == "arrived" and status != "arrived":
-            status = "arrived"  # e.g. the link died, but the referee saw it land at its goal
+        status = with_truth(status, truth.get("state"))
         route = drone.flying or drone.route
         start = drone.spec.start_step
         end = truth.get("step") if status == "arrived" and truth.get("step") is not None else drone.landed_step

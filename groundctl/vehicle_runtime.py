@@ -296,8 +296,11 @@ class DroneRuntime:
             cell = ctl.world.frame.geo_to_cell(t.lat_deg, t.lon_deg, t.alt_m)  # where it touched down
         route = self.flying or self.route
         land_seq = len(route.steps) + 1 if route is not None else None  # home, takeoff .. waypoints, LAND
+        # Its mission's LAND item counts only when it flew its mission down, not when it was told to land where it
+        # was (a safety rule, the operator: its item number says nothing then).
+        by_item = t.mission_seq is not None and t.mission_seq == land_seq and self.state != "landing"
         at_end = route is not None and ((cell is not None and (cell[0], cell[1]) == tuple(route.end.cell[:2]))
-                                        or (t.mission_seq is not None and t.mission_seq == land_seq))
+                                        or by_item)
         if at_end and route is not None and tuple(route.end.cell) == tuple(self.goal) and not self.parked:
             self.state, self.status = "landed", "arrived"
             ctl._emit("arrival", self.id, f"landed at its goal {tuple(self.goal)}")

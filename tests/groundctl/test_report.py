@@ -15,6 +15,7 @@ from groundctl.report import (
     format_table1,
     percentile,
     referee_counts,
+    with_truth,
     write_report,
 )
 from groundctl.tracking import DroneTrack
@@ -111,3 +112,11 @@ def test_event_log_writes_jsonl_and_fans_out(tmp_path: Path) -> None:
     assert lines[0]["data"] == {"reason": "wind", "cell": [1, 2, 3]}
     assert lines[1]["step"] == 4 and lines[1]["drone"] == "d1"
     assert log.count("replan") == 1
+
+
+def test_the_referees_truth_decides_arrived_or_landed_elsewhere() -> None:
+    assert with_truth("lost", "arrived") == "arrived"  # the link died, the referee saw it land at its goal
+    assert with_truth("arrived", "landed") == "landed"  # the ground station took a safety landing for an arrival
+    assert with_truth("parked", "landed") == "parked"  # a pad is not its goal: the referee calls it landed
+    assert with_truth("landed", None) == "landed"  # no referee (real endpoints)
+    assert with_truth("failed", "crashed") == "failed"
