@@ -7,6 +7,7 @@ import math
 import os
 import statistics
 import tempfile
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -126,16 +127,19 @@ def percentile(values: list[float], pct: float) -> float:
     return ordered[rank]
 
 
-def with_truth(status: str, referee_state: str | None) -> str:
+def with_truth(status: str, referee_state: str | None, referee_cell: Sequence[int] | None, goal: Cell) -> str:
     """A drone's final status, the referee's truth overriding what the ground station made of its telemetry.
 
-    The referee says "arrived" (landed at its goal) or "landed" (elsewhere): a drone whose link died may have
-    arrived unseen, and a drone landed by a safety rule can look arrived to the ground station (its landing
-    column or mission item matched its route's end) when the referee saw it come down elsewhere.
+    The referee says "arrived" (landed at the goal it knows) or "landed" (elsewhere): a drone whose link died
+    may have arrived unseen, and a drone landed by a safety rule can look arrived to the ground station (its
+    landing column or mission item matched its route's end) when the referee saw it come down elsewhere. The
+    referee knows the mission's goals, not an operator's reassignment: where it says "landed", the cell it
+    saw the drone land in is compared with the drone's goal as the ground station has it.
     """
     if referee_state == "arrived":
         return "arrived"
-    if referee_state == "landed" and status == "arrived":
+    if referee_state == "landed" and status == "arrived" and referee_cell is not None \
+            and tuple(referee_cell[:2]) != (goal[0], goal[1]):
         return "landed"
     return status
 
@@ -217,7 +221,7 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
     for drone in ctl.drones.values():
         status = drone.status or ("lost" if drone.state == "lost" else "flying" if not drone.ended else drone.state)
         truth = referee_vehicles.get(drone.id, {})
-        status = with_truth(status, truth.get("state"))
+        status = with_truth(status, truth.get("state"), truth.get("cell"), drone.goal)
         route = drone.flying or drone.route
         start = drone.spec.start_step
         end = truth.get("step") if status == "arrived" and truth.get("step") is not None else drone.landed_step

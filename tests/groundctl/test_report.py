@@ -115,8 +115,14 @@ def test_event_log_writes_jsonl_and_fans_out(tmp_path: Path) -> None:
 
 
 def test_the_referees_truth_decides_arrived_or_landed_elsewhere() -> None:
-    assert with_truth("lost", "arrived") == "arrived"  # the link died, the referee saw it land at its goal
-    assert with_truth("arrived", "landed") == "landed"  # the ground station took a safety landing for an arrival
-    assert with_truth("parked", "landed") == "parked"  # a pad is not its goal: the referee calls it landed
-    assert with_truth("landed", None) == "landed"  # no referee (real endpoints)
-    assert with_truth("failed", "crashed") == "failed"
+    goal = Cell(5, 5, 2)
+    # The link died, the referee saw it land at its goal.
+    assert with_truth("lost", "arrived", [5, 5, 0], goal) == "arrived"
+    # The ground station took a safety landing elsewhere for an arrival.
+    assert with_truth("arrived", "landed", [3, 5, 0], goal) == "landed"
+    # An operator moved its goal: the referee, knowing the mission's goal only, says "landed", but it came down
+    # at the goal the ground station gave it.
+    assert with_truth("arrived", "landed", [5, 5, 0], goal) == "arrived"
+    assert with_truth("parked", "landed", [1, 1, 0], goal) == "parked"  # a pad is not its goal
+    assert with_truth("landed", None, None, goal) == "landed"  # no referee (real endpoints)
+    assert with_truth("failed", "crashed", [3, 5, 2], goal) == "failed"
