@@ -143,6 +143,9 @@ class ControllerHost:
     @abstractmethod
     def land_now(self, drone_id: str, kind: str, why: str) -> None: ...
 
+    @abstractmethod
+    def hold_clear_now(self, drone: DroneRuntime) -> bool: ...
+
 
 # The base of every FleetController mixin: ControllerHost for mypy, ``object`` at run time.
 if TYPE_CHECKING:

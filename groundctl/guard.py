@@ -190,6 +190,17 @@ class GuardMixin(ControllerMixin):
                                   f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
                                   f"needs {need:.2f} steps): landing where it is")
 
+    def hold_clear_now(self, drone: DroneRuntime) -> bool:
+        """Whether ``drone`` can hold where it is for the next few steps: no other drone's predicted flight and
+        no aircraft's track enters its cell (judged as the meeting rule judges a hold)."""
+        step = max(self.clock.step(), 0)
+        cell = drone.track.last_cell
+        if cell is None:
+            return False
+        until = step + self.reroute_steps() + 2
+        flights = self._flights(step, self.guard_world(), until)
+        return hold_is_clear(cell, step + 1, until, drone.id, flights, self.airspace.predicted_traffic())
+
     def _flights(self, step: int, world: World, until: int) -> dict[str, list[RouteStep]]:
         """Each airborne drone's flight from where it was last seen (a held one hovers; a silent one flies its
         route), up to ``until``."""

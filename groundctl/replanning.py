@@ -218,8 +218,15 @@ class ReplanningMixin(ControllerMixin):
                 # e.g. a goal change for a drone that lands before it could take effect: it flies on.
                 self._emit("info", drone_id, f"change not applied ({infeasible.reason}: {infeasible.detail})")
                 continue
-            self._emit("failed", drone_id, f"no safe route ({infeasible.reason}: {infeasible.detail}): "
-                       "landing where it is")
+            why = f"no safe route ({infeasible.reason}: {infeasible.detail})"
+            if drone.state == "flying" and not drone.guard_busy and self.hold_clear_now(drone):
+                # A first failure in flight (e.g. traffic seen too late for the route it flies): hold where it is
+                # and be replanned from there; only a drone that cannot even be replanned from a hold lands.
+                self._emit("safety", drone_id, f"{why}: holding (LOITER), to be replanned from the hold")
+                drone.guard_busy = True
+                self._spawn(self._hold(drone, None), f"hold {drone_id}")
+                continue
+            self._emit("failed", drone_id, f"{why}: landing where it is")
             self.land(drone_id)
 
     def _start_upload(self, drone: DroneRuntime, route: Route, fresh: bool = False) -> None:

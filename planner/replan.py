@@ -164,7 +164,8 @@ class FleetReplanner:
                 jobs[drone] = Job(drone, reason if job is None else job.reason, prefix)
 
         for drone, observed in found.states.items():
-            if drone in routes:
+            # A drone whose route was dropped (no safe route last time) is still in the air: replan it too.
+            if drone in routes or drone in plan.goals:
                 start = RouteStep(observed.step, observed.cell, observed.fuel)
                 jobs[drone] = Job(drone, "deviation", Route((start,)))
         flown = self._hold_flown(found.states, now_step)

@@ -1,8 +1,11 @@
-"""The safety rules in flight (marked sitl): a late closure replan holds the drones short of the storm.
+"""The safety rules in flight (marked sitl): drones held (LOITER) rather than lost, then resumed.
 
-The planner process is killed at launch, so the replan for the announced storm wall (3 steps of notice at
-10 steps/s) can only come after a new process has been started: the drones must hold (LOITER) before the
-wall, be replanned from their holds and resume AUTO, and land at their goals with a clean referee.
+A late closure replan: the planner process is killed at launch, so the replan for the announced storm wall
+(3 steps of notice at 10 steps/s) can only come after a new process has been started: the drones must hold
+before the wall, be replanned from their holds and resume AUTO, and land at their goals with a clean referee.
+
+A late traffic sighting: the replan finds no route from the end of the drone's lead; the drone is held where
+it is and replanned from there instead of being landed.
 """
 
 from __future__ import annotations
@@ -55,3 +58,20 @@ def test_a_late_storm_replan_holds_the_drones_short_of_it_and_resumes_them(tmp_p
         assert holds[0].step < 6 and holds[0].step < holds[0].data["danger_step"], summary
         assert any("AUTO again" in r.message for r in safety), summary
     assert report.replans_by_reason.get("deviation", 0) >= 2, summary  # each replanned from its hold
+
+
+def test_a_drone_with_no_route_from_its_lead_is_held_and_replanned_not_landed(tmp_path: Path) -> None:
+    mission = load_mission(ROOT / "tests" / "data" / "missions" / "traffic_late.yaml")
+    controller = FleetController(mission, out_dir=tmp_path, timeout_s=60, boot_s=0.3)
+    report = asyncio.run(controller.run())
+    records = controller.events.records
+    summary = "\n".join(f"{r.step} {r.kind} {r.drone} {r.message}" for r in records)
+    assert report.exit_code() == 0, summary
+    assert {d.id: d.status for d in report.drones} == {"a": "arrived"}, summary
+    assert report.referee is not None
+    for key in (*FAILURES, "traffic_collisions"):
+        assert report.referee[key] == 0, (key, summary)
+    safety = [r.message for r in records if r.kind == "safety" and r.drone == "a"]
+    assert any("no safe route" in m and "holding" in m for m in safety), summary
+    assert any("AUTO again" in m for m in safety), summary
+    assert not any(r.kind == "failed" for r in records), summary

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -248,3 +250,14 @@ def test_a_flight_nobody_can_move_out_of_the_way_is_reported() -> None:
     flight = hover(C(3, 7), range(1, 4), 12.0)  # a, pushed north, hovers inside the buffer at step 3
     result = replanner.apply([StateChange("a", C(3, 7), 12.0, 3, flown=flight)], now_step=1, lead_steps=2)
     assert any(n.startswith("a: its flight until step 3 enters traffic's buffer at (3, 7, 0)") for n in result.notes)
+
+
+def test_a_drone_whose_route_was_dropped_is_replanned_from_its_state() -> None:
+    world, plan = lanes()
+    # As after a replan that found no safe route for a: its route is dropped, the drone is still in the air.
+    dropped = replace(plan, routes={d: r for d, r in plan.routes.items() if d != "a"})
+    result = FleetReplanner(world, dropped).apply([StateChange("a", C(3, 1, 1), 15.0, 3)], now_step=3)
+    assert result.replanned == {"a": "deviation"}
+    route = result.plan.routes["a"]
+    assert (route.start.step, route.start.cell) == (3, C(3, 1, 1)) and route.end.cell == C(9, 0)
+    assert_future_valid(result.world, result.plan, 3)
