@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     resumed = sum(1 for r in safety if "AUTO again" in r.message)
     landed = sum(1 for r in safety if "landing where it is" in r.message)
     pads = sum(1 for r in controller.events.records if r.kind == "parked" and "low on fuel" in r.message)
-    print(f"  safety rules: {holds} holds before a closure, {resumed} resumed, {pads} sent to a pad on low fuel, "
+    print(f"  safety rules: {holds} holds (LOITER), {resumed} resumed, {pads} sent to a pad on low fuel, "
           f"{landed} landed where they were")
     rescues = controller.rescue_latency_ms
     if rescues:
