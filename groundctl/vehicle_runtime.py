@@ -131,7 +131,7 @@ class DroneRuntime:
     status: str = ""
     fuel_history: deque[float] = field(default_factory=lambda: deque(maxlen=120))
     hold_cell: Cell | None = None
-    """Where the safety rules hold it (LOITER) before a closure (state ``holding``); None when not held."""
+    """Where the safety rules hold it (LOITER; state ``holding``); None when not held."""
     hold_since: int = 0
     """The step from which it holds at ``hold_cell`` (reports of later steps elsewhere correct it)."""
     hold_plan: Route | None = None
