@@ -226,8 +226,7 @@ class ReplanningMixin(ControllerMixin):
                 drone.guard_busy = True
                 self._spawn(self._hold(drone, None), f"hold {drone_id}")
                 continue
-            self._emit("failed", drone_id, f"{why}: landing where it is")
-            self.land(drone_id)
+            self.land_now(drone_id, "failed", f"{why}: landing where it is")  # one line, not the operator's
 
     def _start_upload(self, drone: DroneRuntime, route: Route, fresh: bool = False) -> None:
         """Upload ``route`` now, or right after the upload in flight (a newer plan supersedes a queued one).
