@@ -9,9 +9,10 @@ each other and against the traffic tracks, and holds a drone (LOITER) when they 
 
 from __future__ import annotations
 
+from collections import defaultdict
 from dataclasses import dataclass
 
-from groundctl.tracking import predict_flight
+from groundctl.tracking import predict_flight, remaining_waypoints
 from planner.grid import World
 from planner.mission_model import Traffic
 from planner.route import Route, RouteStep
@@ -38,8 +39,7 @@ def expected_flight(world: World, route: Route, seen: RouteStep, seq: int | None
     """
     if route.cell_at(seen.step) == seen.cell:
         return [seen, *(s for s in route.steps if seen.step < s.step <= until)]
-    first = seq if seq is not None else seen.step - route.start.step + 2
-    waypoints = [(s.cell, s.action == WAIT) for s in route.steps[max(0, first - 1):]]
+    waypoints = remaining_waypoints(route, seq, seen.step)
     predicted, reached = predict_flight(world, seen, waypoints, until)
     flight = [seen, *predicted]
     if reached < len(waypoints):  # blocked (or short of fuel) on the way: it hovers there
@@ -52,25 +52,48 @@ def expected_flight(world: World, route: Route, seen: RouteStep, seq: int | None
 def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int) -> list[Meeting]:
     """Every first meeting after ``from_step``: two flights in one cell (or swapping), a flight in an aircraft's cell.
 
-    Each pair of drones is reported once (under the first id in ``flights`` order); each drone's first meeting
-    with each aircraft once.
+    Each pair of drones is reported once (under the first id in ``flights`` order, with that drone's cell);
+    each drone's first meeting with each aircraft once. Drones' meetings come first by drone, then by other
+    drone, each drone's aircraft after them.
     """
+    cells = {d: {s.step: s.cell for s in f if s.step >= from_step} for d, f in flights.items()}
+    rank = {d: i for i, d in enumerate(flights)}
+    # Who is where (and who moves from where to where) at each step: every step is looked at once, not once
+    # per pair of drones (the guard runs this every step for the whole fleet).
+    occupants: dict[tuple[int, Cell], list[str]] = defaultdict(list)
+    moves: dict[tuple[int, Cell, Cell], list[str]] = defaultdict(list)
+    for drone, seen in cells.items():
+        for step, cell in seen.items():
+            if step <= from_step:
+                continue
+            occupants[(step, cell)].append(drone)
+            before = seen.get(step - 1)
+            if before is not None and before != cell:
+                moves[(step, before, cell)].append(drone)
+    first: dict[tuple[str, str], int] = {}
+
+    def meet(a: str, b: str, step: int) -> None:
+        pair = (a, b) if rank[a] < rank[b] else (b, a)
+        if step < first.get(pair, step + 1):
+            first[pair] = step
+
+    for (step, _), here in occupants.items():
+        for i, a in enumerate(here):
+            for b in here[i + 1:]:
+                meet(a, b, step)
+    for (step, before, cell), movers in moves.items():
+        for a in movers:
+            for b in moves.get((step, cell, before), ()):
+                meet(a, b, step)
+    by_drone: dict[str, list[Meeting]] = defaultdict(list)
+    for (a, b), step in sorted(first.items(), key=lambda item: (rank[item[0][0]], rank[item[0][1]])):
+        by_drone[a].append(Meeting(a, b, step, cells[a][step], False))
     found: list[Meeting] = []
-    cells = {d: {s.step: s.cell for s in f} for d, f in flights.items()}
-    ids = list(flights)
-    for i, drone in enumerate(ids):
-        mine = cells[drone]
-        for other in ids[i + 1:]:
-            theirs = cells[other]
-            for step in sorted(mine):
-                if step <= from_step or step not in theirs:
-                    continue
-                swapped = (mine.get(step - 1) == theirs[step] and theirs.get(step - 1) == mine[step])
-                if mine[step] == theirs[step] or swapped:
-                    found.append(Meeting(drone, other, step, mine[step], False))
-                    break
+    for drone, mine in cells.items():
+        found.extend(by_drone.get(drone, ()))
+        steps = sorted(mine)
         for aircraft in traffic:
-            for step in sorted(mine):
+            for step in steps:
                 if step <= from_step:
                     continue
                 there, before = aircraft.cell_at(step), aircraft.cell_at(step - 1)

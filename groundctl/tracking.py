@@ -196,6 +196,14 @@ def autopilot_action(world: World, cell: Cell, step: int, target: Cell, hold: bo
     return min(legal)[2] if legal else None
 
 
+def remaining_waypoints(route: Route, seq: int | None, seen_step: int) -> list[tuple[Cell, bool]]:
+    """The waypoints of ``route`` (on board) still to be flown, each with its hold flag: from item ``seq`` on
+    (the item telemetry reports), or, unknown, from the item of the step after ``seen_step`` (item 1 is the
+    route's first entry)."""
+    first = seq if seq is not None else seen_step - route.start.step + 2
+    return [(s.cell, s.action == WAIT) for s in route.steps[max(0, first - 1):]]
+
+
 def predict_flight(world: World, start: RouteStep, waypoints: list[tuple[Cell, bool]], until_step: int
                    ) -> tuple[list[RouteStep], int]:
     """Where a vehicle flying its uploaded waypoints goes from ``start`` until ``until_step``.

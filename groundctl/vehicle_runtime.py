@@ -19,7 +19,15 @@ from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import TelemetryClock
 from groundctl.telemetry import VehicleTelemetry
-from groundctl.tracking import Deviation, DroneTrack, compare, predict_flight, route_step_at, snap_position
+from groundctl.tracking import (
+    Deviation,
+    DroneTrack,
+    compare,
+    predict_flight,
+    remaining_waypoints,
+    route_step_at,
+    snap_position,
+)
 from planner.grid import World
 from planner.mission_model import DroneSpec
 from planner.route import Route, RouteStep
@@ -361,8 +369,7 @@ class DroneRuntime:
             # Held in LOITER by the safety rules: it stays where it is until the new route is on board.
             prefix = [RouteStep(observed.step, Cell(*self.hold_cell), observed.fuel)]  # type: ignore[misc]
         else:
-            seq = self.deviation_seq if self.deviation_seq is not None else observed.step - route.start.step + 2
-            waypoints = [(s.cell, s.action == WAIT) for s in route.steps[max(0, seq - 1):]]
+            waypoints = remaining_waypoints(route, self.deviation_seq, observed.step)
             predicted, _ = predict_flight(world, observed, waypoints, until)
             prefix = [observed, *predicted]
         while prefix[-1].step < until:  # blocked or out of waypoints: it holds there, burning
