@@ -18,13 +18,14 @@ from pathlib import Path
 from groundctl import commands
 from groundctl import fleet_links as links
 from groundctl.airspace import Airspace, _replan
+from groundctl.ardupilot_flight import ArdupilotFleet, sitl_options
 from groundctl.errors import GroundctlError
 from groundctl.eventlog import EventLog
 from groundctl.fleet_state import EventRecord, FleetSnapshot
 from groundctl.guard import GuardMixin
 from groundctl.launch import LAUNCH_ATTEMPTS, LaunchMixin  # noqa: F401  (re-exported)
 from groundctl.low_fuel import LowFuelMixin, RescuePlanner
-from groundctl.missionclock import MissionClockError, TelemetryClock, WallClock
+from groundctl.missionclock import MissionClockError, TelemetryClock, VehicleClock, WallClock
 from groundctl.operator import OperatorMixin
 from groundctl.planner_process import PlannerFailed, ReplannerProcess
 from groundctl.replanning import ReplanningMixin
@@ -48,10 +49,16 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
 
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
                  lead_steps: int | None = None, loss: float = 0.0, clock: Callable[[], float] = time.monotonic,
-                 timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None
-                 ) -> None:
-        self.mission = mission
+                 timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None,
+                 sitl_binary: str | None = None, sitl_speedup: float | None = None) -> None:
         self.out_dir = Path(out_dir)
+        sitl = sitl_options(mission, sitl_binary, sitl_speedup)
+        self.ardupilot: ArdupilotFleet | None = None
+        """Real ArduPilot vehicles (started here when the mission or ``fly`` names a SITL binary)."""
+        if sitl is not None or all(d.endpoint is not None for d in mission.drones):
+            self.ardupilot = ArdupilotFleet(mission, sitl, self.out_dir)
+            mission = self.ardupilot.with_endpoints(mission)
+        self.mission = mission
         self.rate = rate if rate is not None else mission.options.rate
         self.lead = lead_steps if lead_steps is not None else mission.options.lead_steps
         self.loss = loss
@@ -62,8 +69,9 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.step_s = mission.options.step_s
         self.world = mission.world
         self.use_emulator = any(d.endpoint is None for d in mission.drones)
-        self.clock: TelemetryClock | WallClock = (TelemetryClock(self.step_s, self.rate, clock) if self.use_emulator
-                                                  else WallClock(self.step_s, clock))
+        self.clock: TelemetryClock | WallClock = (
+            TelemetryClock(self.step_s, self.rate, clock) if self.use_emulator
+            else VehicleClock(self.step_s, self.ardupilot.speedup() if self.ardupilot else 1.0, clock))
         self.airspace = Airspace(mission)
         self.drones: dict[str, DroneRuntime] = {}
         self.events = EventLog(None, clock)
@@ -209,6 +217,12 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         await asyncio.gather(*(self._prepare(d) for d in flying))
         # Arming and AUTO are a few command round trips per vehicle; each lost datagram costs a 1 s retry.
         margin_s = LAUNCH_MARGIN_S + LAUNCH_MARGIN_PER_LOSS_S * self.loss
+        if self.ardupilot is not None:
+            # Real vehicles: take off and climb first (however long it takes), then T0 and the steering.
+            await self.ardupilot.launch(self, flying)
+            self._emit("launch", None, f"mission step 0 in {-self.clock.step()} steps")
+            await self._fly()
+            return
         if isinstance(self.clock, TelemetryClock):
             for _ in range(50):  # the flight streams carry time_boot_ms: wait for the first stamp
                 if self.clock.known():

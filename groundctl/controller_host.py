@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from groundctl.airspace import Airspace
+    from groundctl.ardupilot_flight import ArdupilotFleet
     from groundctl.eventlog import EventLog
     from groundctl.fleet_state import EventRecord, FleetSnapshot
     from groundctl.low_fuel import RescuePlanner
@@ -50,6 +51,8 @@ class ControllerHost:
     lead: int
     """run.lead_steps (or the command line's): the floor of the replan lead."""
     use_emulator: bool
+    ardupilot: ArdupilotFleet | None
+    """Real ArduPilot vehicles: launch, steering, conformance, battery, separation (groundctl.ardupilot_flight)."""
 
     # --- the flight ---------------------------------------------------------------------------------------
     clock: TelemetryClock | WallClock

@@ -47,6 +47,8 @@ LOOPBACK_COMMAND = {"timeout_s": 0.3, "retries": 10}
 
 async def set_mode(drone: DroneRuntime, mode: str) -> None:
     if not drone.fast:
+        # A real vehicle flies its route in GUIDED, steered by the ground station (groundctl.ardupilot_flight).
+        mode = "GUIDED" if mode == "AUTO" else mode
         await commands.set_mode(drone.link, mode)
         return
     await commands.command_long(drone.link, mavlink2.MAV_CMD_DO_SET_MODE,
@@ -84,6 +86,8 @@ async def open_links(ctl: FleetController) -> None:
     """Start the emulator if needed, connect every vehicle, ask for its streams and wait until it is ready."""
     mission = ctl.mission
     endpoints: list[str | None] = [d.endpoint for d in mission.drones]
+    if ctl.ardupilot is not None:
+        ctl.ardupilot.start()  # the SITL instances, if the mission names a binary
     if ctl.use_emulator:
         extra = list(ctl.emulator_args) + (["--loss", repr(ctl.loss)] if ctl.loss > 0 else [])
         emulator = EmulatorProcess(mission.path, len(mission.drones), rate=ctl.rate, boot_s=ctl.boot_s,
@@ -153,6 +157,8 @@ async def close_links(ctl: FleetController) -> dict[str, object] | None:
     for drone in ctl.drones.values():
         with contextlib.suppress(Exception):
             await drone.link.close()
+    if ctl.ardupilot is not None:
+        await ctl.ardupilot.stop()
     emulator = ctl._emulator
     if not isinstance(emulator, EmulatorProcess):
         return None

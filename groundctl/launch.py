@@ -24,6 +24,8 @@ class LaunchMixin(ControllerMixin):
             await links.start_streams(self, drone)
         except (LinkError, GroundctlError) as exc:
             self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
+        if self.ardupilot is not None:
+            await self.ardupilot.prepare(self, drone)  # limits read and set; RouteNotFlyable ends the flight
         await self._upload(drone, drone.route, initial=True)  # type: ignore[arg-type]
 
     async def _set_t0(self, t0: int) -> None:

@@ -136,3 +136,68 @@ class WallClock:
         if self.t0_wall_s is None:
             raise MissionClockError("launch time not set")
         return self.t0_wall_s + step * self.step_s
+
+
+class VehicleClock(TelemetryClock):
+    """Mission time from the vehicles' own clocks (ArduPilot's time_boot_ms, SYSTEM_TIME), for real endpoints.
+
+    Each vehicle's clock starts at its own boot, and SITL at ``--speedup N`` runs N times faster than the
+    wall. The first vehicle heard is the reference: another vehicle's stamp is mapped onto the reference's
+    time by an offset, estimated at every stamp (reference time extrapolated to now minus the stamp) and
+    smoothed, so the loss or lateness of one packet moves it little. Between stamps the reference time runs
+    on at the rate measured from its own stamps against the wall (``speedup`` until enough of them are seen).
+    A step lasts ``step_s`` of vehicle time, so a mission flies N times faster at speedup N and is judged on
+    the vehicles' own time.
+    """
+
+    OFFSET_GAIN = 0.05
+    RATE_WINDOW_S = 2.0
+    """Wall seconds of reference stamps before the measured rate replaces the nominal speedup."""
+
+    def __init__(self, step_s: float, speedup: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__(step_s, speedup / step_s, clock)
+        self.speedup = speedup
+        self._reference: str | None = None
+        self._offsets_s: dict[str, float] = {}
+        self._first: tuple[float, float] | None = None
+        """(wall s, vehicle s) of the reference's first stamp: the measured rate's base."""
+
+    def observe(self, time_boot_ms: int, source: str | None = None) -> None:
+        stamp_s = time_boot_ms / 1000.0
+        if source is None or self._reference is None or source == self._reference:
+            if self._reference is None and source is not None:
+                self._reference = source
+            self._observe_reference(stamp_s)
+            return
+        reference_now = self._extrapolate()
+        sample = reference_now - stamp_s
+        if source not in self._offsets_s:
+            self._offsets_s[source] = sample
+        else:
+            self._offsets_s[source] += self.OFFSET_GAIN * (sample - self._offsets_s[source])
+
+    def _observe_reference(self, stamp_s: float) -> None:
+        wall = self._clock()
+        if self._first is None:
+            self._first = (wall, stamp_s)
+        elif wall - self._first[0] >= self.RATE_WINDOW_S and stamp_s > self._first[1]:
+            self.rate = (stamp_s - self._first[1]) / (wall - self._first[0]) / self.step_s
+        super().observe(round(stamp_s * 1000.0))
+
+    def offset_s(self, source: str | None) -> float:
+        """Seconds to add to ``source``'s stamps to get the reference's time (0 for the reference)."""
+        if source is None or source == self._reference:
+            return 0.0
+        return self._offsets_s.get(source, 0.0)
+
+    def vehicle_time_s(self, time_boot_ms: int, source: str | None) -> float:
+        """Mission time (s) of a stamp from ``source``."""
+        return time_boot_ms / 1000.0 + self.offset_s(source) - self._t0() * self.step_s
+
+    def step_of(self, time_boot_ms: int | None, source: str | None = None) -> int:
+        if time_boot_ms is None:
+            return self.step()
+        return math.floor(self.vehicle_time_s(time_boot_ms, source) / self.step_s + 1e-9)
+
+    def wall_s_per_step(self) -> float:
+        return 1.0 / self.rate

@@ -71,6 +71,8 @@ class FlightReport:
     message: str = ""
     timing: dict[str, float] = field(default_factory=dict)
     """Loop figures: lag behind the emulator per step (p50/p95 ms), stale-plan steps, CPU seconds."""
+    real: dict[str, object] | None = None
+    """Real vehicles (groundctl.ardupilot_flight): tolerances, worst errors, limits set, measured separation."""
 
     def metrics(self) -> dict[str, float]:
         """The paper's Table 1, from what was flown (averages over drones that have figures)."""
@@ -226,7 +228,8 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
         start = drone.spec.start_step
         end = truth.get("step") if status == "arrived" and truth.get("step") is not None else drone.landed_step
         last = end if end is not None else (drone.track.last_step if drone.track.last_step is not None else start)
-        fuel = flown_fuel(route, drone.track, world.stations, world.fuel.refuel)
+        fuel = (measured_fuel(drone.track) if ctl.ardupilot is not None
+                else flown_fuel(route, drone.track, world.stations, world.fuel.refuel))
         length = max(0, int(last) - start)
         optimal = drone.optimal
         outcomes.append(DroneOutcome(
@@ -238,5 +241,12 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
                           ctl.initial_planning_ms, list(ctl.replan_latency_ms), dict(ctl.replans_by_reason),
                           {k: ctl.events.count(k) for k in ("deviation", "replan", "upload", "conflict", "refuel",
                                                             "arrival", "parked", "link-lost", "airspace")},
-                          ctl.referee, timed_out, ctl._message, ctl.loop_figures())
+                          ctl.referee, timed_out, ctl._message, ctl.loop_figures(),
+                          ctl.ardupilot.report() if ctl.ardupilot is not None else None)
     return report
+
+
+def measured_fuel(track: DroneTrack) -> float:
+    """Fuel burned by the battery readings (through the mission's map): the first reading minus the last."""
+    readings = [track.fuel[s] for s in sorted(track.fuel)]
+    return round(readings[0] - readings[-1], 3) if len(readings) > 1 else 0.0

@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from groundctl.airspace import _replan
 from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
-from groundctl.missionclock import TelemetryClock
+from groundctl.missionclock import TelemetryClock, VehicleClock
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import (
     Deviation,
@@ -169,8 +169,12 @@ class DroneRuntime:
     def on_message(self, ctl: FleetController, msg: Message) -> None:
         kind = msg.get_type()
         clock = ctl.clock
-        if kind in TIME_STAMPED and isinstance(clock, TelemetryClock):
+        if kind in TIME_STAMPED and isinstance(clock, VehicleClock):
+            clock.observe(msg.time_boot_ms, self.id)
+        elif kind in TIME_STAMPED and isinstance(clock, TelemetryClock):
             clock.observe(msg.time_boot_ms)
+        if ctl.ardupilot is not None and not self.fast and ctl.ardupilot.on_message(ctl, self, msg):
+            return
         if not clock.known() or (isinstance(clock, TelemetryClock) and clock.t0_step is None):
             return
         if kind == "GLOBAL_POSITION_INT":

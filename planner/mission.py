@@ -10,7 +10,7 @@ import yaml
 from planner import fleetgen, mission_events
 from planner.errors import MissionError
 from planner.grid import Frame, FuelParams, World
-from planner.mission_model import DroneSpec, Mission, RunOptions
+from planner.mission_model import ArdupilotSpec, BatteryMap, DroneSpec, Mission, RunOptions
 from planner.mission_schema import At, Checker
 from planner.types import Cell
 
@@ -31,6 +31,8 @@ TOP_LEVEL = (
     "fleet",
     "events",
     "run",
+    "ardupilot",
+    "battery",
 )
 MAX_GRID_SIDE = 256
 """Larger grids are almost certainly a typo (and would not fit the search's memory anyway)."""
@@ -129,7 +131,33 @@ def parse_mission(text: str, path: str) -> Mission:
         frame=frame,
         separation=separation,
     )
-    return Mission(path=path, name=name, world=world, drones=drones, events=events, options=options)
+    ardupilot = _ardupilot(check, top["ardupilot"], path) if "ardupilot" in top else None
+    battery = _battery(check, top["battery"]) if "battery" in top else None
+    return Mission(path=path, name=name, world=world, drones=drones, events=events, options=options,
+                   ardupilot=ardupilot, battery=battery)
+
+
+def _ardupilot(check: Checker, at: At, path: str) -> ArdupilotSpec:
+    fields = check.mapping(at, ("binary", "speedup", "defaults"))
+    here = Path(path).parent
+
+    def file(key: str) -> str | None:
+        if key not in fields:
+            return None
+        return str((here / check.string(fields[key])).resolve())
+
+    speedup = check.number(fields["speedup"], above=0, maximum=100) if "speedup" in fields else 1.0
+    return ArdupilotSpec(binary=file("binary"), speedup=speedup, defaults=file("defaults"))
+
+
+def _battery(check: Checker, at: At) -> BatteryMap:
+    fields = check.mapping(at, ("mah_per_unit", "percent_per_unit", "tolerance"))
+    if ("mah_per_unit" in fields) == ("percent_per_unit" in fields):
+        raise check.error(at, "give exactly one of mah_per_unit and percent_per_unit")
+    mah = check.number(fields["mah_per_unit"], above=0) if "mah_per_unit" in fields else None
+    pct = check.number(fields["percent_per_unit"], above=0, maximum=100) if "percent_per_unit" in fields else None
+    tolerance = check.number(fields["tolerance"], minimum=0) if "tolerance" in fields else 1.0
+    return BatteryMap(mah_per_unit=mah, percent_per_unit=pct, tolerance=tolerance)
 
 
 def _grid(check: Checker, at: At) -> tuple[Size, Frame]:

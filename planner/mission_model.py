@@ -90,6 +90,29 @@ class RunOptions:
 
 
 @dataclass(frozen=True)
+class ArdupilotSpec:
+    """The mission's ``ardupilot:`` section: fly ArduCopter SITL instances the ground station starts itself."""
+
+    binary: str | None = None
+    """The SITL binary (relative paths are resolved against the mission file); None: ``$ARDUPILOT_BIN``."""
+    speedup: float = 1.0
+    defaults: str | None = None
+    """Default parameter file (copter.parm); None: ``$ARDUPILOT_PARM`` or the one beside the binary."""
+
+
+@dataclass(frozen=True)
+class BatteryMap:
+    """How a fuel unit maps to a real battery (the mission's ``battery:`` section)."""
+
+    mah_per_unit: float | None = None
+    """BATTERY_STATUS.current_consumed mAh per fuel unit."""
+    percent_per_unit: float | None = None
+    """BATTERY_STATUS.battery_remaining percent per fuel unit (used when mah_per_unit is not given)."""
+    tolerance: float = 1.0
+    """Measured fuel may differ from the plan by this many units before it is reported as off plan."""
+
+
+@dataclass(frozen=True)
 class Mission:
     """A loaded, checked mission."""
 
@@ -100,3 +123,5 @@ class Mission:
     drones: tuple[DroneSpec, ...]
     events: tuple[Event, ...] = ()
     options: RunOptions = field(default_factory=RunOptions)
+    ardupilot: ArdupilotSpec | None = None
+    battery: BatteryMap | None = None
