@@ -267,10 +267,30 @@ class ArdupilotFleet:
         if route is None:
             return None
         if tracked.route is not route:
+            first = tracked.route is None
             tracked.route, tracked.trajectory = route, Trajectory(route, ctl.world.frame, ctl.step_s)
             tracked.judge.reset()
             tracked.land_sent = False
+            if not first:
+                task = asyncio.get_running_loop().create_task(self._fit_limits(ctl, drone, route, tracked.trajectory))
+                self._tasks.append(task)
         return tracked.trajectory
+
+    async def _fit_limits(self, ctl: ControllerHost, drone: DroneRuntime, route: Route, trajectory: Trajectory
+                          ) -> None:
+        """A replanned route may need more than the first: raise the limits, or say which leg cannot be flown."""
+        tracked = self.tracked[drone.id]
+        try:
+            wanted = plan_limits(route, trajectory, tracked.limits, drone.id)
+        except RouteNotFlyable as exc:
+            ctl._emit("error", drone.id, f"replanned route beyond the vehicle's limits, flown as well as it can: {exc}")
+            return
+        for name, value in wanted.items():
+            try:
+                await commands.param_set(drone.link, name, value)
+                tracked.limits[name] = value
+            except (LinkError, GroundctlError) as exc:
+                ctl._emit("error", drone.id, f"{name} {value:g} not set: {exc}")
 
     async def _steer(self, ctl: ControllerHost, drone: DroneRuntime) -> None:
         clock = ctl.clock
