@@ -448,4 +448,6 @@ class ArdupilotFleet:
                                "limits": tracked.limits}
         return {"tolerance": {"horizontal_m": conformance.HORIZONTAL_TOLERANCE_M,
                               "vertical_m": conformance.VERTICAL_TOLERANCE_M, "raise_s": conformance.RAISE_S},
-                "speedup": self.speedup(), "vehicles": per_drone, "separation": self.separation.report()}
+                "speedup": self.speedup(), "vehicles": per_drone, "separation": self.separation.report(),
+                "sitl": {"endpoints": self.sitl.endpoints, "pids": self.sitl.pids(),
+                         "workdir": str(self.sitl.workdir)} if self.sitl is not None else None}

@@ -1,0 +1,73 @@
+"""groundctl flies real ArduCopter 4.5.6 SITL copters it starts itself (speedup 5): crossing routes, a replan
+in flight, a goal change; every drone lands at its goal with no deviation replan, judged by SITL's own truth."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from groundctl import conformance
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = [pytest.mark.ardupilot, pytest.mark.slow]
+
+
+def fly(mission: str, out: Path) -> tuple[subprocess.CompletedProcess[str], dict[str, object], list[dict[str, object]]]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-m", "groundctl.cli", "fly", str(ROOT / "missions" / mission),
+                           "--headless", "--out", str(out), "--timeout-s", "240"],
+                          capture_output=True, text=True, env=env, timeout=300, cwd=ROOT)
+    report = json.loads((out / "report.json").read_text())
+    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    return proc, report, events
+
+
+def check_flown_well(proc: subprocess.CompletedProcess[str], report: dict[str, object],
+                     events: list[dict[str, object]], goals: dict[str, list[int]]) -> None:
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    drones = {d["id"]: d for d in report["drones"]}  # type: ignore[attr-defined]
+    assert {k: (d["status"], d["goal"]) for k, d in drones.items()} == {k: ("arrived", g) for k, g in goals.items()}
+    assert [e for e in events if e["kind"] == "deviation"] == []
+    real = report["real"]
+    assert isinstance(real, dict)
+    for name, figures in real["vehicles"].items():
+        assert figures["worst_horizontal_m"] < conformance.HORIZONTAL_TOLERANCE_M, name
+        assert figures["worst_vertical_m"] < conformance.VERTICAL_TOLERANCE_M, name
+        assert figures["samples"] > 50 and figures["targets_sent"] > 50, name
+    truth = real["separation"]["simstate"]
+    estimate = real["separation"]["telemetry"]
+    # The simulator's truth and the station's estimate agree to a metre; the crossing keeps them apart.
+    assert truth["min_pair_m"] > 10.0
+    assert abs(truth["min_pair_m"] - estimate["min_pair_m"]) < 1.0
+    # One SITL instance per drone, each with its own directory and SYSID, all stopped at the end.
+    sitl = real["sitl"]
+    assert len(sitl["pids"]) == len(goals) == len(set(sitl["endpoints"]))
+    for index, pid in enumerate(sitl["pids"]):
+        assert not Path(f"/proc/{pid}").exists() or "arducopter" not in Path(f"/proc/{pid}/cmdline").read_text()
+        run_dir = Path(sitl["workdir"]) / f"sitl{index + 1}"
+        assert (run_dir / "eeprom.bin").is_file()
+        assert f"SYSID_THISMAV {index + 1}" in (run_dir / "groundctl.parm").read_text()
+
+
+def test_two_sitl_copters_on_crossing_routes_land_at_their_goals(tmp_path: Path) -> None:
+    proc, report, events = fly("sitl2.yaml", tmp_path)
+    check_flown_well(proc, report, events, {"d1": [15, 12, 1], "d2": [2, 12, 1]})
+    texts = [e["message"] for e in events]
+    assert any("limits" in t and "PSC_JERK_XY 20" in t for t in texts)
+    assert sum("at its start cell" in t for t in texts) == 2  # the launch waited for both climbs
+    # Fuel is the battery through the mission's map, within its tolerance of the plan.
+    for figures in report["real"]["vehicles"].values():  # type: ignore[index]
+        assert figures["worst_fuel_error"] <= 2.0
+
+
+def test_replan_in_flight_and_goal_change_keep_the_copters_flying(tmp_path: Path) -> None:
+    proc, report, events = fly("sitl2_events.yaml", tmp_path)
+    check_flown_well(proc, report, events, {"d1": [15, 12, 1], "d2": [0, 14, 1]})
+    replans = [e for e in events if e["kind"] == "replan"]
+    assert {(e["drone"], e["message"].split(":")[0]) for e in replans} == {("d1", "closure"), ("d2", "goal")}
+    assert report["replans_by_reason"] == {"closure": 1, "goal": 1}
