@@ -1,6 +1,6 @@
 """The vehicle side of the MAVLink mission protocol, as a state machine with injected (wall-clock) time.
 
-Upload (MISSION_COUNT, MISSION_REQUEST_INT per item, MISSION_ITEM_INT, MISSION_ACK) re-requests an item
+Upload (MISSION_COUNT, MISSION_REQUEST per item (as ArduCopter), MISSION_ITEM_INT, MISSION_ACK) re-requests an item
 after ``first_timeout_s`` (the first) or ``item_timeout_s`` (the others), gives up after ``retries``, and
 keeps the old list until the new one is complete. Download, clear and set-current are stateless.
 """
@@ -171,7 +171,9 @@ class MissionServer:
 
     def _request(self, up: _Upload, now: float) -> Any:
         up.requested_at = now
-        return mavlink.MAVLink_mission_request_int_message(
+        # ArduCopter 4.5.6 asks with the legacy MISSION_REQUEST (measured), and clients such as dronekit answer
+        # only that one: ask as it does.
+        return mavlink.MAVLink_mission_request_message(
             up.partner[0], up.partner[1], up.expected, up.mission_type
         )
 

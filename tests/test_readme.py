@@ -25,7 +25,11 @@ def test_ci_runs_the_readme_blocks() -> None:
     script = ROOT / ".ci" / "run"
     # Print what .ci/run would run, without running it: its extract function over the README.
     probe = f'source <(sed -n "/^extract()/,/^}}/p" {script}); cd {ROOT}; extract ci:install; echo ---; extract ci:test'
-    out = subprocess.run(["bash", "-c", probe], capture_output=True, text=True, check=True).stdout
-    install, test = out.split("---\n")
+    out = subprocess.run(["bash", "-c", probe + "; echo ---; extract ci:ardupilot"], capture_output=True, text=True,
+                         check=True).stdout
+    install, test, ardupilot = out.split("---\n")
     assert "pip install -e '.[test]'" in install
     assert test.strip() == "python -m pytest -q"
+    assert ardupilot.strip() == "../shared/ardupilot/loopback python -m pytest -q -m ardupilot tests/ardupilot"
+    run = script.read_text()
+    assert 'extract ci:ardupilot' in run and 'bash -euo pipefail -c "$ardupilot_cmd"' in run

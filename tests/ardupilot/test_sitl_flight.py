@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -17,13 +17,16 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.ardupilot, pytest.mark.slow]
 
 
-def fly(mission: str, out: Path) -> tuple[subprocess.CompletedProcess[str], dict[str, object], list[dict[str, object]]]:
+def fly(mission: str, tmp: Path) -> tuple[subprocess.CompletedProcess[str], dict[str, object], list[dict[str, object]]]:
+    """``groundctl fly missions/MISSION --headless --out out/NAME`` as the README shows it, in a scratch copy."""
+    (tmp / "missions").mkdir()
+    shutil.copy(ROOT / "missions" / mission, tmp / "missions" / mission)
+    out = f"out/{Path(mission).stem}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable, "-m", "groundctl.cli", "fly", str(ROOT / "missions" / mission),
-                           "--headless", "--out", str(out), "--timeout-s", "240"],
-                          capture_output=True, text=True, env=env, timeout=300, cwd=ROOT)
-    report = json.loads((out / "report.json").read_text())
-    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    proc = subprocess.run(["groundctl", "fly", f"missions/{mission}", "--headless", "--out", out],
+                          capture_output=True, text=True, env=env, timeout=300, cwd=tmp)
+    report = json.loads((tmp / out / "report.json").read_text())
+    events = [json.loads(line) for line in (tmp / out / "events.jsonl").read_text().splitlines()]
     return proc, report, events
 
 

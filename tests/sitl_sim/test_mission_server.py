@@ -62,7 +62,8 @@ def test_upload_requests_each_item_then_acks():
     rec = Recorder()
     srv = rec.server()
     r = only(srv.handle(count(3), 0.0))
-    assert r.get_type() == "MISSION_REQUEST_INT" and r.seq == 0 and r.target_system == 255
+    # The legacy request, as ArduCopter 4.5.6 sends it (measured on the SITL binary): dronekit answers only this.
+    assert r.get_type() == "MISSION_REQUEST" and r.seq == 0 and r.target_system == 255
     assert only(srv.handle(item(0), 0.01)).seq == 1
     assert only(srv.handle(item(1), 0.02)).seq == 2
     ack = only(srv.handle(item(2), 0.03))
@@ -78,7 +79,7 @@ def test_out_of_sequence_item_is_requested_again():
     srv.handle(count(3), 0.0)
     srv.handle(item(0), 0.0)
     r = only(srv.handle(item(2), 0.0))
-    assert r.get_type() == "MISSION_REQUEST_INT" and r.seq == 1
+    assert r.get_type() == "MISSION_REQUEST" and r.seq == 1
     r = only(srv.handle(item(0), 0.0))  # a duplicate
     assert r.seq == 1
 
@@ -99,7 +100,7 @@ def test_timeouts_re_request_then_cancel_and_keep_the_old_mission():
     for _ in range(5):
         t += 0.3
         r = only(srv.poll(t))
-        assert r.get_type() == "MISSION_REQUEST_INT" and r.seq == 1
+        assert r.get_type() == "MISSION_REQUEST" and r.seq == 1
     ack = only(srv.poll(t + 0.3))
     assert ack.get_type() == "MISSION_ACK" and ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     assert srv.items(0) == old and len(rec.commits) == 1
