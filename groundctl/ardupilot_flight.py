@@ -128,6 +128,9 @@ class Tracked:
     worst_fuel_error: float = 0.0
     limits: dict[str, float] = field(default_factory=dict)
     targets_sent: int = 0
+    arrival_s: float | None = None
+    """Vehicle mission time at which it first was at its goal cell's centre (2 m horizontally, 1 m vertically)."""
+    planned_arrival_s: float | None = None
 
 
 class ArdupilotFleet:
@@ -308,6 +311,10 @@ class ArdupilotFleet:
                     tracked.land_sent = True
                     try:
                         await commands.set_mode(drone.link, "LAND")
+                        # Landing at its goal: it needs no route any more, and the safety rules' predictions
+                        # leave it alone (the emulator's copter leaves the airspace at this step; a real one
+                        # descends for some seconds in its goal column).
+                        drone.state = "landing"
                         ctl._emit("info", drone.id, f"landing at {tuple(drone.flying.end.cell)}"  # type: ignore[union-attr]
                                   f" at step {clock.step()}")
                     except (LinkError, GroundctlError) as exc:
@@ -315,6 +322,17 @@ class ArdupilotFleet:
                         ctl._emit("error", drone.id, f"LAND not confirmed: {exc}")
                 continue
             self._send_target(ctl, drone, trajectory, now_s)
+            self._set_current_item(ctl, drone)
+
+    @staticmethod
+    def _set_current_item(ctl: ControllerHost, drone: DroneRuntime) -> None:
+        """The item of the step it is steered towards, as the emulator's MISSION_CURRENT would say: the
+        controller's predictions read the remaining waypoints from it (ArduCopter's own MISSION_CURRENT stays
+        where AUTO left it while the station steers it in GUIDED)."""
+        route = drone.flying
+        if route is None:
+            return
+        drone.telemetry.mission_seq = max(1, min(len(route.steps) + 1, ctl.clock.step() + 1 - route.start.step + 1))
 
     def _send_target(self, ctl: ControllerHost, drone: DroneRuntime, trajectory: Trajectory, now_s: float) -> None:
         target = trajectory.at(now_s)
@@ -347,6 +365,9 @@ class ArdupilotFleet:
         if kind == "GLOBAL_POSITION_INT":
             self._on_position(ctl, drone, msg)
             return True
+        if kind in ("MISSION_CURRENT", "MISSION_ITEM_REACHED") and drone.state == "flying":
+            self._set_current_item(ctl, drone)
+            return True
         if kind == "BATTERY_STATUS":
             self._on_battery(ctl, drone, msg)
             return True
@@ -375,9 +396,14 @@ class ArdupilotFleet:
         if (trajectory is None or route is None or drone.state != "flying" or drone.deviation is not None
                 or ctl.paused):
             return
+        tracked = self.tracked[drone.id]
+        goal_m = ctl.world.frame.cell_to_local_m(route.end.cell)
+        tracked.planned_arrival_s = route.end.step * ctl.step_s
+        if tracked.arrival_s is None and math.hypot(pos[0] - goal_m[0], pos[1] - goal_m[1]) <= AT_START_HORIZONTAL_M \
+                and abs(pos[2] - goal_m[2]) <= AT_START_VERTICAL_M and t_s >= route.start.step * ctl.step_s:
+            tracked.arrival_s = t_s
         if not route.start.step * ctl.step_s <= t_s <= route.end.step * ctl.step_s:
             return  # before its start it holds at the start cell; from its last step on it lands
-        tracked = self.tracked[drone.id]
         err = conformance.error(pos, trajectory.at(t_s))
         if not tracked.judge.observe(t_s, err):
             return
@@ -445,9 +471,11 @@ class ArdupilotFleet:
                                "worst_lateness_s": round(judge.worst_lateness_s, 2),
                                "worst_fuel_error": round(tracked.worst_fuel_error, 3),
                                "samples": judge.samples, "targets_sent": tracked.targets_sent,
+                               "arrival_s": round(tracked.arrival_s, 2) if tracked.arrival_s is not None else None,
+                               "planned_arrival_s": tracked.planned_arrival_s,
                                "limits": tracked.limits}
         return {"tolerance": {"horizontal_m": conformance.HORIZONTAL_TOLERANCE_M,
                               "vertical_m": conformance.VERTICAL_TOLERANCE_M, "raise_s": conformance.RAISE_S},
                 "speedup": self.speedup(), "vehicles": per_drone, "separation": self.separation.report(),
-                "sitl": {"endpoints": self.sitl.endpoints, "pids": self.sitl.pids(),
+                "sitl": {"endpoints": self.sitl.endpoints, "pids": self.sitl.pids(), "cpu_s": self.sitl.cpu_s(),
                          "workdir": str(self.sitl.workdir)} if self.sitl is not None else None}

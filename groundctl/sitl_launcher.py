@@ -107,6 +107,7 @@ class SitlFleet:
         self._own_dir = workdir is None
         self.workdir = Path(workdir) if workdir is not None else Path(tempfile.mkdtemp(prefix="groundctl-sitl-"))
         self.processes: list[subprocess.Popen[bytes]] = []
+        self.cpu_at_stop_s: dict[int, float] = {}
 
     @property
     def endpoints(self) -> list[str]:
@@ -151,8 +152,22 @@ class SitlFleet:
     def pids(self) -> list[int]:
         return [p.pid for p in self.processes]
 
+    def cpu_s(self) -> list[float]:
+        """CPU seconds (user + system) each instance has used so far (Linux /proc; the last figure once stopped)."""
+        ticks = os.sysconf("SC_CLK_TCK")
+        out = []
+        for index, proc in enumerate(self.processes):
+            try:
+                fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                self.cpu_at_stop_s[index] = (int(fields[11]) + int(fields[12])) / ticks
+            except (OSError, IndexError, ValueError):
+                pass  # gone: its last reading stands
+            out.append(self.cpu_at_stop_s.get(index, 0.0))
+        return out
+
     def stop(self) -> None:
         """Stop every instance: SIGTERM, then SIGKILL after STOP_TIMEOUT_S; remove a temporary work dir."""
+        self.cpu_s()  # their CPU, read while they still exist (the benchmark compares it with the station's)
         for proc in self.processes:
             if proc.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
