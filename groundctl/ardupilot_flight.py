@@ -146,6 +146,8 @@ class ArdupilotFleet:
         self.tracked: dict[str, Tracked] = {d.id: Tracked() for d in mission.drones}
         self.separation = SeparationMonitor(mission.world)
         self._tasks: list[asyncio.Task[None]] = []
+        self.speedup_s = sitl.speedup if sitl is not None else 1.0
+        """Vehicle seconds per wall second, as the flight's clock had it at launch (for the report)."""
 
     def with_endpoints(self, mission: Mission) -> Mission:
         """The mission with each drone's endpoint filled in from the SITL instances (unchanged without them)."""
@@ -155,14 +157,20 @@ class ArdupilotFleet:
                                                                            strict=True))
         return dataclasses.replace(mission, drones=drones)
 
-    def speedup(self) -> float:
-        return self.sitl_options.speedup if self.sitl_options is not None else 1.0
+    def given_speedup(self) -> float | None:
+        """The SITL speedup when the instances are started here; None: measured from the vehicles' clocks."""
+        return self.sitl_options.speedup if self.sitl_options is not None else None
 
     # --- start and stop -----------------------------------------------------------------------------------
 
     def start(self) -> None:
         if self.sitl is not None:
             self.sitl.start()
+
+    def check_started(self) -> None:
+        """Raise SitlError naming the first SITL instance started here that has exited (and its log)."""
+        if self.sitl is not None:
+            self.sitl.check_alive()
 
     async def stop(self) -> None:
         for task in self._tasks:
@@ -219,6 +227,11 @@ class ArdupilotFleet:
                 ready.append(drone)
         if not ready:
             raise GroundctlError("no vehicle reached its start cell")
+        for _ in range(100):  # endpoints of the user's: the speedup is measured from the stamps (0.5 s)
+            if clock.rate_known:
+                break
+            await asyncio.sleep(0.05)
+        self.speedup_s = clock.speedup
         t0 = clock.emulator_step() + T0_MARGIN_STEPS
         clock.set_t0(t0)
         for drone in ready:
@@ -476,6 +489,6 @@ class ArdupilotFleet:
                                "limits": tracked.limits}
         return {"tolerance": {"horizontal_m": conformance.HORIZONTAL_TOLERANCE_M,
                               "vertical_m": conformance.VERTICAL_TOLERANCE_M, "raise_s": conformance.RAISE_S},
-                "speedup": self.speedup(), "vehicles": per_drone, "separation": self.separation.report(),
+                "speedup": round(self.speedup_s, 3), "vehicles": per_drone, "separation": self.separation.report(),
                 "sitl": {"endpoints": self.sitl.endpoints, "pids": self.sitl.pids(), "cpu_s": self.sitl.cpu_s(),
                          "workdir": str(self.sitl.workdir)} if self.sitl is not None else None}

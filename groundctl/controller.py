@@ -71,7 +71,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.use_emulator = any(d.endpoint is None for d in mission.drones)
         self.clock: TelemetryClock | WallClock = (
             TelemetryClock(self.step_s, self.rate, clock) if self.use_emulator
-            else VehicleClock(self.step_s, self.ardupilot.speedup() if self.ardupilot else 1.0, clock))
+            else VehicleClock(self.step_s, self.ardupilot.given_speedup() if self.ardupilot else None, clock))
         self.airspace = Airspace(mission)
         self.drones: dict[str, DroneRuntime] = {}
         self.events = EventLog(None, clock)

@@ -110,6 +110,8 @@ async def open_links(ctl: FleetController) -> None:
         ctl.drones[spec.id] = drone
     await asyncio.gather(*(_bring_up(ctl, d) for d in ctl.drones.values()))
     failed = [d.id for d in ctl.drones.values() if d.state == "failed"]
+    if failed and ctl.ardupilot is not None:
+        ctl.ardupilot.check_started()  # a SITL instance that exited says why (its log), not a bare timeout
     if len(failed) == len(ctl.drones):
         raise GroundctlError("no vehicle came up: " + ", ".join(failed))
 

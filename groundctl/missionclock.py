@@ -151,12 +151,16 @@ class VehicleClock(TelemetryClock):
     """
 
     OFFSET_GAIN = 0.05
-    RATE_WINDOW_S = 2.0
-    """Wall seconds of reference stamps before the measured rate replaces the nominal speedup."""
+    RATE_WINDOW_S = 0.5
+    """Wall seconds of reference stamps before the measured rate replaces the nominal speedup (then it is
+    measured again at every stamp, over all the time since the first)."""
 
-    def __init__(self, step_s: float, speedup: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
-        super().__init__(step_s, speedup / step_s, clock)
-        self.speedup = speedup
+    def __init__(self, step_s: float, speedup: float | None = None, clock: Callable[[], float] = time.monotonic
+                 ) -> None:
+        super().__init__(step_s, (speedup or 1.0) / step_s, clock)
+        self.speedup = speedup or 1.0
+        self.rate_known = speedup is not None
+        """The speedup was given (SITL started here) or has been measured from the stamps."""
         self._reference: str | None = None
         self._offsets_s: dict[str, float] = {}
         self._first: tuple[float, float] | None = None
@@ -182,6 +186,8 @@ class VehicleClock(TelemetryClock):
             self._first = (wall, stamp_s)
         elif wall - self._first[0] >= self.RATE_WINDOW_S and stamp_s > self._first[1]:
             self.rate = (stamp_s - self._first[1]) / (wall - self._first[0]) / self.step_s
+            self.speedup = self.rate * self.step_s
+            self.rate_known = True
         super().observe(round(stamp_s * 1000.0))
 
     def offset_s(self, source: str | None) -> float:

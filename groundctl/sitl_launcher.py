@@ -105,7 +105,9 @@ class SitlFleet:
         self.homes = list(homes)
         self.instances = list(instances) if instances is not None else free_instances(len(self.homes))
         self._own_dir = workdir is None
-        self.workdir = Path(workdir) if workdir is not None else Path(tempfile.mkdtemp(prefix="groundctl-sitl-"))
+        # Absolute: each instance runs in a directory of its own, and reads its parameter files from there.
+        self.workdir = (Path(workdir) if workdir is not None else Path(tempfile.mkdtemp(prefix="groundctl-sitl-"))
+                        ).resolve()
         self.processes: list[subprocess.Popen[bytes]] = []
         self.cpu_at_stop_s: dict[int, float] = {}
 
@@ -122,6 +124,7 @@ class SitlFleet:
         """Start every instance (each waits for its first TCP client before it boots)."""
         _running.add(self)
         base = self.options.defaults_file()
+        base = base.resolve() if base is not None else None
         try:
             for index in range(len(self.homes)):
                 run_dir = self.workdir / f"sitl{index + 1}"

@@ -3,6 +3,7 @@ in flight, a goal change; every drone lands at its goal with no deviation replan
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -74,3 +75,43 @@ def test_replan_in_flight_and_goal_change_keep_the_copters_flying(tmp_path: Path
     replans = [e for e in events if e["kind"] == "replan"]
     assert {(e["drone"], e["message"].split(":")[0]) for e in replans} == {("d1", "closure"), ("d2", "goal")}
     assert report["replans_by_reason"] == {"closure": 1, "goal": 1}
+
+
+def test_ui_flies_sitl_copters_started_by_the_user(tmp_path: Path) -> None:
+    """The terminal UI, and endpoints given by the user (as with sim_vehicle.py): the speedup is read from the
+    vehicles' clocks."""
+    from groundctl.controller import FleetController
+    from groundctl.sitl_launcher import SitlFleet, SitlOptions, home_of_cell
+    from groundctl.tui.app import GroundctlApp
+    from planner.mission import load_mission
+    from planner.types import Cell
+    from tests.groundctl.tui.pilot_helpers import run, wait_until
+
+    mission = load_mission(ROOT / "missions" / "sitl2.yaml")
+    homes = [home_of_cell(mission.world.frame, Cell(*d.start)) for d in mission.drones]
+    options = SitlOptions(Path(os.environ["ARDUPILOT_BIN"]), speedup=5.0)
+    with SitlFleet(options, homes, workdir=tmp_path / "user-sitl") as sitl:
+        drones = tuple(dataclasses.replace(d, endpoint=e) for d, e in zip(mission.drones, sitl.endpoints, strict=True))
+        mine = dataclasses.replace(mission, ardupilot=None, drones=drones)
+        controller = FleetController(mine, out_dir=tmp_path / "out", timeout_s=200)
+        assert controller.ardupilot is not None and controller.ardupilot.sitl is None
+
+        async def scenario() -> None:
+            app = GroundctlApp(controller)
+            async with app.run_test(size=(160, 50)) as pilot:
+                await wait_until(pilot, lambda: app.main.fleet_table.row_count == 2, 60, "two drones in the table")
+                await wait_until(pilot, lambda: app.flight_done, 180, "the flight to end")
+                await pilot.press("q")
+                await wait_until(pilot, lambda: app._exit, 10, "exit")  # noqa: SLF001
+            assert app.return_code == 0
+
+        run(scenario())
+        assert all(p.poll() is None for p in sitl.processes)  # the user's SITL is not the station's to stop
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    events = [json.loads(line) for line in (tmp_path / "out" / "events.jsonl").read_text().splitlines()]
+    assert {d["id"]: d["status"] for d in report["drones"]} == {"d1": "arrived", "d2": "arrived"}
+    assert [e for e in events if e["kind"] == "deviation"] == []
+    assert report["real"]["sitl"] is None
+    # Timed on the vehicles' clocks at speedup 5: a 13-step route of 2 s steps (26 s) arrives on time.
+    for figures in report["real"]["vehicles"].values():
+        assert abs(figures["arrival_s"] - figures["planned_arrival_s"]) < 1.0

@@ -124,7 +124,18 @@ def test_vehicle_clock_maps_every_vehicle_onto_the_reference_at_its_speedup() ->
     for k in range(1, 11):
         wall.now = 1.0 + 0.5 * k
         clock.observe(45_000 + int(2250 * k), "d1")
-    assert clock.rate * clock.step_s == pytest.approx(4.5 * 5.0 / 5.0 * (22.5 / 25.0) / 0.9, rel=0.05)
+    assert clock.speedup == pytest.approx((67.5 - 40.0) / 6.0) and clock.rate_known
+
+
+def test_vehicle_clock_of_user_endpoints_measures_the_speedup() -> None:
+    wall = Wall()
+    clock = VehicleClock(step_s=2.0, speedup=None, clock=wall)
+    clock.observe(10_000, "a")
+    assert not clock.rate_known and clock.speedup == 1.0
+    wall.now = 0.6
+    clock.observe(13_000, "a")  # 3 vehicle s in 0.6 wall s
+    assert clock.rate_known and clock.speedup == pytest.approx(5.0)
+    assert clock.rate == pytest.approx(2.5)  # steps per wall second
 
 
 def test_separation_pairs_and_obstacles() -> None:
