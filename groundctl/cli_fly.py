@@ -1,7 +1,9 @@
-"""``groundctl fly MISSION [--headless] [--rate R] [--out DIR] [--lead K] [--loss P] [--timeout-s T]``."""
+"""``groundctl fly MISSION [--headless] [--rate R] [--out DIR] [--lead K] [--loss P] [--timeout-s T]
+[--ardupilot BIN] [--speedup N]``."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import sys
 from pathlib import Path
@@ -9,6 +11,7 @@ from pathlib import Path
 import click
 
 from planner.errors import MissionError
+from planner.mission_model import ArdupilotSpec
 
 EXIT_BAD_INPUT = 2
 DEFAULT_TIMEOUT_S = 1800.0
@@ -34,8 +37,13 @@ def _fail(message: str) -> None:
               help="Wall-clock limit of the whole flight (exit 1 when reached).")
 @click.option("--kill", multiple=True, metavar="ID@STEP",
               help="Emulator only: drone ID stops answering from mission step STEP (fault injection).")
+@click.option("--ardupilot", "sitl_binary", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Start one ArduCopter SITL instance of this binary per drone (instead of ardupilot.binary).")
+@click.option("--speedup", type=float, default=None,
+              help="SITL speedup for the instances groundctl starts (default: the mission's ardupilot.speedup, or 1).")
 def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | None, lead_steps: int | None,
-        loss: float, timeout_s: float, kill: tuple[str, ...]) -> None:
+        loss: float, timeout_s: float, kill: tuple[str, ...], sitl_binary: Path | None, speedup: float | None
+        ) -> None:
     """Plan, upload and fly MISSION; exit 0 only if every drone arrived or parked and the referee saw no
     collision, crash or fuel-out."""
     from planner.mission import load_mission
@@ -61,6 +69,19 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
             _fail(f"--kill {spec!r}: expected ID@STEP with a drone id of the mission")
     if kill and any(d.endpoint is not None for d in mission.drones):
         _fail("--kill works only with the bundled emulator (the mission names endpoints)")
+    if sitl_binary is not None and not sitl_binary.is_file():
+        _fail(f"--ardupilot {sitl_binary}: no such file")
+    if speedup is not None and not 0 < speedup <= 100:
+        _fail(f"--speedup must be in (0, 100], not {speedup}")
+    if speedup is not None and sitl_binary is None and mission.ardupilot is None:
+        _fail("--speedup needs --ardupilot or an ardupilot: section in the mission")
+    if (sitl_binary is not None or mission.ardupilot is not None) and kill:
+        _fail("--kill works only with the bundled emulator, not with ArduCopter SITL")
+    if sitl_binary is not None or speedup is not None:
+        base = mission.ardupilot or ArdupilotSpec()
+        mission = dataclasses.replace(mission, ardupilot=dataclasses.replace(
+            base, binary=str(sitl_binary.resolve()) if sitl_binary is not None else base.binary,
+            speedup=speedup if speedup is not None else base.speedup))
     out = out_dir if out_dir is not None else Path("flight-out") / mission.name
     emulator_args = tuple(arg for spec in kill for arg in ("--kill", spec))
     if headless:
