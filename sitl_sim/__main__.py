@@ -65,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--boot-s", type=float, default=1.0, help="wall seconds until ready to arm")
     p.add_argument(
+        "--upload-brake-s",
+        type=float,
+        default=0.0,
+        help="mission seconds an AUTO vehicle loses to a mission uploaded in flight (ArduCopter SITL: 3)",
+    )
+    p.add_argument(
         "--stream-defaults", action="store_true", help="stream telemetry at 4 Hz without being asked"
     )
     p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
@@ -117,6 +123,7 @@ def serve(mission: Mission, args: argparse.Namespace) -> int:
             kills=kills,
             summary_path=summary,
             log=log,
+            upload_brake_s=max(0.0, args.upload_brake_s),
         )
         sim = Simulation(mission, options, time.monotonic())
         faults = FaultModel(args.loss, args.latency_ms / 1000.0, args.seed)

@@ -36,6 +36,9 @@ class SimOptions:
     """drone id -> mission step from which its link is dead."""
     summary_path: Path = Path("sitl_sim_summary.json")
     log: TextIO | None = None
+    upload_brake_s: float = 0.0
+    """Mission seconds an AUTO vehicle loses when a mission is uploaded while it flies (ArduCopter 4.5.6 SITL:
+    about 3 s, docs/emulator.md); 0: none (the grid abstraction)."""
 
 
 class Simulation:
@@ -65,6 +68,7 @@ class Simulation:
                 cell=start,
                 home_cell=start,
                 step_s=self.step_s,
+                upload_brake_steps=math.ceil(options.upload_brake_s / self.step_s - 1e-9),
             )
             self.vehicles.append(v)
             self.links.append(

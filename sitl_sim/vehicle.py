@@ -76,6 +76,10 @@ class Vehicle:
     """Mission seconds per step: hold times in seconds become steps."""
     speed_m_s: float = 10.0
     """Remembered from MAV_CMD_DO_CHANGE_SPEED; the emulator always flies one cell per step."""
+    upload_brake_steps: int = 0
+    """Steps an upload in AUTO costs it (``--upload-brake-s``: ArduCopter slows down after one, measured)."""
+    braking: int = 0
+    """Steps of such a slowdown still to go: it hovers where it is (burning), then flies on."""
 
     @property
     def sysid(self) -> int:
@@ -97,7 +101,11 @@ class Vehicle:
         return Notice("takeoff", cell=self.cell)
 
     def set_items(self, items: list[MissionItem]) -> None:
-        """Install a fully accepted mission; the current item stays where it was (clamped)."""
+        """Install a fully accepted mission; the current item stays where it was (clamped). In AUTO in the air
+        it then loses ``upload_brake_steps`` (ArduCopter 4.5.6 slows from 4.4 to 0.9 m/s and needs about 5 s
+        to get back to speed)."""
+        if self.mode == AUTO and self.airborne and self.items:
+            self.braking = self.upload_brake_steps
         self.items = items
         if self.current >= len(items):
             self.current = max(0, len(items) - 1)
@@ -133,7 +141,10 @@ class Vehicle:
         if not self.airborne or self.crashed:
             return notes
         world = truth.world
-        if self.mode == AUTO:
+        if self.mode == AUTO and self.braking > 0 and step >= self.drone.start_step:
+            self.braking -= 1
+            self._hold(world, step, notes)
+        elif self.mode == AUTO:
             self._auto(truth, step, sim_step, notes)
         elif self.mode == RTL:
             self._go_and_land(

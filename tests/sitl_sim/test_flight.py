@@ -207,3 +207,25 @@ def test_log_has_events_and_incidents_as_json_lines(tmp_path):
         "detail": "",
     } in records
     assert {"type": "event", "step": 1, "detail": "applied: storm step 1-3 1 cells"} in records
+
+
+def test_upload_in_auto_costs_the_measured_slowdown(tmp_path):
+    """With --upload-brake-s (ArduCopter SITL: a mission uploaded in AUTO slows the copter for seconds) the
+    vehicle hovers that long after an upload in flight, then flies on from the item it was on."""
+    from sitl_sim.engine import SimOptions, Simulation
+
+    world = empty_world(SIZE)
+    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(5, 1, 1))], world)
+    route = [Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1), Cell(5, 1, 1)]
+    traces = {}
+    for brake_s in (0.0, 2.0):
+        sim = Simulation(mission, SimOptions(boot_s=1.0, summary_path=tmp_path / f"s{brake_s}.json",
+                                             upload_brake_s=brake_s), 0.0)
+        load_route(sim, 0, route)
+        launch(sim, 0)
+        first = run_steps(sim, 1)
+        load_route(sim, 0, route)  # the same mission again, in flight
+        traces[brake_s] = [t[0] for t in first + run_steps(sim, 5)]
+    assert traces[0.0][:3] == [Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1)]
+    # step_s 1: 2 s lost = two steps hovering at (2, 1, 1), then on along the route.
+    assert traces[2.0][:5] == [Cell(2, 1, 1), Cell(2, 1, 1), Cell(2, 1, 1), Cell(3, 1, 1), Cell(4, 1, 1)]
