@@ -33,7 +33,7 @@ from groundctl.link import Message
 from groundctl.missionclock import VehicleClock
 from groundctl.separation import SeparationMonitor
 from groundctl.sitl_launcher import SitlFleet, SitlOptions, home_of_cell
-from groundctl.trajectory import Trajectory
+from groundctl.trajectory import ACC_BUDGET_M_S2, Trajectory
 from planner.mission_model import BatteryMap, Mission
 from planner.route import Route, RouteStep
 from planner.types import Cell
@@ -111,6 +111,13 @@ def plan_limits(route: Route, trajectory: Trajectory, current: dict[str, float],
                                   f"{most / scale:.2f} {unit}")
         if current.get(name, 0.0) < value:
             wanted[name] = float(value)
+    cut_h, cut_v, at = trajectory.corner_cut()
+    if cut_h > trajectory.max_cut_m[0] + 1e-9 or cut_v > trajectory.max_cut_m[1] + 1e-9:
+        a, b = route.steps[max(0, at - 1)], route.steps[at]
+        raise RouteNotFlyable(f"{drone}: the turn at step {b.step} ({tuple(a.cell)} -> {tuple(b.cell)} -> on) needs "
+                              f"more than {ACC_BUDGET_M_S2:g} m/s^2 within a step; at that acceleration the path "
+                              f"passes {max(cut_h, cut_v):.1f} m from the cell centre, outside the cell "
+                              f"(at most {trajectory.max_cut_m[0]:.1f} m)")
     return wanted
 
 
@@ -319,7 +326,7 @@ class ArdupilotFleet:
             if trajectory is None or drone.state != "flying" or drone.telemetry.custom_mode != guided:
                 continue
             now_s = clock.time_s()
-            if now_s >= (trajectory.last_step + 0.5) * ctl.step_s:
+            if now_s >= trajectory.end_s:
                 if not tracked.land_sent:
                     tracked.land_sent = True
                     try:

@@ -50,13 +50,19 @@ def test_trajectory_is_on_the_cell_centres_of_straight_legs_and_inside_corners()
     assert traj.at(50.0).pos_m == FRAME.cell_to_local_m(Cell(2, 2, 1))
 
 
-def test_trajectory_needs_name_the_leg() -> None:
-    # A zigzag between diagonals: dv = 10 m/s in one 2 s step.
+def test_a_sharp_corner_is_blended_over_a_longer_window() -> None:
+    # A zigzag between diagonals: dv = 10 m/s, 5 m/s^2 within one 2 s step; blended over 2.5 s at 4 m/s^2.
     route = route_of([(0, 0, 1), (1, 1, 1), (2, 0, 1), (3, 0, 2)])
-    needs = Trajectory(route, FRAME, 2.0).needs()
+    traj = Trajectory(route, FRAME, 2.0)
+    assert traj.window_s == pytest.approx(2.5)
+    needs = traj.needs()
     assert needs.horizontal_m_s == pytest.approx(math.hypot(5, 5))
-    assert needs.horizontal_acc_m_s2 == pytest.approx(5.0) and needs.worst_leg["horizontal_acc_m_s2"] == 1
-    assert needs.up_m_s == pytest.approx(2.5) and needs.down_m_s == 0.0
+    assert needs.horizontal_acc_m_s2 == pytest.approx(4.0) and needs.worst_leg["horizontal_acc_m_s2"] in (0, 1)
+    assert needs.up_m_s == pytest.approx(2.5, rel=0.05) and needs.down_m_s == 0.0
+    cut_h, _, at = traj.corner_cut()
+    assert cut_h == pytest.approx(10.0 * 2.5 / 8.0) and at == 1  # still inside the cell (edge 10 m)
+    # One step is enough for gentle corners: then the window is the step.
+    assert Trajectory(route_of([(0, 0, 1), (1, 0, 1), (2, 1, 1)]), FRAME, 2.0).window_s == 2.0
 
 
 def test_limits_are_raised_to_the_need_or_the_route_is_refused_in_one_line() -> None:
@@ -66,11 +72,17 @@ def test_limits_are_raised_to_the_need_or_the_route_is_refused_in_one_line() -> 
     wanted = plan_limits(smooth, Trajectory(smooth, FRAME, 2.0), current, "d1")
     assert wanted == {"WPNAV_SPEED_UP": 300.0, "WPNAV_ACCEL": 313.0, "WPNAV_ACCEL_Z": 157.0}
     zigzag = route_of([(0, 0, 1), (1, 1, 1), (2, 0, 1)])
-    with pytest.raises(RouteNotFlyable) as info:
-        plan_limits(zigzag, Trajectory(zigzag, FRAME, 2.0), current, "d2")
+    assert plan_limits(zigzag, Trajectory(zigzag, FRAME, 2.0), current, "d2")["WPNAV_ACCEL"] == 500.0
+    fast = route_of([(0, 0, 1), (1, 1, 1), (2, 2, 1), (3, 3, 1)])
+    with pytest.raises(RouteNotFlyable) as info:  # 10 m cells every 0.4 s: 35 m/s on the diagonal
+        plan_limits(fast, Trajectory(fast, FRAME, 0.4), current, "d2")
     text = str(info.value)
-    assert "\n" not in text and "d2: leg 1" in text and "(1, 1, 1) -> (2, 0, 1)" in text
-    assert "5.00 m/s^2" in text and "WPNAV_ACCEL is at most 5.00" in text
+    assert "\n" not in text and text.startswith("d2: leg ") and "needs horizontal speed 3" in text
+    assert "WPNAV_SPEED is at most 20.00 m/s" in text
+    back = route_of([(0, 0, 1), (1, 1, 1), (0, 0, 1)])
+    with pytest.raises(RouteNotFlyable, match=r"d3: the turn at step 1 \(\(0, 0, 1\) -> \(1, 1, 1\) -> on\).*"
+                                              r"passes 6.2 m from the cell centre"):
+        plan_limits(back, Trajectory(back, FRAME, 2.0), current, "d3")
 
 
 def test_conformance_raises_after_a_second_beyond_and_clears_with_hysteresis() -> None:
