@@ -132,6 +132,8 @@ def _plan_fleet(
             dict(independent),
             tasks=by_id,
             coordinated=False,
+            horizon=horizon,
+            objective=objective,
         )
         if validate:
             plan.problems = check_plan(
@@ -173,6 +175,8 @@ def _plan_fleet(
         independent,
         restarts=passes,
         tasks=by_id,
+        horizon=horizon,
+        objective=objective,
     )
     if validate:
         problems = check_plan(world, plan, best.table.traffic_only(), horizon)
@@ -208,6 +212,13 @@ def _plan_alone(
     infeasible: dict[str, Infeasible] = {}
     for drone, task in by_id.items():
         start = time.perf_counter()
+        if not world.is_open(task.start, task.start_step):
+            # The search takes its start state as given; taking off into a closure is refused here (the
+            # mission loader refuses it too, but a task may come from elsewhere or be moved to now_step).
+            infeasible[drone] = Infeasible(
+                "unreachable", f"start {tuple(task.start)} is closed at its start step {task.start_step}"
+            )
+            continue
         result = plan_route(world, task_query(task, horizon, objective))
         if result.route is not None:
             independent[drone] = result.route

@@ -68,9 +68,12 @@ def fleet_results(mission: Mission, plan: FleetPlan) -> list[RouteResult | Route
 def fleet_plan_document(mission: Mission, plan: FleetPlan) -> dict[str, Any]:
     """The plan document of ``plan``; parked drones are marked ``"parked": true`` with ``"parked_at"``.
 
-    A parked route is still ``"status": "planned"`` (readers fly it as is: it ends on the pad).
+    A parked route is still ``"status": "planned"`` (readers fly it as is: it ends on the pad). The objective
+    and horizon are the plan's (the mission's run options unless the plan was made with others).
     """
-    doc = plan_document(mission, mission.drones, fleet_results(mission, plan))
+    doc = plan_document(
+        mission, mission.drones, fleet_results(mission, plan), objective=plan.objective, horizon=plan.horizon
+    )
     for entry in doc["drones"]:
         pad = plan.parked.get(entry["id"])
         if pad is not None:

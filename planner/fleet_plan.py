@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 from planner.grid import World
@@ -52,6 +53,10 @@ class FleetPlan:
     """The tasks as planned (start steps clamped to ``now_step``)."""
     coordinated: bool = True
     """False for independent per-drone plans (``coordinate=False``): collisions are then possible."""
+    horizon: int | None = None
+    """Steps each route had from its first entry to arrive (None: not recorded)."""
+    objective: Objective | None = None
+    """What the routes minimise (None: not recorded)."""
 
     def is_parked(self, drone: str) -> bool:
         return drone in self.parked
@@ -76,7 +81,12 @@ def validation_goals(plan: FleetPlan) -> dict[str, Cell]:
 
 
 def check_plan(
-    world: World, plan: FleetPlan, traffic: Reservations | None, horizon: int, from_step: int | None = None
+    world: World,
+    plan: FleetPlan,
+    traffic: Reservations | None,
+    horizon: int,
+    from_step: int | None = None,
+    airborne: Collection[str] = (),
 ) -> list[str]:
     """The validator's findings for ``plan``: each route against its task, then the fleet as a whole.
 
@@ -88,27 +98,37 @@ def check_plan(
         plan: the plan.
         traffic: traffic holds every route must respect (None: none).
         horizon: steps allowed from each route's start.
-        from_step: check only the part of each route from this step on (a replan's future).
+        from_step: check only the part of each route from this step on (a replan's future); a route that
+            starts at or before it is in flight, so its first entry is not checked as a take-off.
+        airborne: drones in flight whose route starts later (replanned from a predicted state off their route).
     """
     routes: dict[str, Route] = {}
+    in_flight: set[str] = set()  # a replan's present cannot change: a take-off at from_step is not checked again
     for drone, full in plan.routes.items():
         tail = route_tail(full, from_step, drone in plan.parked)
         if tail is not None:
             routes[drone] = tail
+            if drone in airborne or (from_step is not None and full.start.step <= from_step):
+                in_flight.add(drone)
     problems: list[str] = []
     for drone, route in routes.items():
         # What only the task knows (validate_fleet reads each route's start from its own first entry): the
-        # fuel it took off with, and the horizon. Everything else is validate_fleet's, once per route.
+        # fuel it took off with, and the horizon. Everything else is validate_fleet's, once per route. A launch
+        # delayed on the ground takes off later with the same fuel.
         task = plan.tasks.get(drone)
         first = route.start
-        if task is not None and first.step == task.start_step and first.cell == task.start:
+        if task is not None and drone not in in_flight and first.step >= task.start_step and first.cell == task.start:
             fuel = world.fuel.capacity if task.fuel is None else task.fuel
             if abs(first.fuel - fuel) > FUEL_TOLERANCE and not first.fuel == fuel:
                 problems.append(f"{drone}: starts with fuel {first.fuel}, expected {fuel}")
         if from_step is None and route.end.step > first.step + horizon:
             problems.append(f"{drone}: ends at step {route.end.step}, after the horizon step {first.step + horizon}")
     problems += validate_fleet(
-        world, routes, {d: g for d, g in validation_goals(plan).items() if d in routes}, reservations=traffic
+        world,
+        routes,
+        {d: g for d, g in validation_goals(plan).items() if d in routes},
+        reservations=traffic,
+        in_flight=in_flight,
     )
     return problems
 

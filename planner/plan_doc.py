@@ -6,8 +6,9 @@ import json
 import os
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast, get_args
 
 import numpy as np
 
@@ -15,10 +16,11 @@ from planner.errors import MissionError
 from planner.grid import Closure, Frame, FuelParams, World
 from planner.mission_model import DroneSpec, Mission
 from planner.route import Route, RouteResult, RouteStep
-from planner.types import WAIT, Action, Cell
+from planner.types import WAIT, Action, Cell, Objective
 from planner.wind import WindEpoch, WindSchedule, field_from_cells
 
 FORMAT = "groundctl-plan/1"
+OBJECTIVES: tuple[str, ...] = get_args(Objective)
 
 
 def _cell(cell: Sequence[int] | np.ndarray) -> list[int]:
@@ -85,6 +87,9 @@ def plan_document(
     mission_or_world: Mission | World,
     drones: Sequence[DroneSpec],
     results: Sequence[RouteResult | Route | None],
+    *,
+    objective: Objective | None = None,
+    horizon: int | None = None,
 ) -> dict[str, Any]:
     """Build the plan document of ``drones`` and their results (same order).
 
@@ -92,11 +97,23 @@ def plan_document(
         mission_or_world: the mission (its world is used) or the world the routes were planned in.
         drones: the drones.
         results: per drone a RouteResult, a bare Route, or None (infeasible, no reason known).
+        objective: what the routes minimise; None: the mission's ``run.objective``.
+        horizon: steps each route had from its first entry to arrive; None: the mission's ``run.horizon``.
 
     Returns:
         A JSON-ready dict in the ``groundctl-plan/1`` format.
+
+    Raises:
+        ValueError: results and drones differ in number, or a bare World without objective and horizon.
     """
-    world = mission_or_world.world if isinstance(mission_or_world, Mission) else mission_or_world
+    if isinstance(mission_or_world, Mission):
+        world = mission_or_world.world
+        objective = mission_or_world.options.objective if objective is None else objective
+        horizon = mission_or_world.options.horizon if horizon is None else horizon
+    else:
+        world = mission_or_world
+    if objective is None or horizon is None:
+        raise ValueError("a plan document needs the objective and horizon the routes were planned with")
     if len(drones) != len(results):
         raise ValueError(f"{len(drones)} drones but {len(results)} results")
     entries = []
@@ -117,10 +134,16 @@ def plan_document(
                 "start_step": drone.start_step,
                 "status": "planned" if route is not None else "infeasible",
                 "reason": reason,
+                "parked": False,
                 "route": route_document(route) if route is not None else [],
             }
         )
-    return {"format": FORMAT, "world": world_document(world), "drones": entries}
+    return {
+        "format": FORMAT,
+        "planning": {"objective": objective, "horizon": horizon},
+        "world": world_document(world),
+        "drones": entries,
+    }
 
 
 def _dumps(value: Any, indent: int = 0) -> str:
@@ -217,8 +240,25 @@ def _route_from(entries: list[dict[str, Any]]) -> Route:
     return Route(tuple(steps))
 
 
-def read_plan_document(path: str | Path) -> tuple[World, list[tuple[DroneSpec, Route | None]]]:
-    """Read a plan document back: the world and, per drone, its spec and route (None when infeasible).
+@dataclass(frozen=True)
+class PlanFile:
+    """A plan document as read back (:func:`read_plan`)."""
+
+    world: World
+    drones: list[tuple[DroneSpec, Route | None]]
+    """Per drone its spec and route (None when infeasible), in the document's order."""
+    objective: Objective | None
+    """What the routes minimise; None in a document written before the field existed."""
+    horizon: int | None
+    """Steps each route had from its first entry to arrive; None in a document written before the field."""
+    parked: dict[str, Cell] = field(default_factory=dict)
+    """Drones whose route ends on a pad instead of their goal, and the pad."""
+
+
+def read_plan(path: str | Path) -> PlanFile:
+    """Read a plan document back, with its planning parameters and parked drones.
+
+    Documents without ``planning`` or ``parked`` (written before those fields) are read too.
 
     Raises:
         MissionError: the file is missing, not JSON, or not a ``groundctl-plan/1`` document.
@@ -234,13 +274,35 @@ def read_plan_document(path: str | Path) -> tuple[World, list[tuple[DroneSpec, R
         raise _bad(name, "format", f"expected {FORMAT!r}")
     world = world_from_document(data.get("world", {}), name)
     drones: list[tuple[DroneSpec, Route | None]] = []
+    parked: dict[str, Cell] = {}
     for index, entry in enumerate(data.get("drones", [])):
         try:
             spec = DroneSpec(
                 str(entry["id"]), Cell(*entry["start"]), Cell(*entry["goal"]), int(entry.get("start_step", 0))
             )
             route = _route_from(entry["route"]) if entry.get("status") == "planned" else None
+            if entry.get("parked"):
+                parked[spec.id] = Cell(*entry["parked_at"])
         except (KeyError, TypeError, ValueError) as exc:
             raise _bad(name, f"drones[{index}]", f"malformed drone: {exc!r}") from None
         drones.append((spec, route))
-    return world, drones
+    planning = data.get("planning") or {}
+    objective = planning.get("objective")
+    if objective not in (None, *OBJECTIVES):
+        raise _bad(name, "planning.objective", f"expected one of {OBJECTIVES}, not {objective!r}")
+    horizon = planning.get("horizon")
+    if horizon is not None and (not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 0):
+        raise _bad(name, "planning.horizon", f"expected a whole number of steps >= 0, not {horizon!r}")
+    return PlanFile(world, drones, cast("Objective | None", objective), horizon, parked)
+
+
+def read_plan_document(path: str | Path) -> tuple[World, list[tuple[DroneSpec, Route | None]]]:
+    """Read a plan document back: the world and, per drone, its spec and route (None when infeasible).
+
+    :func:`read_plan` gives the planning parameters and the parked drones as well.
+
+    Raises:
+        MissionError: the file is missing, not JSON, or not a ``groundctl-plan/1`` document.
+    """
+    plan = read_plan(path)
+    return plan.world, plan.drones

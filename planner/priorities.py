@@ -18,7 +18,7 @@ from planner.fleet_table import FleetTable, hold_traffic
 from planner.grid import World
 from planner.mission_model import Traffic
 from planner.route import Infeasible, Route
-from planner.types import Objective
+from planner.types import Cell, Objective
 
 SLACK_BUCKET = 1.0
 """Fuel slack is compared in whole units: differences below a unit are noise, route length decides then."""
@@ -82,16 +82,22 @@ MAX_LAUNCH_DELAY = 10
 """Steps a drone that has not launched yet may stay on the ground when its start cell is held at take-off."""
 
 
-def delayed_launch(table: FleetTable, task: DroneTask, limit: int | None = None) -> DroneTask | None:
-    """``task`` taking off at the first step its start cell is free (None if free already or never soon).
+def can_launch(world: World, table: FleetTable, cell: Cell, step: int) -> bool:
+    """May a drone take off in ``cell`` at ``step``: open in the world (no storm) and held by nobody?"""
+    return world.is_open(cell, step) and table.is_free(cell, step)
+
+
+def delayed_launch(world: World, table: FleetTable, task: DroneTask, limit: int | None = None) -> DroneTask | None:
+    """``task`` taking off at the first step it may (:func:`can_launch`); None if it may already, or not soon.
 
     Before its start step a drone is on the ground, not in the airspace; when another drone or traffic
-    holds its start cell at take-off, waiting on the ground a few steps is the cheapest way out.
+    holds its start cell at take-off, waiting on the ground a few steps is the cheapest way out. The later
+    take-off must obey the rule the mission loader applies at the start step: not into an active storm.
     """
-    if table.is_free(task.start, task.start_step):
+    if can_launch(world, table, task.start, task.start_step):
         return None
     for delay in range(1, (MAX_LAUNCH_DELAY if limit is None else limit) + 1):
-        if table.is_free(task.start, task.start_step + delay):
+        if can_launch(world, table, task.start, task.start_step + delay):
             return replace(task, start_step=task.start_step + delay)
     return None
 
@@ -149,7 +155,7 @@ def place(
             table.remove(f"start:{drone}")
         route: Route | None = independent[drone]
         if table.first_conflict(route) is not None:  # type: ignore[arg-type]
-            task = delayed_launch(table, task) or task
+            task = delayed_launch(world, table, task) or task
             result = plan_route(world, task_query(task, horizon, objective), table)
             route = result.route
             if route is None:

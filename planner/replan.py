@@ -17,7 +17,7 @@ from planner.fleet_plan import DroneTask, FleetPlan, task_query
 from planner.fleet_table import FleetTable, hold_traffic
 from planner.grid import World
 from planner.mission_model import Traffic
-from planner.priorities import delayed_launch
+from planner.priorities import MAX_LAUNCH_DELAY, can_launch, delayed_launch
 from planner.replan_changes import (
     Change,
     ChangeSet,
@@ -113,6 +113,8 @@ class FleetReplanner:
         self._index.update(plan.routes)
         self.repair = repair
         self.rescue = rescue
+        self._airborne: set[str] = set()
+        """Drones reported off their route (StateChange): in the air, even where their route starts later."""
         self._restrictive = True
         """Every change since ``plan`` only removed options (closures, traffic): its independent optima still
         bound every new route from below (a wind change may open cheaper ones)."""
@@ -146,6 +148,7 @@ class FleetReplanner:
         began = time.perf_counter()
         keep_step = now_step + max(0, lead_steps)
         found = read_changes(self.world, changes)
+        self._airborne.update(found.states)
         world = found.world
         plan = self.plan
         routes = dict(plan.routes)
@@ -214,6 +217,7 @@ class FleetReplanner:
             self.validation,
             self.horizon,
             now_step,
+            airborne=self._airborne,
         )
         self.world = world
         self.plan = result.plan
@@ -284,6 +288,8 @@ class FleetReplanner:
             elapsed_ms=plan.elapsed_ms,
             restarts=plan.restarts,
             tasks=tasks,
+            horizon=plan.horizon,
+            objective=plan.objective,
         )
         return ReplanResult(
             new_plan,
@@ -318,11 +324,23 @@ class FleetReplanner:
                 and job.reason != "deviation":
             # Not launched yet: it may wait on the ground until its start cell is free (a deviating drone is in
             # the air: it will be at its start then, whoever else holds the cell).
-            later = delayed_launch(table, task)
+            later = delayed_launch(world, table, task)
             if later is not None:
                 task = later
                 start = replace(start, step=later.start_step)
                 job.prefix = Route((start,))
+            elif not can_launch(world, table, start.cell, start.step):
+                # A closure or someone's hold covers its take-off cell then and for the whole delay allowed:
+                # it stays on the ground with no route (a search, a rescue or a pad would take off into it).
+                why = Infeasible(
+                    "unreachable" if not world.is_open(start.cell, start.step) else "blocked-by-traffic",
+                    f"replanning at step {now_step}: take-off cell {tuple(start.cell)} closed or held at step "
+                    f"{start.step} and the {MAX_LAUNCH_DELAY} steps after",
+                )
+                state.failed[drone] = state.infeasible[drone] = why
+                state.parked.pop(drone, None)
+                state.routes.pop(drone, None)
+                return []
         pushed: list[str] = []
         with table.excused(start.cell, start.step):
             closed = goal_closed_for_good(world, start.cell, start.step, goals[drone])

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Collection, Iterable
+from contextlib import nullcontext
 
 from planner.errors import InfeasiblePlan
 from planner.fleet_plan import FleetPlan, check_plan, route_tail
@@ -23,6 +24,7 @@ def check_replanned(
     validation: str,
     horizon: int,
     now_step: int,
+    airborne: Collection[str] = (),
 ) -> tuple[str, ...]:
     """Validate the plan's future (from ``now_step``); raise InfeasiblePlan on a finding, return the notes.
 
@@ -39,6 +41,8 @@ def check_replanned(
             replanned route against everyone else's reservations).
         horizon: steps allowed from each route's start.
         now_step: the current step.
+        airborne: drones in flight whose route may start after ``now_step`` (replanned from a predicted state
+            off their route); every other route starting after ``now_step`` is a take-off still to come.
 
     Returns:
         The notes about the present.
@@ -61,8 +65,11 @@ def check_replanned(
             tail = route_tail(route, now_step, parked) if validation == "incremental" else None
             if tail is not None:
                 goal = None if parked else plan.goals.get(drone)
-                with table.excused(tail.start.cell, tail.start.step):
-                    problems += [f"{drone}: {p}" for p in _tail_problems(world, tail, goal, table)]
+                takeoff = route.start.step > now_step and drone not in airborne
+                with nullcontext() if takeoff else table.excused(tail.start.cell, tail.start.step):
+                    problems += [
+                        f"{drone}: {p}" for p in _tail_problems(world, tail, goal, table, takeoff=takeoff)
+                    ]
                     if parked and table.first_conflict(tail, parked=True) is not None:
                         problems.append(f"{drone}: parked cell {tuple(tail.end.cell)} is not free for good")
         finally:
@@ -72,7 +79,7 @@ def check_replanned(
         for step, held in traffic_table.cells.items():
             if step > now_step:
                 future.cells[step] = set(held)
-        for found_line in check_plan(world, plan, future, horizon, from_step=now_step):
+        for found_line in check_plan(world, plan, future, horizon, from_step=now_step, airborne=airborne):
             present = f" at step {now_step}" in found_line
             if present and ("collision in" in found_line or "closer than" in found_line):
                 notes.append(found_line)
@@ -96,10 +103,16 @@ def still_good(world: World, plan: FleetPlan, table: FleetTable, drone: str, now
     if tail is None:
         return False
     goal = None if parked else plan.goals.get(drone)
-    return not _tail_problems(world, tail, goal, table) and table.first_conflict(tail, parked=parked) is None
+    # A route not launched yet must still find its take-off open (check_replanned checks the kept route so).
+    takeoff = route.start.step > now_step
+    return not _tail_problems(world, tail, goal, table, takeoff=takeoff) \
+        and table.first_conflict(tail, parked=parked) is None
 
 
-def _tail_problems(world: World, tail: Route, goal: Cell | None, table: FleetTable) -> list[str]:
-    """The validator's findings on ``tail``, a route's rest flown from its own first entry (cell, step, fuel)."""
+def _tail_problems(world: World, tail: Route, goal: Cell | None, table: FleetTable, takeoff: bool) -> list[str]:
+    """The validator's findings on ``tail``, a route's rest flown from its own first entry (cell, step, fuel).
+
+    ``takeoff``: the tail is a whole route launching after now (else its first entry is the drone's present).
+    """
     return validate_route(world, tail, start=tail.start.cell, goal=goal, start_step=tail.start.step,
-                          start_fuel=tail.start.fuel, reservations=table)
+                          start_fuel=tail.start.fuel, reservations=table, takeoff=takeoff)

@@ -1,13 +1,15 @@
 """Independent checks of routes and fleet plans against the world (shares only planner.cost with the search).
 
-Occupancy rule for fleets: a drone is airborne from its start step to its arrival step inclusive (it counts in
-its goal cell at the arrival step, then it has landed and is gone). A route that does not end at its goal
-(a parked drone, goal None or elsewhere) stays in its last cell forever.
+Occupancy rule for fleets: a drone is airborne from its route's first entry to its arrival step inclusive (it
+counts in its goal cell at the arrival step, then it has landed and is gone); before its first entry it is on
+the ground (a launch delayed past its start step included) and takes no cell. A route that does not end at its
+goal (a parked drone, goal None or elsewhere) stays in its last cell forever. The rules are written down for
+other checkers in docs/plan-format.md.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 
 from planner.cost import transition
 from planner.grid import World
@@ -21,7 +23,7 @@ FUEL_TOLERANCE = 1e-6
 
 def validate_route(world: World, route: Route, *, start: Cell, goal: Cell | None, start_step: int,
                    start_fuel: float | None = None, reservations: Reservations | None = None,
-                   horizon_step: int | None = None) -> list[str]:
+                   horizon_step: int | None = None, takeoff: bool = True) -> list[str]:
     """Check one route against the world; an empty list means it is valid.
 
     Args:
@@ -33,6 +35,9 @@ def validate_route(world: World, route: Route, *, start: Cell, goal: Cell | None
         start_fuel: fuel at the start; None means a full tank.
         reservations: cells and swaps the route must avoid, including its start cell at the start step.
         horizon_step: the route must end at or before this step.
+        takeoff: the first entry is a take-off, so a route that flies (two entries or more) must find its
+            first cell open then; False for a route's rest from a state in flight (a replan's future),
+            whose present cannot be changed any more.
 
     Returns:
         One line per problem found.
@@ -52,6 +57,10 @@ def validate_route(world: World, route: Route, *, start: Cell, goal: Cell | None
         problems.append("the start entry has an action")
     if not 0 <= first.fuel <= world.fuel.capacity:
         problems.append(f"start fuel {first.fuel} outside [0, {world.fuel.capacity}]")
+    if takeoff and len(route.steps) > 1 and not world.is_open(first.cell, first.step):
+        # The transitions check the cells a drone enters; the cell it takes off in is checked here. A
+        # one-entry route never leaves its pad: a storm closes the airspace, not the ground.
+        problems.append(f"step {first.step}: takes off in {tuple(first.cell)}, which is closed then")
     if reservations is not None and not reservations.is_free(first.cell, first.step):
         problems.append(f"step {first.step}: start cell {tuple(first.cell)} is reserved")
     for index, (prev, cur) in enumerate(zip(route.steps, route.steps[1:], strict=False), start=1):
@@ -97,17 +106,19 @@ def _chebyshev(a: Cell, b: Cell) -> int:
 
 
 def validate_fleet(world: World, routes: Mapping[str, Route], goals: Mapping[str, Cell], *,
-                   reservations: Reservations | None = None) -> list[str]:
+                   reservations: Reservations | None = None, in_flight: Collection[str] = ()) -> list[str]:
     """Check a set of routes: each one on its own, then collisions, swaps and (separation 1) near-misses.
 
     A drone whose name is missing from ``goals`` is a parked route (it may end on any pad). Each route's own
-    first entry gives its start cell, step and fuel (the fuel must lie in [0, capacity]).
+    first entry gives its start cell, step and fuel (the fuel must lie in [0, capacity]); it is a take-off
+    unless the drone is named in ``in_flight``.
 
     Args:
         world: the world the plan must be legal in (``world.separation`` 1 forbids adjacency).
         routes: drone name -> route.
         goals: drone name -> goal cell.
         reservations: traffic reservations every route must also respect.
+        in_flight: drones whose route starts from a state in flight (a replan's future), not a take-off.
 
     Returns:
         One line per problem found, prefixed by the drone names concerned.
@@ -119,7 +130,8 @@ def validate_fleet(world: World, routes: Mapping[str, Route], goals: Mapping[str
             continue
         first = route.steps[0]
         for found in validate_route(world, route, start=first.cell, goal=goals.get(name),
-                                    start_step=first.step, start_fuel=first.fuel, reservations=reservations):
+                                    start_step=first.step, start_fuel=first.fuel, reservations=reservations,
+                                    takeoff=name not in in_flight):
             problems.append(f"{name}: {found}")
     live = {name: r for name, r in routes.items() if r.steps}
     if not live:

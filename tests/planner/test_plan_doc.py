@@ -170,7 +170,11 @@ def test_infeasible_drone_has_reason_and_empty_route(tmp_path: Path) -> None:
     results = [plan_route(mission.world, RouteQuery(d.start, d.goal)) for d in mission.drones]
     assert results[0].ok and not results[1].ok
     doc = plan_document(
-        mission.world, mission.drones, [results[0], RouteResult(None, Infeasible("unreachable", "walled in"))]
+        mission.world,
+        mission.drones,
+        [results[0], RouteResult(None, Infeasible("unreachable", "walled in"))],
+        objective="fuel",
+        horizon=200,
     )
     entry = doc["drones"][1]
     assert (entry["status"], entry["reason"], entry["route"]) == ("infeasible", "unreachable: walled in", [])

@@ -59,11 +59,19 @@ def random_world(seed: int, *, min_size: tuple[int, int, int] = (4, 4, 2),
 
 
 def random_case(seed: int, **kwargs: object) -> Case:
-    """A random world plus a start and goal in free cells, a start step and a horizon."""
+    """A random world plus a start and goal in free cells, a start step and a horizon.
+
+    The start is open at the start step (no drone takes off into a storm; the validator refuses it).
+    """
     world = random_world(seed, **kwargs)  # type: ignore[arg-type]
     rng = np.random.default_rng(seed + 1_000_003)
     free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
     start = free[int(rng.integers(len(free)))]
     goal = free[int(rng.integers(len(free)))]
     nx, ny, nz = world.size
-    return Case(world, start, goal, int(rng.integers(0, 3)), int(rng.integers(3, nx + ny + nz)))
+    start_step, horizon = int(rng.integers(0, 3)), int(rng.integers(3, nx + ny + nz))
+    if world.is_closed(start, start_step):
+        # Drawn last, so every case whose start was open stays the case it was.
+        open_cells = [c for c in free if not world.is_closed(c, start_step)]
+        start = open_cells[int(rng.integers(len(open_cells)))]
+    return Case(world, start, goal, start_step, horizon)
