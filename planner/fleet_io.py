@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from planner.coordination import DroneTask, FleetPlan, plan_fleet
@@ -65,14 +66,22 @@ def fleet_results(mission: Mission, plan: FleetPlan) -> list[RouteResult | Route
     return results
 
 
-def fleet_plan_document(mission: Mission, plan: FleetPlan) -> dict[str, Any]:
+def fleet_plan_document(
+    mission: Mission, plan: FleetPlan, traffic: Sequence[Traffic] | None = None
+) -> dict[str, Any]:
     """The plan document of ``plan``; parked drones are marked ``"parked": true`` with ``"parked_at"``.
 
     A parked route is still ``"status": "planned"`` (readers fly it as is: it ends on the pad). The objective
-    and horizon are the plan's (the mission's run options unless the plan was made with others).
+    and horizon are the plan's (the mission's run options unless the plan was made with others); ``traffic``
+    is what the plan avoided (None: the announced traffic known at step 0, as :func:`plan_mission_fleet`).
     """
     doc = plan_document(
-        mission, mission.drones, fleet_results(mission, plan), objective=plan.objective, horizon=plan.horizon
+        mission,
+        mission.drones,
+        fleet_results(mission, plan),
+        objective=plan.objective,
+        horizon=plan.horizon,
+        traffic=known_traffic(mission) if traffic is None else traffic,
     )
     for entry in doc["drones"]:
         pad = plan.parked.get(entry["id"])

@@ -13,8 +13,9 @@ from typing import Any, cast, get_args
 import numpy as np
 
 from planner.errors import MissionError
+from planner.fleet_table import TRAFFIC_BUFFER
 from planner.grid import Closure, Frame, FuelParams, World
-from planner.mission_model import DroneSpec, Mission
+from planner.mission_model import DroneSpec, Mission, Traffic
 from planner.route import Route, RouteResult, RouteStep
 from planner.types import WAIT, Action, Cell, Objective
 from planner.wind import WindEpoch, WindSchedule, field_from_cells
@@ -90,6 +91,7 @@ def plan_document(
     *,
     objective: Objective | None = None,
     horizon: int | None = None,
+    traffic: Sequence[Traffic] = (),
 ) -> dict[str, Any]:
     """Build the plan document of ``drones`` and their results (same order).
 
@@ -99,6 +101,7 @@ def plan_document(
         results: per drone a RouteResult, a bare Route, or None (infeasible, no reason known).
         objective: what the routes minimise; None: the mission's ``run.objective``.
         horizon: steps each route had from its first entry to arrive; None: the mission's ``run.horizon``.
+        traffic: the aircraft the routes were planned to keep clear of (each with its buffer).
 
     Returns:
         A JSON-ready dict in the ``groundctl-plan/1`` format.
@@ -140,9 +143,22 @@ def plan_document(
         )
     return {
         "format": FORMAT,
-        "planning": {"objective": objective, "horizon": horizon},
+        "planning": {"objective": objective, "horizon": horizon, "traffic_buffer": TRAFFIC_BUFFER},
         "world": world_document(world),
+        "traffic": [traffic_document(t) for t in traffic],
         "drones": entries,
+    }
+
+
+def traffic_document(traffic: Traffic) -> dict[str, Any]:
+    """One aircraft's predicted track: in ``start + k * velocity`` at step ``from_step + k``, to ``to_step``."""
+    return {
+        "ident": traffic.ident,
+        "icao": traffic.icao,
+        "start": _cell(traffic.start),
+        "velocity": [int(v) for v in traffic.velocity],
+        "from_step": traffic.from_step,
+        "to_step": traffic.to_step,
     }
 
 
@@ -253,6 +269,8 @@ class PlanFile:
     """Steps each route had from its first entry to arrive; None in a document written before the field."""
     parked: dict[str, Cell] = field(default_factory=dict)
     """Drones whose route ends on a pad instead of their goal, and the pad."""
+    traffic: list[Traffic] = field(default_factory=list)
+    """The aircraft the routes keep clear of (empty in a document written before the field existed)."""
 
 
 def read_plan(path: str | Path) -> PlanFile:
@@ -293,7 +311,17 @@ def read_plan(path: str | Path) -> PlanFile:
     horizon = planning.get("horizon")
     if horizon is not None and (not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 0):
         raise _bad(name, "planning.horizon", f"expected a whole number of steps >= 0, not {horizon!r}")
-    return PlanFile(world, drones, cast("Objective | None", objective), horizon, parked)
+    traffic: list[Traffic] = []
+    for index, item in enumerate(data.get("traffic", [])):
+        try:
+            velocity = tuple(int(v) for v in item["velocity"])
+            traffic.append(
+                Traffic(str(item["ident"]), int(item["icao"]), Cell(*item["start"]), velocity,  # type: ignore[arg-type]
+                        int(item["from_step"]), int(item["to_step"]))
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise _bad(name, f"traffic[{index}]", f"malformed aircraft: {exc!r}") from None
+    return PlanFile(world, drones, cast("Objective | None", objective), horizon, parked, traffic)
 
 
 def read_plan_document(path: str | Path) -> tuple[World, list[tuple[DroneSpec, Route | None]]]:

@@ -11,10 +11,13 @@ import numpy as np
 import pytest
 
 from planner.astar import plan_route
+from planner.cost import transition
 from planner.errors import MissionError
+from planner.fleet_io import fleet_plan_document, known_traffic, plan_mission_fleet
 from planner.mission import load_mission
-from planner.plan_doc import FORMAT, plan_document, read_plan_document, write_plan_document
-from planner.route import Infeasible, RouteQuery, RouteResult
+from planner.plan_doc import FORMAT, plan_document, read_plan, read_plan_document, route_document, write_plan_document
+from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
+from planner.types import Cell
 from planner.validate import validate_route
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "missions"
@@ -61,15 +64,38 @@ def recheck(doc: dict[str, Any]) -> list[str]:
             for c in world["closures"]
         )
 
+    horizon = doc["planning"]["horizon"]
+    buffer = doc["planning"]["traffic_buffer"]
+
+    def near_traffic(cell: tuple[int, ...], step: int) -> bool:
+        for aircraft in doc["traffic"]:
+            if not aircraft["from_step"] <= step < aircraft["to_step"]:
+                continue
+            k = step - aircraft["from_step"]
+            at = [s + k * v for s, v in zip(aircraft["start"], aircraft["velocity"], strict=True)]
+            if max(abs(a - b) for a, b in zip(at, cell, strict=True)) <= buffer:
+                return True
+        return False
+
     problems = []
     for drone in doc["drones"]:
         route = drone["route"]
         if drone["status"] != "planned":
             continue
-        if route[0]["cell"] != drone["start"] or route[-1]["cell"] != drone["goal"]:
-            problems.append(f"{drone['id']}: route does not join start and goal")
-        if route[0]["fuel"] != capacity or route[0]["step"] != drone["start_step"]:
-            problems.append(f"{drone['id']}: does not start full at its start step")
+        end = drone["parked_at"] if drone["parked"] else drone["goal"]
+        if route[0]["cell"] != drone["start"] or route[-1]["cell"] != end:
+            problems.append(f"{drone['id']}: route does not join start and goal (or its pad, parked)")
+        if drone["parked"] and tuple(end) not in pads:
+            problems.append(f"{drone['id']}: parked off a pad")
+        # A launch may be delayed on the ground: the first entry is the take-off, at start_step or later.
+        if route[0]["fuel"] != capacity or route[0]["step"] < drone["start_step"]:
+            problems.append(f"{drone['id']}: does not start full at or after its start step")
+        if len(route) > 1 and not is_open(tuple(route[0]["cell"]), route[0]["step"]):
+            problems.append(f"{drone['id']}: takes off into a closed cell at step {route[0]['step']}")
+        if route[-1]["step"] > route[0]["step"] + horizon:
+            problems.append(f"{drone['id']}: arrives after the horizon")
+        if any(near_traffic(tuple(e["cell"]), e["step"]) for e in route):
+            problems.append(f"{drone['id']}: inside a traffic buffer")
         for before, after in zip(route, route[1:], strict=False):
             t, cell, fuel = before["step"], tuple(before["cell"]), before["fuel"]
             if after["action"] == "wait":
@@ -94,6 +120,39 @@ def recheck(doc: dict[str, Any]) -> list[str]:
                 problems.append(f"{drone['id']}: fuel or burn wrong at step {t}")
             if tuple(after["wind"]) != tuple(w):
                 problems.append(f"{drone['id']}: wind wrong at step {t}")
+    return problems
+
+
+def recheck_collisions(doc: dict[str, Any]) -> list[str]:
+    """Same cell at the same step, or a swap, between airborne drones, by docs/plan-format.md's occupancy rule:
+    a drone holds no cell before its first entry (on the ground) nor after arriving at its goal; a parked
+    drone holds its pad from its last entry on, for good. (A fleet plan's promise; independent plans may
+    collide.)"""
+    routes = {d["id"]: d for d in doc["drones"] if d["status"] == "planned"}
+    last = max((d["route"][-1]["step"] for d in routes.values()), default=0) + 1
+
+    def where(drone: dict[str, Any], step: int) -> tuple[int, ...] | None:
+        route = drone["route"]
+        if step < route[0]["step"]:
+            return None
+        if step > route[-1]["step"]:
+            return tuple(route[-1]["cell"]) if drone["parked"] else None
+        return tuple(route[step - route[0]["step"]]["cell"])
+
+    problems = []
+    for step in range(last + 1):
+        seen: dict[tuple[int, ...], str] = {}
+        for name, drone in sorted(routes.items()):
+            cell = where(drone, step)
+            if cell is not None and cell in seen:
+                problems.append(f"{seen[cell]}, {name}: collision at step {step}")
+            elif cell is not None:
+                seen[cell] = name
+            before = where(drone, step - 1)
+            for other_name, other in routes.items():
+                if other_name > name and cell is not None and before is not None and cell != before:
+                    if where(other, step - 1) == cell and where(other, step) == before:
+                        problems.append(f"{name}, {other_name}: swap at step {step}")
     return problems
 
 
@@ -203,3 +262,77 @@ def test_read_rejects_other_documents(tmp_path: Path) -> None:
     path.write_text("{not json")
     with pytest.raises(MissionError, match="not a JSON plan document"):
         read_plan_document(path)
+
+
+def test_fleet_document_with_a_delayed_launch_says_how_it_was_planned(tmp_path: Path) -> None:
+    """Issue 12: the document alone lets a checker judge a delayed launch and the horizon."""
+    mission = load_mission(DATA / "delayed_launch_storm.yaml")
+    plan = plan_mission_fleet(mission)
+    doc = json.loads(json.dumps(fleet_plan_document(mission, plan)))
+    assert doc["planning"] == {"objective": "fuel", "horizon": mission.options.horizon, "traffic_buffer": 1}
+    b = next(d for d in doc["drones"] if d["id"] == "b")
+    assert b["start_step"] == 2 and b["route"][0]["step"] == 7 and b["parked"] is False
+    assert recheck(doc) == [] and recheck_collisions(doc) == []  # a hovers on the pad while b is on the ground
+    twin = json.loads(json.dumps(doc))
+    twin["drones"][1]["route"] = twin["drones"][0]["route"]
+    assert "a, b: collision at step 0" in recheck_collisions(twin)
+    # The route the planner used to give b: it takes off at step 5, into the storm over its pad.
+    world = mission.world
+    steps = [RouteStep(5, Cell(0, 0, 0), world.fuel.capacity)]
+    for action in [(1, 0, 0), (1, 0, 0), (1, 0, 0), (1, 1, 0)]:
+        moved = transition(world, steps[-1].cell, steps[-1].fuel, steps[-1].step, action)
+        assert not isinstance(moved, str)
+        steps.append(RouteStep(moved.step, moved.cell, moved.fuel, action, moved.outcome.wind, moved.outcome.burn))
+    b["route"] = route_document(Route(tuple(steps)))
+    assert recheck(doc) == ["b: takes off into a closed cell at step 5"]
+    write_plan_document(tmp_path / "p.json", doc)
+    read = read_plan(tmp_path / "p.json")
+    assert (read.objective, read.horizon, read.parked, read.traffic) == ("fuel", mission.options.horizon, {}, [])
+
+
+def test_fleet_document_marks_a_parked_drone_and_the_traffic_it_avoided(tmp_path: Path) -> None:
+    mission = load_mission(DATA / "parked_behind_traffic.yaml")
+    plan = plan_mission_fleet(mission)
+    assert plan.parked == {"a": Cell(1, 0, 0)}
+    doc = json.loads(json.dumps(fleet_plan_document(mission, plan)))
+    entry = doc["drones"][0]
+    assert (entry["status"], entry["parked"], entry["parked_at"]) == ("planned", True, [1, 0, 0])
+    assert entry["route"][-1]["cell"] == [1, 0, 0] != entry["goal"]
+    assert doc["traffic"] == [
+        {"ident": "HOVER1", "icao": 0x4B1812, "start": [4, 0, 0], "velocity": [0, 0, 0], "from_step": 0,
+         "to_step": 60}
+    ]
+    assert recheck(doc) == [] and recheck_collisions(doc) == []
+    closer = json.loads(json.dumps(doc))
+    closer["traffic"][0]["start"] = [2, 0, 0]  # its buffer now covers the pad
+    assert recheck(closer) == ["a: inside a traffic buffer"]
+    write_plan_document(tmp_path / "p.json", doc)
+    read = read_plan(tmp_path / "p.json")
+    assert read.parked == {"a": Cell(1, 0, 0)} and read.horizon == 10
+    assert read.traffic == known_traffic(mission)
+
+
+def test_a_document_from_before_the_planning_fields_still_reads(
+    tmp_path: Path, planned: tuple[Any, list[RouteResult]]
+) -> None:
+    mission, results = planned
+    doc = plan_document(mission, mission.drones, results)
+    del doc["planning"], doc["traffic"]
+    for entry in doc["drones"]:
+        del entry["parked"]
+    write_plan_document(tmp_path / "old.json", doc)
+    world, drones = read_plan_document(tmp_path / "old.json")
+    assert [spec for spec, _ in drones] == list(mission.drones) and world.size == mission.world.size
+    read = read_plan(tmp_path / "old.json")
+    assert (read.objective, read.horizon, read.parked, read.traffic) == (None, None, {}, [])
+
+
+def test_a_bad_planning_field_names_it(tmp_path: Path, planned: tuple[Any, list[RouteResult]]) -> None:
+    mission, results = planned
+    doc = plan_document(mission, mission.drones, results)
+    doc["planning"]["objective"] = "speed"
+    write_plan_document(tmp_path / "p.json", doc)
+    with pytest.raises(MissionError, match="planning.objective"):
+        read_plan(tmp_path / "p.json")
+    with pytest.raises(ValueError, match="objective and horizon"):
+        plan_document(mission.world, mission.drones, results)
