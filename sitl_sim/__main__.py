@@ -65,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--boot-s", type=float, default=1.0, help="wall seconds until ready to arm")
     p.add_argument(
+        "--kinematics",
+        choices=("grid", "ardupilot"),
+        default="grid",
+        help="grid: one cell per step; ardupilot: continuous flight in GUIDED as ArduCopter SITL (measured)",
+    )
+    p.add_argument(
         "--upload-brake-s",
         type=float,
         default=0.0,
@@ -124,6 +130,7 @@ def serve(mission: Mission, args: argparse.Namespace) -> int:
             summary_path=summary,
             log=log,
             upload_brake_s=max(0.0, args.upload_brake_s),
+            kinematics=args.kinematics,
         )
         sim = Simulation(mission, options, time.monotonic())
         faults = FaultModel(args.loss, args.latency_ms / 1000.0, args.seed)

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
 from planner.mission_model import Mission
 from planner.types import Cell
+from sitl_sim.continuous import continuous_flight
 from sitl_sim.mav import mavlink
 from sitl_sim.protocol import VehicleLink
 from sitl_sim.referee import Airborne, Incident, Referee, VehicleRecord
@@ -36,6 +38,8 @@ class SimOptions:
     """drone id -> mission step from which its link is dead."""
     summary_path: Path = Path("sitl_sim_summary.json")
     log: TextIO | None = None
+    kinematics: str = "grid"
+    """grid: one cell per step; ardupilot: continuous flight in GUIDED like ArduCopter (sitl_sim.kinematics)."""
     upload_brake_s: float = 0.0
     """Mission seconds an AUTO vehicle loses when a mission is uploaded while it flies (ArduCopter 4.5.6 SITL:
     about 3 s, docs/emulator.md); 0: none (the grid abstraction)."""
@@ -76,6 +80,9 @@ class Simulation:
                     self, v, signing_key=options.signing_key, stream_defaults=options.stream_defaults, now=now
                 )
             )
+            if options.kinematics == "ardupilot":
+                v.kin = continuous_flight(world, start, self.links[-1].params)
+                v.clock_s = self._sim_now_s
             self.referee.vehicles[drone.id] = VehicleRecord(
                 drone.id, v.sysid, start, v.fuel, goal=Cell(*drone.goal)
             )
@@ -84,6 +91,15 @@ class Simulation:
         self._written_at = now
 
     # --- clock -----------------------------------------------------------------------------------------
+
+    def stream_time_scale(self) -> float:
+        """Sim seconds per wall second that message intervals are read in: 1 (wall-clock intervals), or with
+        the ArduPilot kinematics the sim's own speed (ArduCopter's intervals are in its own time)."""
+        return self.rate * self.step_s if self.options.kinematics == "ardupilot" else 1.0
+
+    def _sim_now_s(self) -> float:
+        """Sim time now (continuous kinematics integrate up to it between ticks)."""
+        return self.time_boot_ms(time.monotonic()) / 1000.0
 
     def mission_step(self) -> int | None:
         """m = S - T0, or None before anyone launched."""

@@ -112,6 +112,12 @@ def vehicle_params(
             Param("ARMING_CHECK", 1, INT32),
             Param("DISARM_DELAY", 10, INT8, read_only=True),
             Param("WPNAV_SPEED", 1000, REAL32),
+            # ArduCopter's defaults; with --kinematics ardupilot they limit the continuous flight.
+            Param("WPNAV_SPEED_UP", 250, REAL32),
+            Param("WPNAV_SPEED_DN", 150, REAL32),
+            Param("WPNAV_ACCEL", 250, REAL32),
+            Param("WPNAV_ACCEL_Z", 100, REAL32),
+            Param("PSC_JERK_XY", 5, REAL32),
             Param("RTL_ALT", 1500, INT32),
             Param("FENCE_ENABLE", 0, INT8, read_only=True),
             Param("BATT_MONITOR", 4, INT8, read_only=True),

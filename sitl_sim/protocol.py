@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any, Protocol
 
+from sitl_sim.continuous import guided_target_continuous
 from sitl_sim.items import home_item, item_cell
 from sitl_sim.mav import ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink
 from sitl_sim.mission_server import MissionServer
@@ -38,6 +39,8 @@ class SimHost(SimView, Protocol):
     def entered_auto(self) -> None: ...
 
     def vehicle_crashed(self, v: Vehicle, kind: str) -> None: ...
+
+    def stream_time_scale(self) -> float: ...
 
 
 class _Sink:
@@ -216,8 +219,10 @@ class VehicleLink:
             if name is None:
                 return UNSUPPORTED
             interval_us = p[1]
+            # ArduCopter schedules streams on its own clock; the grid emulator on the wall's (docs/emulator.md).
+            scale = self.sim.stream_time_scale()
             self.streams.set_interval(
-                name, None if interval_us < 0 else (0.25 if interval_us == 0 else interval_us / 1e6), now
+                name, None if interval_us < 0 else (0.25 if interval_us == 0 else interval_us / 1e6) / scale, now
             )
             return ACCEPTED
         if cmd == S.MAV_CMD_REQUEST_MESSAGE:
@@ -333,6 +338,8 @@ class VehicleLink:
         if msg.coordinate_frame in (S.MAV_FRAME_GLOBAL_RELATIVE_ALT, S.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
             alt += world.frame.origin_alt_m
         v.guided_target = world.frame.geo_to_cell(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+        if v.kin is not None and v.clock_s is not None:
+            guided_target_continuous(v, world, msg, alt)
 
     def _ftp_nak(self, msg: Any) -> None:
         """Refuse MAVFTP so MAVProxy falls back to the parameter protocol at once (FIELD-NOTES)."""

@@ -8,6 +8,7 @@ from typing import Any, Protocol
 
 from planner.grid import Frame
 from planner.types import Cell
+from sitl_sim.continuous import reported
 from sitl_sim.mav import AUTO, mavlink
 from sitl_sim.vehicle import Vehicle
 from sitl_sim.world_truth import TrueWorld
@@ -87,10 +88,18 @@ class Telemetry:
 
     def position(self) -> tuple[int, int, int]:
         v = self.v
+        now = reported(v, self.sim.truth.world)
+        if now is not None:  # continuous kinematics: where it is between cells
+            lat, lon, alt = self.frame.local_m_to_geo(*now[0])
+            return round(lat * 1e7), round(lon * 1e7), round(alt * 1000)
         return cell_geo(self.frame, v.cell) if v.airborne else ground_geo(self.frame, v.cell)
 
     def velocity_m_s(self) -> tuple[float, float, float]:
-        """(north, east, down) of the last step's displacement."""
+        """(north, east, down) of the last step's displacement (continuous kinematics: its velocity now)."""
+        now = reported(self.v, self.sim.truth.world)
+        if now is not None:
+            east, north, up = now[1]
+            return north, east, -up
         dx, dy, dz = self.v.last_move
         step_s = self.v.step_s
         return (

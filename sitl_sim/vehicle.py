@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from planner.cost import fuel_after, transition
@@ -10,7 +11,9 @@ from planner.grid import World
 from planner.mission_model import DroneSpec
 from planner.types import WAIT, Cell
 from sitl_sim.autopilot import choose_move
+from sitl_sim.continuous import GRID_MODES, fly_step, sync_to_grid
 from sitl_sim.items import MissionItem, item_cell
+from sitl_sim.kinematics import Kinematics
 from sitl_sim.mav import AUTO, GUIDED, LAND, NAV_COMMANDS, RTL, STABILIZE, mavlink
 from sitl_sim.world_truth import TrueWorld
 
@@ -76,6 +79,14 @@ class Vehicle:
     """Mission seconds per step: hold times in seconds become steps."""
     speed_m_s: float = 10.0
     """Remembered from MAV_CMD_DO_CHANGE_SPEED; the emulator always flies one cell per step."""
+    kin: Kinematics | None = None
+    """Continuous flight (``--kinematics ardupilot``); None: one cell per step."""
+    clock_s: Callable[[], float] | None = None
+    """Sim time now, for the continuous kinematics between ticks."""
+    left_start: bool = False
+    """Continuous kinematics: it has left its start cell since the take-off (burning from then on)."""
+    land_column: Cell | None = None
+    """Where a continuous LAND began: the cell it lands from (the referee's arrival cell)."""
     upload_brake_steps: int = 0
     """Steps an upload in AUTO costs it (``--upload-brake-s``: ArduCopter slows down after one, measured)."""
     braking: int = 0
@@ -88,8 +99,16 @@ class Vehicle:
     # --- commands --------------------------------------------------------------------------------------
 
     def take_off(self, alt_above_home_m: float, world: World) -> Notice:
-        """Climb from the ground to the cell at ``alt_above_home_m`` above home in one step tick."""
+        """Climb from the ground to the cell at ``alt_above_home_m`` above home in one step tick (with the
+        continuous kinematics: spool up and climb at ArduCopter's rate, from the ground cell)."""
         frame = world.frame
+        if self.kin is not None and self.clock_s is not None:
+            self.kin.take_off(alt_above_home_m, self.clock_s())
+            self.cell = Cell(self.cell[0], self.cell[1], 0)
+            self.airborne, self.landed, self.land_column, self.left_start = True, False, None, False
+            self.armed_on_ground_since = self.disarm_at = None
+            self.last_move = (0, 0, 0)
+            return Notice("takeoff", cell=self.cell)
         z = math.floor((alt_above_home_m + 1e-6) / frame.cell_up_m)
         z = max(0, min(world.size[2] - 1, z))
         self.cell = Cell(self.cell[0], self.cell[1], z)
@@ -141,6 +160,9 @@ class Vehicle:
         if not self.airborne or self.crashed:
             return notes
         world = truth.world
+        if self.kin is not None and self.mode not in GRID_MODES:
+            fly_step(self, truth, step, sim_step, notes)
+            return notes
         if self.mode == AUTO and self.braking > 0 and step >= self.drone.start_step:
             self.braking -= 1
             self._hold(world, step, notes)
@@ -156,7 +178,15 @@ class Vehicle:
             self._move_toward(truth, step, self.guided_target, notes)
         else:
             self._hold(world, step, notes)
+        if self.kin is not None:
+            sync_to_grid(self, world, (sim_step + 1) * self.step_s)
         return notes
+
+    def hold_in_place(self, world: World, step: int, notes: list[Notice]) -> None:
+        self._hold(world, step, notes)
+
+    def fuel_out(self, notes: list[Notice]) -> None:
+        self._fuel_out(notes)
 
     def _auto(self, truth: TrueWorld, step: int, sim_step: int, notes: list[Notice]) -> None:
         if step < self.drone.start_step:
