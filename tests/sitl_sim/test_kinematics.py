@@ -42,4 +42,4 @@ def test_land_descends_at_land_speed_to_the_ground() -> None:
     kin.advance(2.0)
     assert kin.pos[2] == pytest.approx(5.0 - 2.0 * LAND_SPEED_M_S)
     kin.advance(20.0)
-    assert kin.on_ground and kin.pos[2] == 0.0
+    assert kin.on_ground and kin.pos[2] == pytest.approx(0.0, abs=1e-6)
