@@ -6,15 +6,16 @@ import importlib
 import importlib.util
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import click
 
+from groundctl.cli_records import COMMANDS as RECORD_COMMANDS
 from planner.errors import MissionError
 from planner.mission import load_mission
 from planner.mission_model import DroneSpec, Mission
-from planner.route import Infeasible, RouteQuery, RouteResult
+from planner.route import Infeasible, Route, RouteQuery, RouteResult
 
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
@@ -152,7 +153,14 @@ def check(mission: str) -> None:
     is_flag=True,
     help="Plan each drone on its own, without collision avoidance.",
 )
-def plan(mission: str, json_path: str | None, independent: bool) -> None:
+@click.option(
+    "--export",
+    "export_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write each route as a QGroundControl .plan and a QGC WPL 110 file, the fleet as GeoJSON and KML.",
+)
+def plan(mission: str, json_path: str | None, independent: bool, export_dir: str | None) -> None:
     """Plan the fleet of MISSION collision-free (or each drone alone) and print the table and Table 1.
 
     Exit 0 when every drone has a route to its goal (and, for a fleet plan, the validator accepts the
@@ -170,6 +178,7 @@ def plan(mission: str, json_path: str | None, independent: bool) -> None:
 
         _write_document(json_path, lambda: plan_document(loaded, [p.drone for p in plans],
                                                          [p.result for p in plans]))
+        _export(export_dir, loaded, {p.drone.id: p.result.route for p in plans if p.result.route is not None})
         sys.exit(EXIT_OK if all(p.result.ok for p in plans) else EXIT_INFEASIBLE)
 
     from planner.fleet_io import fleet_plan_document, plan_mission_fleet
@@ -188,6 +197,7 @@ def plan(mission: str, json_path: str | None, independent: bool) -> None:
     click.echo("")
     click.echo(format_table1(metrics))
     _write_document(json_path, lambda: fleet_plan_document(loaded, fleet))
+    _export(export_dir, loaded, fleet.routes)
     complete = metrics.valid and not fleet.infeasible and not fleet.parked
     sys.exit(EXIT_OK if complete else EXIT_INFEASIBLE)
 
@@ -205,6 +215,25 @@ def _write_document(json_path: str | None, make_document: Callable[[], dict[str,
         sys.exit(EXIT_BAD_INPUT)
     click.echo(f"plan written to {json_path}")
 
+
+def _export(export_dir: str | None, mission: Mission, routes: Mapping[str, Route]) -> None:
+    """Write the exchange files of these routes into ``export_dir`` (if given), or exit 2 if it cannot."""
+    if export_dir is None:
+        return
+    from groundctl.exchange import export_routes, route_missions
+
+    missions = route_missions(mission.drones, routes, mission.world.frame, mission.options.step_s)
+    try:
+        written = export_routes(export_dir, missions, mission.world, mission.name)
+    except OSError as exc:
+        click.echo(f"{export_dir}: cannot write the exchange files: {exc.strerror or exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    click.echo(f"exported {len(missions)} routes to {export_dir} ({len(written)} files: .plan, .waypoints, "
+               f"{mission.name}.geojson, {mission.name}.kml)")
+
+
+for _command in RECORD_COMMANDS:
+    groundctl.add_command(_command)
 
 # `fly` lives in its own module (another engineer's); a missing module is fine, a broken one must show.
 if importlib.util.find_spec("groundctl.cli_fly") is not None:

@@ -66,11 +66,16 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
     if headless:
         from groundctl.headless import run_headless
 
-        sys.exit(run_headless(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss,
-                              timeout_s=timeout_s, emulator_args=emulator_args))
-    try:
-        from groundctl.tui.app import run_app
-    except ImportError:
-        _fail("the Textual UI (groundctl.tui) is not available in this build; use --headless")
-    sys.exit(run_app(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss, timeout_s=timeout_s,
-                     emulator_args=emulator_args))
+        code = run_headless(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss,
+                            timeout_s=timeout_s, emulator_args=emulator_args)
+    else:
+        try:
+            from groundctl.tui.app import run_app
+        except ImportError:
+            _fail("the Textual UI (groundctl.tui) is not available in this build; use --headless")
+        code = run_app(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss, timeout_s=timeout_s,
+                       emulator_args=emulator_args)
+    from groundctl.flight_outputs import write_after_flight
+
+    write_after_flight(mission_path, out)
+    sys.exit(code)
