@@ -64,6 +64,14 @@ class EventLog(Widget, can_focus=True):
                 self.set_reactive(EventLog.back, min(self.back + 1, len(self._lines) - 1))
         self.refresh()
 
+    def clear(self) -> None:
+        """Forget every line (a replay seeking back shows the log as it was then)."""
+        self._lines.clear()
+        self.count = 0
+        self.kinds = {}
+        self.set_reactive(EventLog.back, 0)
+        self.refresh()
+
     def note(self, message: str, kind: str = "operator", step: int = 0) -> None:
         """Log something the UI itself did (operator commands and their results)."""
         self.add([EventRecord(step=step, kind=kind, drone=None, message=message)])
