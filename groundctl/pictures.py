@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
@@ -89,7 +90,7 @@ def trajectories_3d(flight: FlightRecord) -> Figure:
     obstacles = _obstacle_cells(flight)
     if len(obstacles):
         # Rasterised: thousands of markers would make the SVG megabytes.
-        ax.scatter(obstacles[:, 0], obstacles[:, 1], obstacles[:, 2], s=4, marker="s", c="0.5", alpha=0.08,
+        ax.scatter(obstacles[:, 0], obstacles[:, 1], obstacles[:, 2], s=5, marker="s", c="0.5", alpha=0.12,
                    depthshade=False, rasterized=True, linewidths=0)
     closed = _closure_cells(flight)
     if len(closed):
@@ -108,10 +109,12 @@ def trajectories_3d(flight: FlightRecord) -> Figure:
         flown = _flown(drone)
         if len(flown):
             ax.plot(flown[:, 0], flown[:, 1], flown[:, 2], lw=1.8, color=colour)
-        ax.scatter([drone.start[0]], [drone.start[1]], [drone.start[2]], s=18, marker="o", color=colour,
-                   depthshade=False)
-        ax.scatter([drone.goal[0]], [drone.goal[1]], [drone.goal[2]], s=50, marker="*", color=colour,
-                   edgecolors="k", linewidths=0.4, depthshade=False)
+    # One scatter for all starts and one for all goals: a call per drone costs seconds for a fleet of 100.
+    starts = np.array([d.start for d in flight.drones], dtype=float).reshape(-1, 3)
+    goals = np.array([d.goal for d in flight.drones], dtype=float).reshape(-1, 3)
+    ax.scatter(starts[:, 0], starts[:, 1], starts[:, 2], s=18, marker="o", c=colours, depthshade=False)
+    ax.scatter(goals[:, 0], goals[:, 1], goals[:, 2], s=50, marker="*", c=colours, edgecolors="k", linewidths=0.4,
+               depthshade=False)
     ax.set_xlim(-0.5, nx - 0.5)
     ax.set_ylim(-0.5, ny - 0.5)
     ax.set_zlim(-0.5, nz - 0.5)
@@ -149,8 +152,10 @@ def top_view(flight: FlightRecord) -> Figure:
         flown = _flown(drone)
         if len(flown):
             ax.plot(flown[:, 0], flown[:, 1], lw=1.8, color=colour)
-        ax.plot([drone.start[0]], [drone.start[1]], marker="o", ms=4, color=colour)
-        ax.plot([drone.goal[0]], [drone.goal[1]], marker="*", ms=9, color=colour, mec="k", mew=0.4)
+    starts = np.array([d.start for d in flight.drones], dtype=float).reshape(-1, 3)
+    goals = np.array([d.goal for d in flight.drones], dtype=float).reshape(-1, 3)
+    ax.scatter(starts[:, 0], starts[:, 1], s=16, marker="o", c=colours, zorder=4)
+    ax.scatter(goals[:, 0], goals[:, 1], s=80, marker="*", c=colours, edgecolors="k", linewidths=0.4, zorder=4)
     for track in flight.traffic:
         xyz = np.array(track.xyz).reshape(-1, 3)
         ax.plot(xyz[:, 0], xyz[:, 1], color="#d62728", lw=1.0, ls=":", marker=">", ms=3)
@@ -266,12 +271,14 @@ def write_pictures(flight: FlightRecord, directory: str | Path, formats: Sequenc
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for stem in PICTURES:
-        fig = DRAWERS[stem](flight)
-        for fmt in formats:
-            path = out / f"{stem}.{fmt}"
-            fig.savefig(path, format=fmt, metadata=_metadata(fmt))
-            written.append(path)
+    # A fixed salt for the SVG element ids: else they are random and the same flight draws new files.
+    with rc_context({"svg.hashsalt": "groundctl"}):
+        for stem in PICTURES:
+            fig = DRAWERS[stem](flight)
+            for fmt in formats:
+                path = out / f"{stem}.{fmt}"
+                fig.savefig(path, format=fmt, metadata=_metadata(fmt))
+                written.append(path)
     return written
 
 
