@@ -48,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from groundctl.pictures import DRAWERS, FORMATS
-    from groundctl.records import load_flight
+    from groundctl.records import MISSION_COPY, load_flight
+    from planner.mission import load_mission
 
     with tempfile.TemporaryDirectory(prefix="bench-pictures-") as scratch:
         out = args.out_dir
@@ -57,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             _fly_fleet100(out)
         tlog = out / "flight.tlog"
         load_s: list[float] = []
+        mission_s: list[float] = []
         draw_s: dict[str, list[float]] = {stem: [] for stem in DRAWERS}
         total_s: list[float] = []
         peer_s: list[float] = []
@@ -64,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
         pictures = Path(scratch) / "pictures"
         pictures.mkdir()
         for _ in range(args.runs):
+            start = time.perf_counter()
+            load_mission(out / MISSION_COPY)
+            mission_s.append(time.perf_counter() - start)
             began = time.perf_counter()
             flight = load_flight(out)
             loaded = time.perf_counter()
@@ -80,13 +85,15 @@ def main(argv: list[str] | None = None) -> int:
         median = statistics.median
         print(f"records: {out} ({len(flight.drones)} drones, {tlog.stat().st_size / 1e6:.1f} MB tlog, "
               f"{packets} packets, final step {flight.final_step})")
-        print(f"read the folder (groundctl.records)   {median(load_s):6.2f} s")
+        records_s = median(load_s) - median(mission_s)
+        print(f"read the folder (groundctl.records)   {median(load_s):6.2f} s: the mission file (its seeded fleet "
+              f"generated again) {median(mission_s):.2f} s, the tlog and the rest {records_s:.2f} s")
         for stem, times in draw_s.items():
             print(f"  {stem:<18} png + svg          {median(times):6.2f} s")
         print(f"all pictures, from the folder         {median(total_s):6.2f} s (median of {args.runs})")
-        print(f"peer: the tlog through mavutil alone  {median(peer_s):6.2f} s "
-              f"(every packet decoded; records read {median(peer_s) / median(load_s):.1f}x faster, and the whole "
-              f"set of pictures takes {median(total_s) / median(peer_s):.2f}x the peer's read)")
+        print(f"peer: the tlog through mavutil alone  {median(peer_s):6.2f} s (every packet decoded): the records' tlog "
+              f"read is {median(peer_s) / records_s:.1f}x faster; folder to all pictures is "
+              f"{median(total_s) / median(peer_s):.2f}x the peer's bare read")
     return 0
 
 

@@ -266,7 +266,8 @@ DRAWERS = {"trajectories-3d": trajectories_3d, "top-view": top_view, "fuel": fue
            "altitude": altitude_over_time, "timeline": event_timeline}
 
 
-def write_pictures(flight: FlightRecord, directory: str | Path, formats: Sequence[str] = FORMATS) -> list[Path]:
+def write_pictures(flight: FlightRecord, directory: str | Path, formats: Sequence[str] = FORMATS,
+                   dpi: float = DPI) -> list[Path]:
     """Draw every picture of PICTURES into ``directory`` in each format; returns the files written."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
@@ -277,7 +278,7 @@ def write_pictures(flight: FlightRecord, directory: str | Path, formats: Sequenc
             fig = DRAWERS[stem](flight)
             for fmt in formats:
                 path = out / f"{stem}.{fmt}"
-                fig.savefig(path, format=fmt, metadata=_metadata(fmt))
+                fig.savefig(path, format=fmt, dpi=dpi, metadata=_metadata(fmt))
                 written.append(path)
     return written
 
