@@ -91,8 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         for stem, times in draw_s.items():
             print(f"  {stem:<18} png + svg          {median(times):6.2f} s")
         print(f"all pictures, from the folder         {median(total_s):6.2f} s (median of {args.runs})")
-        print(f"peer: the tlog through mavutil alone  {median(peer_s):6.2f} s (every packet decoded): the records' tlog "
-              f"read is {median(peer_s) / records_s:.1f}x faster; folder to all pictures is "
+        print(f"peer: the tlog through mavutil alone  {median(peer_s):6.2f} s (every packet decoded): the records' "
+              f"tlog read is {median(peer_s) / records_s:.1f}x faster; folder to all pictures is "
               f"{median(total_s) / median(peer_s):.2f}x the peer's bare read")
     return 0
 

@@ -83,6 +83,10 @@ class ReplaySource:
         self._turbulence = frozenset(Cell(*map(int, c)) for c in np.argwhere(alpha != 1.0))
         self._wind: dict[int, dict[Cell, tuple[int, int, int]]] = {}
         self._lost = self._link_spans()
+        self._by_drone: dict[str, list[EventRecord]] = {}
+        for event in self.events:
+            if event.drone is not None:
+                self._by_drone.setdefault(event.drone, []).append(event)
 
     def _link_spans(self) -> dict[str, list[tuple[int, float]]]:
         """(from step, to step) of every link loss per drone, from the link-lost / link-restored events."""
@@ -116,10 +120,8 @@ class ReplaySource:
 
     def _state(self, drone: DroneRecord, step: int, link_up: bool) -> str:
         state = "ready" if step < drone.start_step else "flying"
-        for event in self.events:
+        for event in self._by_drone.get(drone.id, []):
             if event.step > step:
-                break
-            if event.drone != drone.id:
                 continue
             if event.kind in _END_STATES:
                 state = _END_STATES[event.kind]

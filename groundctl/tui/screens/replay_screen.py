@@ -55,6 +55,11 @@ class ReplayScreen(MainScreen, inherit_bindings=False):
     def __init__(self) -> None:
         super().__init__(RecordedFlight())
 
+    def on_mount(self) -> None:
+        super().on_mount()
+        # The projection from above: every drone in view at once (a slice shows one altitude; v cycles).
+        self.airspace_map.view = "top"
+
     def show_recorded(self, snapshot: FleetSnapshot) -> None:
         """Show one step of the recording (the same path a live snapshot takes)."""
         self.show_snapshot(SnapshotArrived(snapshot))

@@ -40,7 +40,12 @@ def _route(cells: list[Cell]) -> Route:
     return Route(tuple(RouteStep(k, c, 10.0 - k) for k, c in enumerate(cells)))
 
 
-def make_folder(tmp_path: Path) -> Path:
+def make_folder(tmp_path: Path, *, real_endpoint: bool = False) -> Path:
+    """A flight of tiny.yaml: drone a flies ROUTE_A from step 0, one position and battery report a step.
+
+    With ``real_endpoint`` there is no SIM_T0 and the vehicle's clock has its own zero (5000 s): the ground
+    station's AUTO command marks step 0 by the log clock, and the vehicle reports once a wall second from then.
+    """
     mission = load_mission(TINY)
     frame = mission.world.frame
     out = tmp_path / "flight"
@@ -55,11 +60,15 @@ def make_folder(tmp_path: Path) -> Path:
     for item in items:
         log.send(255, mavlink2.MAVLink_mission_item_int_message(1, 1, item.seq, item.frame, item.command, 0, 1,
                                                                 item.param1, 0, 0, 0, item.x, item.y, item.z, 0))
-    log.send(255, mavlink2.MAVLink_param_set_message(1, 1, b"SIM_T0", float(SIM_T0), 9))
+    if real_endpoint:
+        log.send(255, mavlink2.MAVLink_command_long_message(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0))
+        log.wall_s -= 1.0  # the loop adds a second before each report: the first one is at the AUTO command
+    else:
+        log.send(255, mavlink2.MAVLink_param_set_message(1, 1, b"SIM_T0", float(SIM_T0), 9))
     for k, cell in enumerate(ROUTE_A):
-        log.wall_s += 1.0 / RATE
+        log.wall_s += 1.0 if real_endpoint else 1.0 / RATE
         lat, lon, alt = frame.cell_to_geo(cell)
-        boot_ms = int((SIM_T0 + k) * 1000)
+        boot_ms = int((5000 + k) * 1000) if real_endpoint else int((SIM_T0 + k) * 1000)
         log.send(1, mavlink2.MAVLink_global_position_int_message(boot_ms, int(round(lat * 1e7)),
                                                                  int(round(lon * 1e7)), int(alt * 1000), 0, 0,
                                                                  0, 0, 0))
@@ -92,6 +101,14 @@ def test_tracks_fuel_and_uploads_come_back_at_their_cells_and_steps(tmp_path: Pa
     # the upload was sent before SIM_T0, and the log's clock runs at the emulator's rate: before step 0
     assert a.uploads[0].step < 0
     assert flight.closed_at(0) and not flight.closed_at(3)  # tiny.yaml's storm, steps 0-2
+
+
+def test_without_sim_t0_step_0_is_the_auto_command_by_the_log_clock(tmp_path: Path) -> None:
+    flight = load_flight(make_folder(tmp_path, real_endpoint=True))
+    a = flight.drones[0]
+    assert flight.t0_source == "AUTO"
+    assert [round(s, 6) for s in a.track_step] == [0.0, 1.0, 2.0, 3.0, 4.0]  # step_s 1: one report a wall second
+    assert a.planned == tuple(ROUTE_A)
 
 
 def test_a_torn_tlog_tail_is_ignored(tmp_path: Path) -> None:
