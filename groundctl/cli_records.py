@@ -1,4 +1,4 @@
-"""Commands on a recorded flight's output folder: ``report``, ``replay``, ``animate``."""
+"""Commands on a recorded flight's output folder: ``report``, ``replay``, ``animate``, ``export``."""
 
 from __future__ import annotations
 
@@ -87,4 +87,25 @@ def replay(out_dir: Path, mission_path: Path | None, speed: float) -> None:
     ReplayApp(flight, speed=speed).run()
 
 
-COMMANDS = (report, animate, replay)
+@click.command("export")
+@_OUT_DIR
+@_MISSION
+@click.option("--to", "export_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Where the files go (default: OUT_DIR/exchange).")
+def export(out_dir: Path, mission_path: Path | None, export_dir: Path | None) -> None:
+    """Write each drone's last uploaded route (.plan, .waypoints) and the fleet's (GeoJSON, KML) of a recorded
+    flight: the missions the vehicles flew in the end, replans included."""
+    from groundctl.exchange import export_routes, route_missions
+    from groundctl.exchange.route_mission import route_from_cells
+
+    flight = _load(out_dir, mission_path)
+    mission = flight.mission
+    routes = {d.id: route_from_cells(d.uploads[-1].cells, d.uploads[-1].start_step) for d in flight.drones
+              if d.uploads}
+    missions = route_missions(mission.drones, routes, mission.world.frame, mission.options.step_s)
+    target = export_dir if export_dir is not None else out_dir / "exchange"
+    written = export_routes(target, missions, mission.world, mission.name)
+    click.echo(f"exported {len(missions)} routes to {target} ({len(written)} files)")
+
+
+COMMANDS = (report, animate, replay, export)

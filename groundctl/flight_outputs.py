@@ -40,6 +40,10 @@ def write_after_flight(mission_path: str | Path, out_dir: str | Path, stream: Te
         out.write(f"pictures and report.html not written: {exc}\n")
         out.flush()
         return False
+    except Exception as exc:  # the command's edge: a drawing bug must not hide the flight's own result
+        out.write(f"pictures and report.html not written: {type(exc).__name__}: {exc}\n")
+        out.flush()
+        return False
     out.write(f"Wrote {len(written) - 1} pictures to {Path(out_dir) / PICTURE_DIR} and {written[-1]}\n")
     out.flush()
     return True

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 from groundctl.mission import MissionItem, home_of, route_to_items
 from planner.grid import Frame
 from planner.mission_model import DroneSpec
-from planner.route import Route
-from planner.types import Cell
+from planner.route import Route, RouteStep
+from planner.types import WAIT, Cell
 
 
 @dataclass(frozen=True)
@@ -43,3 +43,11 @@ def route_missions(drones: Sequence[DroneSpec], routes: Mapping[str, Route], fra
         missions.append(RouteMission(drone.id, route.start.step, home, items,
                                      tuple(Cell(*s.cell) for s in route.steps)))
     return missions
+
+
+def route_from_cells(cells: Sequence[Cell], start_step: int) -> Route:
+    """A route from its cells alone (a recorded upload): a repeated cell is a wait; fuel is not known (0)."""
+    steps = [RouteStep(start_step, cells[0], 0.0)]
+    for k, cell in enumerate(cells[1:], start=1):
+        steps.append(RouteStep(start_step + k, cell, 0.0, WAIT if cell == cells[k - 1] else None))
+    return Route(tuple(steps))

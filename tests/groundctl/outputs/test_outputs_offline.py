@@ -144,3 +144,19 @@ def test_animate_command_frames(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     with Image.open(tmp_path / "a.gif") as image:
         assert image.n_frames == 6 and image.info["duration"] == 250
+
+
+def test_export_of_a_recorded_flight_writes_its_last_upload(tmp_path: Path) -> None:
+    out = make_folder(tmp_path)
+    result = CliRunner().invoke(groundctl, ["export", str(out), "--to", str(tmp_path / "x")])
+    assert result.exit_code == 0, result.output
+    assert "exported 1 routes" in result.output  # drone b never had an upload
+    lines = (tmp_path / "x" / "a.waypoints").read_text().splitlines()
+    assert lines[0] == "QGC WPL 110" and len(lines) == 1 + len(ROUTE_A) + 2
+    frame = load_flight(out).mission.world.frame
+    for line, cell in zip(lines[2:-1], ROUTE_A, strict=True):
+        fields = line.split("\t")
+        lat, lon, _ = frame.cell_to_geo(cell)
+        assert abs(float(fields[8]) - lat) < 2e-7 and abs(float(fields[9]) - lon) < 2e-7
+    # ROUTE_A waits once at (2, 0, 1): that item holds for a step
+    assert [float(line.split("\t")[4]) for line in lines[2:-1]] == [0.0, 0.0, 0.0, 1.0, 0.0]

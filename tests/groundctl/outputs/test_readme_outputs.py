@@ -20,7 +20,7 @@ pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 def test_the_block_holds_the_five_commands() -> None:
     programs = [" ".join(c.split()[:2]) for c in readme_output_commands()]
     assert programs == ["groundctl fly", "groundctl report", "groundctl animate", "groundctl replay",
-                        "groundctl plan"]
+                        "groundctl plan", "groundctl export"]
 
 
 def test_fly_ends_by_writing_the_mission_copy_pictures_and_report(fleet5_out: Path) -> None:
@@ -69,6 +69,17 @@ def test_plan_export_writes_every_exchange_file() -> None:
         [*(f"{i}.plan" for i in ids), *(f"{i}.waypoints" for i in ids), "fleet5.geojson", "fleet5.kml"])
     assert json.loads((out / "d1.plan").read_text())["fileType"] == "Plan"
     assert (out / "d1.waypoints").read_text().startswith("QGC WPL 110\n")
+
+
+def test_export_writes_the_flown_routes(fleet5_out: Path) -> None:
+    command = readme_command("groundctl export")
+    out = Path(option_value(command, "--to"))
+    shutil.rmtree(out, ignore_errors=True)
+    done = run_readme(command, timeout_s=120)
+    assert done.returncode == 0, done.stderr
+    assert "exported 5 routes" in done.stdout
+    doc = json.loads((out / "fleet5.geojson").read_text())
+    assert sum(1 for f in doc["features"] if f["geometry"]["type"] == "LineString") == 5
 
 
 def test_replay_runs_in_a_real_terminal_and_quits(fleet5_out: Path, tmp_path: Path) -> None:
