@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -160,3 +161,16 @@ def test_export_of_a_recorded_flight_writes_its_last_upload(tmp_path: Path) -> N
         assert abs(float(fields[8]) - lat) < 2e-7 and abs(float(fields[9]) - lon) < 2e-7
     # ROUTE_A waits once at (2, 0, 1): that item holds for a step
     assert [float(line.split("\t")[4]) for line in lines[2:-1]] == [0.0, 0.0, 0.0, 1.0, 0.0]
+
+
+def test_mp4_needs_ffmpeg(tmp_path: Path) -> None:
+    out = make_folder(tmp_path)
+    target = tmp_path / "a.mp4"
+    result = CliRunner().invoke(groundctl, ["animate", str(out), "--fps", "4", "--duration-s", "1",
+                                            "--output", str(target)])
+    if shutil.which("ffmpeg") is None:
+        assert result.exit_code == 2 and "ffmpeg is not installed" in result.output
+        assert not target.exists()
+    else:
+        assert result.exit_code == 0, result.output
+        assert target.stat().st_size > 1000
