@@ -409,6 +409,8 @@ class ArdupilotFleet:
             return
         self.separation.estimate(drone.id, t_s, pos)
         cell = frame.local_m_to_cell(*pos)
+        if drone.state == "landing":
+            return  # its route is flown: the descent is not part of its path (nor of its length in the report)
         if step not in drone.track.cells:
             drone.track.record(step, cell, None)  # the cell it is in as each step begins
         trajectory = self.trajectory_of(ctl, drone)
