@@ -99,8 +99,12 @@ def test_sigterm_writes_the_final_summary_and_exits_0(tmp_path):
 
 
 def _reader(stream, lines: queue.Queue[str]) -> None:
-    for line in stream:
-        lines.put(line)
+    # The test closes the pipe when it ends, possibly while this thread is between reads.
+    try:
+        for line in stream:
+            lines.put(line)
+    except ValueError:
+        pass
 
 
 @pytest.mark.sitl
