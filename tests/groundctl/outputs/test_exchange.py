@@ -124,8 +124,12 @@ def test_kml_parses_with_a_placemark_per_drone(exported: tuple[Path, dict[str, l
 
 
 def _reader(stream: object, lines: queue.Queue[str]) -> None:
-    for line in stream:  # type: ignore[attr-defined]
-        lines.put(line)
+    # The test closes the pipe when it ends, possibly while this thread is between reads.
+    try:
+        for line in stream:  # type: ignore[attr-defined]
+            lines.put(line)
+    except ValueError:
+        pass
 
 
 @pytest.mark.sitl
