@@ -4,7 +4,8 @@ and velocity its telemetry reports."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol
 
 from planner.grid import World
 from planner.types import Cell
@@ -13,8 +14,29 @@ from sitl_sim.mav import AUTO, GUIDED, LAND, RTL
 from sitl_sim.params import ParamTable
 
 if TYPE_CHECKING:
-    from sitl_sim.vehicle import Notice, Vehicle
     from sitl_sim.world_truth import TrueWorld
+
+
+class Vehicle(Protocol):
+    """What continuous flight needs of a sitl_sim.vehicle.Vehicle (a protocol: the vehicle imports this module)."""
+
+    kin: Kinematics | None
+    clock_s: Callable[[], float] | None
+    mode: int
+    cell: Cell
+    land_column: Cell | None
+    left_start: bool
+    fuel: float
+    capacity: float
+    step_s: float
+    airborne: bool
+    last_move: tuple[int, int, int]
+
+    def land_now(self, step: int) -> Any: ...
+
+    def hold_in_place(self, world: World, step: int, notes: list[Any]) -> None: ...
+
+    def fuel_out(self, notes: list[Any]) -> None: ...
 
 MOVE_BURN = 1.0
 """A move's burn in calm air (planner.cost: 1, plus 1 when it climbs or descends), times alpha."""
@@ -45,7 +67,7 @@ def cell_of(world: World, pos: Vec) -> Cell:
     return Cell(*(max(0, min(world.size[j] - 1, cell[j])) for j in range(3)))
 
 
-def fly_step(v: Vehicle, truth: TrueWorld, step: int, sim_step: int, notes: list[Notice]) -> None:
+def fly_step(v: Vehicle, truth: TrueWorld, step: int, sim_step: int, notes: list[Any]) -> None:
     """One emulator step of continuous flight (GUIDED targets, LAND): to the end of the step in sim time."""
     kin = v.kin
     assert kin is not None
