@@ -23,24 +23,64 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import bringup, commands, conformance
 from groundctl.errors import GroundctlError, LinkError
-from groundctl.link import Message
-from groundctl.missionclock import VehicleClock
+from groundctl.link import Message, VehicleLink
+from groundctl.missionclock import MissionClock, VehicleClock
 from groundctl.separation import SeparationMonitor
 from groundctl.sitl_launcher import SitlFleet, SitlOptions, home_of_cell
+from groundctl.telemetry import VehicleTelemetry
+from groundctl.tracking import DroneTrack
 from groundctl.trajectory import ACC_BUDGET_M_S2, Trajectory
+from planner.grid import World
 from planner.mission_model import BatteryMap, Mission
 from planner.route import Route, RouteStep
 from planner.types import Cell
 
-if TYPE_CHECKING:
-    from groundctl.controller_host import ControllerHost
-    from groundctl.vehicle_runtime import DroneRuntime
+
+class ControllerHost(Protocol):
+    """What this module needs of the flight controller (a protocol: the controller imports this module)."""
+
+    @property
+    def world(self) -> World: ...
+
+    @property
+    def step_s(self) -> float: ...
+
+    @property
+    def clock(self) -> MissionClock: ...
+
+    @property
+    def paused(self) -> bool: ...
+
+    @property
+    def _replan_wakeup(self) -> asyncio.Event: ...
+
+    def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None: ...
+
+
+class DroneRuntime(Protocol):
+    """What this module needs of one drone of the controller (groundctl.vehicle_runtime.DroneRuntime)."""
+
+    link: VehicleLink
+    telemetry: VehicleTelemetry
+    route: Route | None
+    flying: Route | None
+    track: DroneTrack
+    deviation: RouteStep | None
+    deviation_sent: bool
+    deviation_seq: int | None
+    was_airborne: bool
+    state: str
+    ended: bool
+    status: str
+
+    @property
+    def id(self) -> str: ...
 
 STEER_PERIOD_S = 0.25
 """Vehicle seconds between two position targets (ArduCopter advances a target by its velocity meanwhile)."""
