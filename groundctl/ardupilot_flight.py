@@ -42,7 +42,7 @@ from planner.route import Route, RouteStep
 from planner.types import Cell
 
 
-class ControllerHost(Protocol):
+class FlightHost(Protocol):
     """What this module needs of the flight controller (a protocol: the controller imports this module)."""
 
     @property
@@ -63,7 +63,7 @@ class ControllerHost(Protocol):
     def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None: ...
 
 
-class DroneRuntime(Protocol):
+class FlownDrone(Protocol):
     """What this module needs of one drone of the controller (groundctl.vehicle_runtime.DroneRuntime)."""
 
     link: VehicleLink
@@ -230,7 +230,7 @@ class ArdupilotFleet:
 
     # --- before the upload ---------------------------------------------------------------------------------
 
-    async def prepare(self, ctl: ControllerHost, drone: DroneRuntime) -> None:
+    async def prepare(self, ctl: FlightHost, drone: FlownDrone) -> None:
         """Ask for the streams steering needs; read the vehicle's limits and set what the route needs.
 
         Raises:
@@ -260,7 +260,7 @@ class ArdupilotFleet:
 
     # --- launch --------------------------------------------------------------------------------------------
 
-    async def launch(self, ctl: ControllerHost, drones: Sequence[DroneRuntime]) -> None:
+    async def launch(self, ctl: FlightHost, drones: Sequence[FlownDrone]) -> None:
         """Take every vehicle off, wait until each is at its start cell, then fix T0 and start steering."""
         clock = ctl.clock
         assert isinstance(clock, VehicleClock)
@@ -286,7 +286,7 @@ class ArdupilotFleet:
             task = asyncio.get_running_loop().create_task(self._steer(ctl, drone))
             self._tasks.append(task)
 
-    async def _climb(self, ctl: ControllerHost, drone: DroneRuntime) -> None:
+    async def _climb(self, ctl: FlightHost, drone: FlownDrone) -> None:
         route = drone.route
         assert route is not None
         frame = ctl.world.frame
@@ -317,14 +317,14 @@ class ArdupilotFleet:
         drone.state = "holding-start"
 
     @staticmethod
-    def _home_up_m(ctl: ControllerHost, drone: DroneRuntime) -> float:
+    def _home_up_m(ctl: FlightHost, drone: FlownDrone) -> float:
         """Height of the vehicle's home above the mission frame's origin (0 when home is on the frame's ground)."""
         home = drone.telemetry.home
         return home[2] - ctl.world.frame.origin_alt_m if home is not None else 0.0
 
     # --- steering ------------------------------------------------------------------------------------------
 
-    def trajectory_of(self, ctl: ControllerHost, drone: DroneRuntime) -> Trajectory | None:
+    def trajectory_of(self, ctl: FlightHost, drone: FlownDrone) -> Trajectory | None:
         route = drone.flying
         tracked = self.tracked[drone.id]
         if route is None:
@@ -339,7 +339,7 @@ class ArdupilotFleet:
                 self._tasks.append(task)
         return tracked.trajectory
 
-    async def _fit_limits(self, ctl: ControllerHost, drone: DroneRuntime, route: Route, trajectory: Trajectory
+    async def _fit_limits(self, ctl: FlightHost, drone: FlownDrone, route: Route, trajectory: Trajectory
                           ) -> None:
         """A replanned route may need more than the first: raise the limits, or say which leg cannot be flown."""
         tracked = self.tracked[drone.id]
@@ -355,7 +355,7 @@ class ArdupilotFleet:
             except (LinkError, GroundctlError) as exc:
                 ctl._emit("error", drone.id, f"{name} {value:g} not set: {exc}")
 
-    async def _steer(self, ctl: ControllerHost, drone: DroneRuntime) -> None:
+    async def _steer(self, ctl: FlightHost, drone: FlownDrone) -> None:
         clock = ctl.clock
         assert isinstance(clock, VehicleClock)
         tracked = self.tracked[drone.id]
@@ -385,7 +385,7 @@ class ArdupilotFleet:
             self._set_current_item(ctl, drone)
 
     @staticmethod
-    def _set_current_item(ctl: ControllerHost, drone: DroneRuntime) -> None:
+    def _set_current_item(ctl: FlightHost, drone: FlownDrone) -> None:
         """The item of the step it is steered towards, as the emulator's MISSION_CURRENT would say: the
         controller's predictions read the remaining waypoints from it (ArduCopter's own MISSION_CURRENT stays
         where AUTO left it while the station steers it in GUIDED)."""
@@ -394,7 +394,7 @@ class ArdupilotFleet:
             return
         drone.telemetry.mission_seq = max(1, min(len(route.steps) + 1, ctl.clock.step() + 1 - route.start.step + 1))
 
-    def _send_target(self, ctl: ControllerHost, drone: DroneRuntime, trajectory: Trajectory, now_s: float) -> None:
+    def _send_target(self, ctl: FlightHost, drone: FlownDrone, trajectory: Trajectory, now_s: float) -> None:
         target = trajectory.at(now_s)
         frame = ctl.world.frame
         lat, lon, alt = frame.local_m_to_geo(*target.pos_m)
@@ -410,7 +410,7 @@ class ArdupilotFleet:
 
     # --- telemetry -----------------------------------------------------------------------------------------
 
-    def on_message(self, ctl: ControllerHost, drone: DroneRuntime, msg: Message) -> bool:
+    def on_message(self, ctl: FlightHost, drone: FlownDrone, msg: Message) -> bool:
         """Handle what a real vehicle's telemetry means; True when the controller's own handling is to be skipped."""
         kind = msg.get_type()
         clock = ctl.clock
@@ -433,7 +433,7 @@ class ArdupilotFleet:
             return True
         return False
 
-    def _on_position(self, ctl: ControllerHost, drone: DroneRuntime, msg: Message) -> None:
+    def _on_position(self, ctl: FlightHost, drone: FlownDrone, msg: Message) -> None:
         clock = ctl.clock
         assert isinstance(clock, VehicleClock)
         t = drone.telemetry
@@ -480,7 +480,7 @@ class ArdupilotFleet:
                   what="position", observed=cell, planned=planned)
         ctl._replan_wakeup.set()
 
-    def fuel_of(self, ctl: ControllerHost, drone: DroneRuntime) -> float | None:
+    def fuel_of(self, ctl: FlightHost, drone: FlownDrone) -> float | None:
         """Fuel units by the mission's battery map, counted from the reading at the drone's start step (the plan
         starts with a full tank there; the takeoff and the wait at the start cell are not in the plan)."""
         t = drone.telemetry
@@ -501,7 +501,7 @@ class ArdupilotFleet:
             return capacity - (tracked.remaining_at_t0_pct - t.battery_remaining_pct) / battery.percent_per_unit
         return None
 
-    def _on_battery(self, ctl: ControllerHost, drone: DroneRuntime, msg: Message) -> None:
+    def _on_battery(self, ctl: FlightHost, drone: FlownDrone, msg: Message) -> None:
         fuel = self.fuel_of(ctl, drone)
         if fuel is None:
             return

@@ -1,4 +1,4 @@
-"""Glue between a Vehicle and its continuous kinematics (``--kinematics ardupilot``): limits from its
+"""Glue between a ContinuousVehicle and its continuous kinematics (``--kinematics ardupilot``): limits from its
 parameters, one step of continuous flight turned into the grid's cell, burn and notices, and the position
 and velocity its telemetry reports."""
 
@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from sitl_sim.world_truth import TrueWorld
 
 
-class Vehicle(Protocol):
+class ContinuousVehicle(Protocol):
     """What continuous flight needs of a sitl_sim.vehicle.Vehicle (a protocol: the vehicle imports this module)."""
 
     kin: Kinematics | None
@@ -67,7 +67,7 @@ def cell_of(world: World, pos: Vec) -> Cell:
     return Cell(*(max(0, min(world.size[j] - 1, cell[j])) for j in range(3)))
 
 
-def fly_step(v: Vehicle, truth: TrueWorld, step: int, sim_step: int, notes: list[Any]) -> None:
+def fly_step(v: ContinuousVehicle, truth: TrueWorld, step: int, sim_step: int, notes: list[Any]) -> None:
     """One emulator step of continuous flight (GUIDED targets, LAND): to the end of the step in sim time."""
     kin = v.kin
     assert kin is not None
@@ -106,7 +106,7 @@ def fly_step(v: Vehicle, truth: TrueWorld, step: int, sim_step: int, notes: list
         v.fuel = min(v.capacity, v.fuel + world.fuel.refuel)  # the planner's rule: landing on a station refuels
 
 
-def sync_to_grid(v: Vehicle, world: World, t_s: float) -> None:
+def sync_to_grid(v: ContinuousVehicle, world: World, t_s: float) -> None:
     """A grid-flown step (AUTO, RTL): the continuous state sits at the cell centre the grid put it in."""
     kin = v.kin
     if kin is None or kin.phase in ("ground", "spool", "climb", "land"):
@@ -116,7 +116,7 @@ def sync_to_grid(v: Vehicle, world: World, t_s: float) -> None:
     kin.hover(t_s)
 
 
-def reported(v: Vehicle, world: World) -> tuple[Vec, Vec] | None:
+def reported(v: ContinuousVehicle, world: World) -> tuple[Vec, Vec] | None:
     """(position, velocity) in the mission frame that telemetry reports now; None: the grid's cell centre."""
     kin = v.kin
     if kin is None or v.clock_s is None or not v.airborne:
@@ -129,7 +129,7 @@ VEL_IGNORED = 0b111 << 3
 ACC_IGNORED = 0b111 << 6
 
 
-def guided_target_continuous(v: Vehicle, world: World, msg: object, alt_amsl_m: float) -> None:
+def guided_target_continuous(v: ContinuousVehicle, world: World, msg: object, alt_amsl_m: float) -> None:
     """SET_POSITION_TARGET_GLOBAL_INT in GUIDED with continuous kinematics: position, velocity and
     acceleration (NED in the message) as the vehicle's target from now on."""
     assert v.kin is not None and v.clock_s is not None
