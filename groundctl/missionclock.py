@@ -204,6 +204,3 @@ class VehicleClock(TelemetryClock):
         if time_boot_ms is None:
             return self.step()
         return math.floor(self.vehicle_time_s(time_boot_ms, source) / self.step_s + 1e-9)
-
-    def wall_s_per_step(self) -> float:
-        return 1.0 / self.rate

@@ -194,8 +194,11 @@ class SitlFleet:
         self.stop()
 
 
-@atexit.register
 def _stop_all() -> None:
+    """Last resort: never leave a SITL instance behind when the ground station exits."""
     for fleet in list(_running):
         with contextlib.suppress(Exception):
             fleet.stop()
+
+
+atexit.register(_stop_all)
