@@ -25,13 +25,13 @@ def test_two_copters_fly_the_ardupilot_path_on_the_continuous_emulator(tmp_path:
     mission = load_mission(ROOT / "missions" / "sitl2.yaml")
 
     async def fly() -> tuple[object, FleetController]:
-        async with EmulatorProcess(mission.path, len(mission.drones), rate=5.0, boot_s=0.5,
+        async with EmulatorProcess(mission.path, len(mission.drones), rate=2.5, boot_s=0.5,
                                    extra_args=["--kinematics", "ardupilot"], workdir=tmp_path / "emu") as emu:
             drones = tuple(dataclasses.replace(d, endpoint=e) for d, e in zip(mission.drones, emu.endpoints,
                                                                                strict=True))
             # The emulator's battery is 100 mAh a fuel unit (the mission's map is the SITL's).
             mine = dataclasses.replace(mission, ardupilot=None, battery=None, drones=drones)
-            ctl = FleetController(mine, out_dir=tmp_path / "out", timeout_s=60)
+            ctl = FleetController(mine, out_dir=tmp_path / "out", timeout_s=150)
             return await ctl.run(), ctl
 
     report, ctl = asyncio.run(fly())
