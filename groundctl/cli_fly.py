@@ -34,8 +34,10 @@ def _fail(message: str) -> None:
               help="Wall-clock limit of the whole flight (exit 1 when reached).")
 @click.option("--kill", multiple=True, metavar="ID@STEP",
               help="Emulator only: drone ID stops answering from mission step STEP (fault injection).")
+@click.option("--on-signal", "safe_mode", type=click.Choice(["land", "loiter"]), default="land", show_default=True,
+              help="Headless: what every airborne drone is told on SIGINT or SIGTERM before the flight ends.")
 def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | None, lead_steps: int | None,
-        loss: float, timeout_s: float, kill: tuple[str, ...]) -> None:
+        loss: float, timeout_s: float, kill: tuple[str, ...], safe_mode: str) -> None:
     """Plan, upload and fly MISSION; exit 0 only if every drone arrived or parked and the referee saw no
     collision, crash or fuel-out."""
     from planner.mission import load_mission
@@ -61,13 +63,14 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
             _fail(f"--kill {spec!r}: expected ID@STEP with a drone id of the mission")
     if kill and any(d.endpoint is not None for d in mission.drones):
         _fail("--kill works only with the bundled emulator (the mission names endpoints)")
-    out = out_dir if out_dir is not None else Path("flight-out") / mission.name
+    # Absolute from here on: the emulator child runs in a folder of its own and must write to the same place.
+    out = (out_dir if out_dir is not None else Path("flight-out") / mission.name).resolve()
     emulator_args = tuple(arg for spec in kill for arg in ("--kill", spec))
     if headless:
         from groundctl.headless import run_headless
 
         sys.exit(run_headless(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss,
-                              timeout_s=timeout_s, emulator_args=emulator_args))
+                              timeout_s=timeout_s, emulator_args=emulator_args, safe_mode=safe_mode))
     try:
         from groundctl.tui.app import run_app
     except ImportError:

@@ -88,8 +88,10 @@ class EmulatorProcess:
             # would warn (warnings are errors in the tests). close() and atexit remove it.
             self._tmp = workdir = tempfile.mkdtemp(prefix="groundctl-sitl-")
             _temp_dirs.add(self._tmp)
-        self.workdir = Path(workdir)
-        self.summary_path = Path(summary_path) if summary_path else self.workdir / "sitl_sim_summary.json"
+        # Absolute: the child runs in ``workdir``, where a relative path would name another place.
+        self.workdir = Path(workdir).resolve()
+        self.summary_path = (Path(summary_path).resolve() if summary_path
+                             else self.workdir / "sitl_sim_summary.json")
         self.python = python
         self.start_attempts = start_attempts
         self.fixed_base_port = base_port

@@ -52,6 +52,7 @@ class EventLog:
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
             self._file = path.open("w", encoding="utf-8")
+        self._closed = False
         self.records: list[EventRecord] = []
         self._listeners: list[Callable[[EventRecord], None]] = []
 
@@ -62,6 +63,9 @@ class EventLog:
         """Record an event now; returns the record."""
         record = EventRecord(step, kind, drone, message, dict(data))
         self.records.append(record)
+        if self._file is None and self._closed and self.path is not None:
+            # After close (the verdict of a supervised run comes after the controller's last line): append.
+            self._file = self.path.open("a", encoding="utf-8")
         if self._file is not None:
             self._file.write(record_to_json(record, self._clock() - self._t0) + "\n")
             self._file.flush()
@@ -76,6 +80,7 @@ class EventLog:
         return sum(1 for r in self.records if r.kind == kind)
 
     def close(self) -> None:
+        self._closed = True
         if self._file is not None:
             self._file.close()
             self._file = None

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -77,10 +75,16 @@ class HeadlessPrinter:
 
 
 def run_headless(mission: Mission, *, out_dir: Path, rate: float | None, lead_steps: int | None, loss: float,
-                 timeout_s: float | None, emulator_args: tuple[str, ...] = (), stream: TextIO | None = None) -> int:
-    """Fly a mission without a UI; prints events, progress and the final report; returns the exit code."""
+                 timeout_s: float | None, emulator_args: tuple[str, ...] = (), stream: TextIO | None = None,
+                 safe_mode: str = "land", errors: TextIO | None = None) -> int:
+    """Fly a mission without a UI; prints events, progress and the final report; returns the exit code.
+
+    SIGINT and SIGTERM send ``safe_mode`` (LAND or LOITER) to every airborne drone and end the flight with
+    its report (groundctl.supervisor); a non-zero exit is explained in one line on ``errors`` (stderr).
+    """
     from groundctl.controller import FleetController
     from groundctl.report import format_table1
+    from groundctl.supervisor import supervise
 
     printer = HeadlessPrinter(stream)
     controller = FleetController(mission, out_dir=out_dir, rate=rate, lead_steps=lead_steps, loss=loss,
@@ -88,16 +92,17 @@ def run_headless(mission: Mission, *, out_dir: Path, rate: float | None, lead_st
     controller.add_listener(printer.on_event, printer.on_snapshot)
 
     async def main() -> int:
-        loop = asyncio.get_running_loop()
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            # Ctrl-C ends the flight through the controller (emulator stopped, report written), not a traceback.
-            loop.add_signal_handler(signal.SIGINT, controller.shutdown, False)
-        report = await controller.run()
+        report = await supervise(controller, safe_mode=safe_mode)
         printer.close()
         out = printer.stream
         out.write(format_table1(report) + "\n")
         out.write(f"Wrote {out_dir / 'flight.tlog'}, {out_dir / 'events.jsonl'}, {out_dir / 'report.json'}\n")
         out.flush()
-        return report.exit_code()
+        code, why = report.verdict()
+        if code:
+            err = errors if errors is not None else sys.stderr
+            err.write(f"groundctl fly: FAILED: {why}\n")
+            err.flush()
+        return code
 
     return asyncio.run(main())

@@ -71,6 +71,13 @@ class FlightReport:
     message: str = ""
     timing: dict[str, float] = field(default_factory=dict)
     """Loop figures: lag behind the emulator per step (p50/p95 ms), stale-plan steps, CPU seconds."""
+    expected_drones: list[str] | None = None
+    """Every drone of the mission (None: not known, the drones reported are taken as the fleet)."""
+    uses_emulator: bool = False
+    """The bundled emulator flew it: its referee must have answered for exit 0."""
+    failure: str = ""
+    """What ended the flight from outside the controller (a signal, a dead emulator), or why the referee's
+    word cannot be trusted; any text here fails the flight."""
 
     def metrics(self) -> dict[str, float]:
         """The paper's Table 1, from what was flown (averages over drones that have figures)."""
@@ -100,18 +107,41 @@ class FlightReport:
         return {k: int(v) for k, v in self.referee.items()
                 if k in REFEREE_FAILURE_KEYS and isinstance(v, (int, float)) and v}
 
-    def exit_code(self) -> int:
-        """0 only if every drone arrived or parked safely and the referee (if any) saw nothing wrong."""
+    def verdict(self) -> tuple[int, str]:
+        """(exit code, one line why): 0 only if every drone of the mission arrived or parked safely and the
+        referee (when the emulator flew it) answered and saw nothing wrong."""
+        if self.failure:
+            return 1, self.failure
         if self.timed_out:
-            return 1
-        if any(d.status not in SAFE_END_STATES for d in self.drones):
-            return 1
-        return 1 if self.referee_problems() else 0
+            return 1, self.message or "the flight timed out"
+        if self.message.startswith("flight aborted"):
+            return 1, self.message
+        expected = self.expected_drones if self.expected_drones is not None else [d.id for d in self.drones]
+        if not expected:
+            return 1, "the fleet is empty: no drone flew"
+        status = {d.id: d.status for d in self.drones}
+        missing = [i for i in expected if i not in status]
+        unsafe = [f"{i} {status[i]}" for i in expected if i in status and status[i] not in SAFE_END_STATES]
+        if missing or unsafe:
+            shown = unsafe + [f"{i} not flown" for i in missing]
+            return 1, (f"{len(shown)} of {len(expected)} drones neither arrived nor parked: "
+                       + ", ".join(shown[:6]) + (", ..." if len(shown) > 6 else ""))
+        if self.uses_emulator and self.referee is None:
+            return 1, "no referee summary from the emulator"
+        problems = self.referee_problems()
+        if problems:
+            return 1, "referee: " + ", ".join(f"{k} {v}" for k, v in sorted(problems.items()))
+        return 0, "every drone arrived or parked, referee clean" if self.referee is not None else \
+            "every drone arrived or parked"
+
+    def exit_code(self) -> int:
+        """0 only if every drone of the mission arrived or parked safely and the referee saw nothing wrong."""
+        return self.verdict()[0]
 
     def to_json(self) -> dict[str, object]:
         body = asdict(self)
         body["table1"] = self.metrics()
-        body["exit_code"] = self.exit_code()
+        body["exit_code"], body["verdict"] = self.verdict()
         latency = self.replan_latency_ms
         body["replan_latency_p50_ms"] = round(statistics.median(latency), 3) if latency else None
         body["replan_latency_p95_ms"] = round(percentile(latency, 95), 3) if latency else None
@@ -199,7 +229,8 @@ def format_table1(report: FlightReport) -> str:
         lines.append(f"Referee: {shown}")
     if report.message:
         lines.append(report.message)
-    lines.append("Result: " + ("OK" if report.exit_code() == 0 else "FAILED"))
+    code, why = report.verdict()
+    lines.append("Result: OK" if code == 0 else f"Result: FAILED: {why}")
     return "\n".join(lines)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,31 @@ TOP_LEVEL = (
 )
 MAX_GRID_SIDE = 256
 """Larger grids are almost certainly a typo (and would not fit the search's memory anyway)."""
+PLAN_BYTES_PER_CELL_EPOCH = 1700
+"""Peak memory of a fleet plan per grid cell and wind epoch in force over the horizon, measured: a 64^3 grid
+with 8 epochs peaked at 3.55 GB (`/usr/bin/time -f %M groundctl plan`), with 2 epochs at 1.17 GB."""
+PLAN_BYTES_PER_CELL = 1450
+"""The same measurement's part that does not grow with the wind epochs."""
+MEMORY_BUDGET_FRACTION = 0.5
+"""A mission whose estimated plan memory exceeds this share of the machine's memory is refused on load."""
+RATE_RANGE = (0.01, 1000.0)
+"""run.rate (emulator steps per wall second) the emulator and the ground station can keep, both ends."""
+STEP_S_RANGE = (0.01, 3600.0)
+MAX_MISSION_TIME_S = 30 * 86400.0
+"""horizon x step_s stays within 30 days: MAVLink's millisecond clocks (uint32) wrap after 49.7."""
+MAX_ORIGIN_ALT_M = (-500.0, 9000.0)
+CELL_M_RANGE = (0.1, 1000.0)
+MAX_EXTENT_M = 200_000.0
+"""The grid spans at most 200 km a side (the flat-earth frame is only good at these sizes)."""
+MAX_TOP_ALT_M = 20_000.0
+MAX_FUEL = 100_000.0
+MAX_HORIZON = 100_000
+
+
+def safe_name(text: str) -> str:
+    """``text`` as a mission name (a file stem may hold spaces or other characters a folder should not)."""
+    name = re.sub(r"[^A-Za-z0-9_.-]", "_", text)[:64].lstrip(".-")
+    return name or "mission"
 
 
 def load_mission(path: str | Path) -> Mission:
@@ -67,10 +94,11 @@ def parse_mission(text: str, path: str) -> Mission:
     check = Checker(path)
     root = check.compose(text)
     top = check.mapping(root, TOP_LEVEL, ("grid", "fleet"), extensions=True)
-    name = check.string(top["name"]) if "name" in top else Path(path).stem
+    name = check.mission_name(top["name"]) if "name" in top else safe_name(Path(path).stem)
     if "description" in top:
         check.string(top["description"])
     size, frame = _grid(check, top["grid"])
+    _check_memory(check, top["grid"], size, 1)  # before anything of that size is allocated
     fuel = _fuel(check, top.get("fuel"))
     separation = check.choice_int(top["separation"], (0, 1)) if "separation" in top else 0
     options = _run(check, top.get("run"))
@@ -91,12 +119,12 @@ def parse_mission(text: str, path: str) -> Mission:
     fleet = check.mapping(top["fleet"], ("drones", "generate"))
     if not fleet:
         raise check.error(top["fleet"], "needs drones: [...] and/or generate: {count: ...}")
-    drones = _drones(check, fleet.get("drones"), size, blocked, closures)
+    drones = _drones(check, fleet.get("drones"), size, blocked, closures, options.horizon)
     protected = {*stations, *safe_zones, *(d.start for d in drones), *(d.goal for d in drones)}
 
     if "density" in obstacle_fields:
         density = check.number(obstacle_fields["density"], minimum=0, maximum=0.9)
-        seed = check.integer(obstacle_fields["seed"]) if "seed" in obstacle_fields else 0
+        seed = check.seed(obstacle_fields["seed"]) if "seed" in obstacle_fields else 0
         try:
             blocked = fleetgen.seeded_obstacles(blocked, density, seed, protected)
         except fleetgen.GenerationError as exc:
@@ -112,7 +140,7 @@ def parse_mission(text: str, path: str) -> Mission:
     if "generate" in fleet:
         stormy = {cell for closure in closures if closure.active(0) for cell in closure.cells}
         drones = drones + _generate(
-            check, fleet["generate"], blocked, alpha, stations, fuel, protected | stormy, drones
+            check, fleet["generate"], blocked, alpha, stations, fuel, protected | stormy, drones, options.horizon
         )
     if not drones:
         raise check.error(top["fleet"], "the fleet has no drones")
@@ -129,7 +157,31 @@ def parse_mission(text: str, path: str) -> Mission:
         frame=frame,
         separation=separation,
     )
+    _check_memory(check, top["grid"], size, len(world.wind.epochs))
     return Mission(path=path, name=name, world=world, drones=drones, events=events, options=options)
+
+
+def plan_memory_bytes(size: Size, wind_epochs: int) -> int:
+    """The fleet plan's estimated peak memory (PLAN_BYTES_PER_CELL and _PER_CELL_EPOCH, measured)."""
+    return size[0] * size[1] * size[2] * (PLAN_BYTES_PER_CELL + PLAN_BYTES_PER_CELL_EPOCH * max(1, wind_epochs))
+
+
+def machine_memory_bytes() -> int:
+    """Physical memory of this machine (a large number where it cannot be read)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 1 << 40
+
+
+def _check_memory(check: Checker, grid: At, size: Size, wind_epochs: int) -> None:
+    need = plan_memory_bytes(size, wind_epochs)
+    budget = MEMORY_BUDGET_FRACTION * machine_memory_bytes()
+    if need > budget:
+        nx, ny, nz = size
+        raise check.error(grid, f"a {nx}x{ny}x{nz} grid with {wind_epochs} wind epoch(s) needs about "
+                                f"{need / 2**30:.1f} GiB to plan, more than {budget / 2**30:.1f} GiB "
+                                f"({MEMORY_BUDGET_FRACTION:.0%} of this machine's memory)")
 
 
 def _grid(check: Checker, at: At) -> tuple[Size, Frame]:
@@ -146,14 +198,22 @@ def _grid(check: Checker, at: At) -> tuple[Size, Frame]:
     bounds = {
         "origin_lat_deg": {"minimum": -89.0, "maximum": 89.0},
         "origin_lon_deg": {"minimum": -180.0, "maximum": 180.0},
-        "origin_alt_m": {},
-        "cell_m": {"above": 0.0},
-        "cell_up_m": {"above": 0.0},
+        "origin_alt_m": {"minimum": MAX_ORIGIN_ALT_M[0], "maximum": MAX_ORIGIN_ALT_M[1]},
+        "cell_m": {"minimum": CELL_M_RANGE[0], "maximum": CELL_M_RANGE[1]},
+        "cell_up_m": {"minimum": CELL_M_RANGE[0], "maximum": CELL_M_RANGE[1]},
     }
     values = {
         key: check.number(frame[key], **bounds[key]) if key in frame else getattr(default, key)
         for key in bounds
     }
+    if max(size[0], size[1]) * values["cell_m"] > MAX_EXTENT_M:
+        raise check.error(frame.get("cell_m", fields["size"]),
+                          f"the grid spans {max(size[0], size[1]) * values['cell_m'] / 1000:g} km, "
+                          f"more than {MAX_EXTENT_M / 1000:g} km")
+    top_m = values["origin_alt_m"] + size[2] * values["cell_up_m"]
+    if top_m > MAX_TOP_ALT_M:
+        raise check.error(frame.get("cell_up_m", fields["size"]),
+                          f"the grid's top is at {top_m:g} m, above {MAX_TOP_ALT_M:g} m")
     return size, Frame(**values)
 
 
@@ -161,8 +221,8 @@ def _fuel(check: Checker, at: At | None) -> FuelParams:
     if at is None:
         return FuelParams()
     fields = check.mapping(at, ("capacity", "refuel"))
-    capacity = check.number(fields["capacity"], above=0) if "capacity" in fields else 20.0
-    refuel = check.number(fields["refuel"], minimum=0) if "refuel" in fields else 10.0
+    capacity = check.number(fields["capacity"], above=0, maximum=MAX_FUEL) if "capacity" in fields else 20.0
+    refuel = check.number(fields["refuel"], minimum=0, maximum=MAX_FUEL) if "refuel" in fields else 10.0
     return FuelParams(capacity=capacity, refuel=refuel)
 
 
@@ -171,18 +231,28 @@ def _run(check: Checker, at: At | None) -> RunOptions:
         return RunOptions()
     fields = check.mapping(at, ("step_s", "rate", "horizon", "objective", "lead_steps", "seed"))
     default = RunOptions()
-    return RunOptions(
-        step_s=check.number(fields["step_s"], above=0) if "step_s" in fields else default.step_s,
-        rate=check.number(fields["rate"], above=0) if "rate" in fields else default.rate,
-        horizon=check.integer(fields["horizon"], minimum=1) if "horizon" in fields else default.horizon,
+    options = RunOptions(
+        step_s=check.number(fields["step_s"], minimum=STEP_S_RANGE[0], maximum=STEP_S_RANGE[1])
+        if "step_s" in fields
+        else default.step_s,
+        rate=check.number(fields["rate"], minimum=RATE_RANGE[0], maximum=RATE_RANGE[1])
+        if "rate" in fields
+        else default.rate,
+        horizon=check.integer(fields["horizon"], minimum=1, maximum=MAX_HORIZON)
+        if "horizon" in fields
+        else default.horizon,
         objective=check.choice(fields["objective"], ("fuel", "steps"))
         if "objective" in fields  # type: ignore[arg-type]
         else default.objective,
         lead_steps=check.integer(fields["lead_steps"], minimum=0)
         if "lead_steps" in fields
         else default.lead_steps,
-        seed=check.integer(fields["seed"]) if "seed" in fields else default.seed,
+        seed=check.seed(fields["seed"]) if "seed" in fields else default.seed,
     )
+    if options.horizon * options.step_s > MAX_MISSION_TIME_S:
+        raise check.error(fields.get("horizon", at), f"horizon x step_s is {options.horizon * options.step_s:g} s, "
+                          f"more than {MAX_MISSION_TIME_S / 86400:g} days")
+    return options
 
 
 def _pads(
@@ -212,7 +282,7 @@ def _generate_pads(check: Checker, at: At | None, blocked: np.ndarray, taken: se
         return ()
     fields = check.mapping(at, ("cells", "count", "seed", "altitude"))
     count = check.integer(fields["count"], minimum=0)
-    seed = check.integer(fields["seed"]) if "seed" in fields else 0
+    seed = check.seed(fields["seed"]) if "seed" in fields else 0
     altitude = _altitude(check, fields.get("altitude"), blocked.shape[2])
     try:
         return tuple(fleetgen.spread_cells(blocked, count, seed, taken, altitude))
@@ -244,7 +314,7 @@ def _turbulence(check: Checker, at: At | None, size: Size) -> np.ndarray:
 
 
 def _drones(
-    check: Checker, at: At | None, size: Size, blocked: np.ndarray, closures: tuple[object, ...]
+    check: Checker, at: At | None, size: Size, blocked: np.ndarray, closures: tuple[object, ...], horizon: int
 ) -> tuple[DroneSpec, ...]:
     drones: list[DroneSpec] = []
     seen: dict[str, int] = {}
@@ -259,7 +329,8 @@ def _drones(
                 fields["id"], f"duplicate drone id {drone_id!r} (first on line {seen[drone_id]})"
             )
         seen[drone_id] = fields["id"].line
-        start_step = check.integer(fields["start_step"], minimum=0) if "start_step" in fields else 0
+        start_step = (check.integer(fields["start_step"], minimum=0, maximum=horizon - 1)
+                      if "start_step" in fields else 0)
         start, goal = check.cell(fields["start"], size), check.cell(fields["goal"], size)
         for role, cell in (("start", start), ("goal", goal)):
             if blocked[cell]:
@@ -291,6 +362,7 @@ def _generate(
     fuel: FuelParams,
     taken: set[Cell],
     explicit: tuple[DroneSpec, ...],
+    horizon: int,
 ) -> tuple[DroneSpec, ...]:
     fields = check.mapping(
         at,
@@ -313,7 +385,7 @@ def _generate(
     )
     margin = check.number(fields["fuel_margin"], minimum=0, maximum=0.9) if "fuel_margin" in fields else 0.25
     prefix = check.string(fields["id_prefix"]) if "id_prefix" in fields else "d"
-    start_step = check.integer(fields["start_step"], minimum=0) if "start_step" in fields else 0
+    start_step = check.integer(fields["start_step"], minimum=0, maximum=horizon - 1) if "start_step" in fields else 0
     try:
         pairs = fleetgen.generate_fleet(
             blocked,
@@ -321,7 +393,7 @@ def _generate(
             stations,
             fuel.capacity,
             count,
-            check.integer(fields["seed"]) if "seed" in fields else 0,
+            check.seed(fields["seed"]) if "seed" in fields else 0,
             taken=taken,
             min_distance=min_distance,
             max_distance=max_distance,

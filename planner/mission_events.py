@@ -77,10 +77,10 @@ def wind_model(check: Checker, at: At | None, size: Size) -> WindSchedule:
         )
         return seeded_schedule(
             size,
-            seed=check.integer(fields["seed"]) if "seed" in fields else 0,
-            period=check.integer(fields["period"], minimum=1) if "period" in fields else 5,
+            seed=check.seed(fields["seed"]) if "seed" in fields else 0,
+            period=check.integer(fields["period"], minimum=1, maximum=10_000) if "period" in fields else 5,
             epochs=check.integer(fields["epochs"], minimum=1, maximum=1000) if "epochs" in fields else 40,
-            bands=check.integer(fields["bands"], minimum=1) if "bands" in fields else 3,
+            bands=check.integer(fields["bands"], minimum=1, maximum=size[2]) if "bands" in fields else 3,
             variation=check.number(fields["variation"], minimum=0, maximum=1)
             if "variation" in fields
             else 0.1,

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+import unicodedata
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
@@ -17,6 +19,15 @@ _FLOAT = "tag:yaml.org,2002:float"
 _BOOL = "tag:yaml.org,2002:bool"
 _NULL = "tag:yaml.org,2002:null"
 _STR = "tag:yaml.org,2002:str"
+SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+"""A mission name: it names the default output folder, so one path component, no dot-dot, no separator."""
+MAX_TEXT_CHARS = 2000
+MAX_INTEGER = 1_000_000
+"""An integer field without a tighter bound (steps, counts, distances) stays at or below this: a million
+steps is eleven days at one step a second, and loops over a step range finish."""
+MAX_SEED = 2**32 - 1
+MAX_DEPTH = 64
+"""YAML nesting deeper than this is refused before PyYAML recurses (a 5000-deep list overflows the stack)."""
 
 
 def _kind(node: yaml.Node) -> str:
@@ -59,6 +70,32 @@ class At:
         return isinstance(self.node, yaml.ScalarNode) and self.node.tag == _NULL
 
 
+def _nesting_depth(text: str) -> tuple[int, int, int]:
+    """The deepest collection nesting of a YAML text (line, column where it is), from the token stream.
+
+    Tokens are read iteratively, so this does not recurse however deep the document is; a broken text is
+    left to the parser's own error.
+    """
+    depth = deepest = 0
+    where = (0, 0)
+    opening = (yaml.FlowSequenceStartToken, yaml.FlowMappingStartToken, yaml.BlockSequenceStartToken,
+               yaml.BlockMappingStartToken)
+    closing = (yaml.FlowSequenceEndToken, yaml.FlowMappingEndToken, yaml.BlockEndToken)
+    try:
+        for token in yaml.scan(text, Loader=yaml.SafeLoader):
+            if isinstance(token, opening):
+                depth += 1
+                if depth > deepest:
+                    deepest, where = depth, (token.start_mark.line + 1, token.start_mark.column + 1)
+                    if deepest > MAX_DEPTH:
+                        break
+            elif isinstance(token, closing):
+                depth -= 1
+    except yaml.YAMLError:
+        pass
+    return deepest, where[0], where[1]
+
+
 class Checker:
     """Turns nodes into checked Python values, raising MissionError that points at the offending node."""
 
@@ -74,8 +111,13 @@ class Checker:
 
     def compose(self, text: str) -> At:
         """Parse YAML text into the root node (an empty document is an empty mapping)."""
+        depth = _nesting_depth(text)
+        if depth[0] > MAX_DEPTH:
+            raise MissionError(self.path, depth[1], depth[2], "", f"nested deeper than {MAX_DEPTH} levels")
         try:
             root = yaml.compose(text, Loader=yaml.SafeLoader)
+        except RecursionError:
+            raise MissionError(self.path, 0, 0, "", f"nested deeper than {MAX_DEPTH} levels") from None
         except yaml.MarkedYAMLError as exc:
             mark = exc.problem_mark or exc.context_mark
             line = mark.line + 1 if mark else 0
@@ -165,8 +207,13 @@ class Checker:
         if not isinstance(at.node, yaml.ScalarNode) or at.node.tag != _INT:
             raise self.error(at, f"expected an integer, got {_kind(at.node)}")
         value: int = int(self._scalar(at))  # type: ignore[call-overload]
-        self._bounds(at, value, minimum, maximum)
+        self._bounds(at, value, -MAX_INTEGER if minimum is None else minimum,
+                     MAX_INTEGER if maximum is None else maximum)
         return value
+
+    def seed(self, at: At) -> int:
+        """A random seed: 0 .. 2**32 - 1 (what numpy's generators take)."""
+        return self.integer(at, minimum=0, maximum=MAX_SEED)
 
     def number(
         self,
@@ -200,17 +247,31 @@ class Checker:
             raise self.error(at, f"expected true or false, got {_kind(at.node)}")
         return bool(self._scalar(at))
 
-    def string(self, at: At) -> str:
-        """A non-empty string."""
+    def string(self, at: At, *, max_chars: int = MAX_TEXT_CHARS, lines: bool = True) -> str:
+        """A non-empty string of printable text (control characters would reach terminals and logs)."""
         if not isinstance(at.node, yaml.ScalarNode) or at.node.tag != _STR or not at.node.value:
             raise self.error(at, f"expected a non-empty string, got {_kind(at.node)}")
-        return str(at.node.value)
+        value = str(at.node.value)
+        if len(value) > max_chars:
+            raise self.error(at, f"longer than {max_chars} characters")
+        bad = next((c for c in value if unicodedata.category(c)[0] == "C" and not (lines and c in "\t\n")), None)
+        if bad is not None:
+            raise self.error(at, f"contains the control character U+{ord(bad):04X}")
+        return value
 
     def name(self, at: At) -> str:
         """An identifier: a string, or an integer taken as its decimal text (``id: 7``)."""
         if isinstance(at.node, yaml.ScalarNode) and at.node.tag == _INT:
             return str(self.integer(at))
-        return self.string(at)
+        return self.string(at, max_chars=64, lines=False)
+
+    def mission_name(self, at: At) -> str:
+        """The mission's name: letters, digits, ``_ . -``, not starting with a dot (it names a folder)."""
+        value = self.string(at, max_chars=64, lines=False)
+        if not SAFE_NAME.match(value):
+            raise self.error(at, f"{value!r} is not a plain name (letters, digits, _ . -, at most 64, "
+                                 "not starting with . or -)")
+        return value
 
     def choice(self, at: At, options: Sequence[str]) -> str:
         """One of ``options`` (an enum value)."""
