@@ -8,7 +8,10 @@ from pathlib import Path
 
 import click
 
+from groundctl.endpoints import parse_endpoint
+from groundctl.errors import EndpointError
 from planner.errors import MissionError
+from planner.mission import RATE_RANGE
 
 EXIT_BAD_INPUT = 2
 DEFAULT_TIMEOUT_S = 1800.0
@@ -49,8 +52,14 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
     except MissionError as exc:
         click.echo(str(exc), err=True)
         sys.exit(EXIT_BAD_INPUT)
-    if rate is not None and not rate > 0:
-        _fail(f"--rate must be > 0, not {rate}")
+    if rate is not None and not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
+        _fail(f"--rate must be within {RATE_RANGE[0]:g}..{RATE_RANGE[1]:g} steps/s, not {rate:g}")
+    for drone in mission.drones:
+        if drone.endpoint is not None:
+            try:
+                parse_endpoint(drone.endpoint)
+            except EndpointError as exc:
+                _fail(f"{mission.path}: drone {drone.id}: {exc}")
     if not 0.0 <= loss < 1.0:
         _fail(f"--loss must be in [0, 1), not {loss}")
     if lead_steps is not None and lead_steps < 0:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
+import functools
 import json
 import os
 import shutil
@@ -22,6 +24,7 @@ from groundctl.errors import EmulatorError, LinkTimeout
 from groundctl.link import VehicleLink
 
 HOST = "127.0.0.1"
+PR_SET_PDEATHSIG = 1
 _running: set[EmulatorProcess] = set()
 _temp_dirs: set[str] = set()
 
@@ -57,6 +60,19 @@ def free_udp_base_port(count: int, attempts: int = 50) -> int:
         if base + count < 65536 and _ports_free(base, count):
             return int(base)
     raise EmulatorError(f"no {count} consecutive free UDP ports on {HOST}")
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """In the child before exec: SIGTERM when the ground station dies, even by SIGKILL (Linux prctl).
+
+    The emulator writes its summary and exits on SIGTERM. PR_SET_PDEATHSIG fires when the thread that forked
+    the child ends, so the emulator is started from the ground station's main (event-loop) thread.
+    """
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        os._exit(1)  # the parent died before prctl took effect
 
 
 def _repo_root() -> Path:
@@ -128,7 +144,8 @@ class EmulatorProcess:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (str(_repo_root()), env.get("PYTHONPATH", "")) if p)
         self.process = subprocess.Popen(self.command(), cwd=self.workdir, stdin=subprocess.DEVNULL,
-                                        stdout=self._out, stderr=self._err, env=env)
+                                        stdout=self._out, stderr=self._err, env=env,
+                                        preexec_fn=functools.partial(_die_with_parent, os.getpid()))  # noqa: PLW1509 - async-signal-safe prctl
         _running.add(self)
 
     def start(self) -> None:

@@ -76,6 +76,8 @@ class Simulation:
                 drone.id, v.sysid, start, v.fuel, goal=Cell(*drone.goal)
             )
         self._rejected_seen = 0
+        self.timing: dict[str, float] = {"ticks": 0, "ticks_late": 0, "max_lag_s": 0.0}
+        """Kept by the socket loop: steps run, steps begun more than a step late, the worst lag."""
         self.arrived: set[str] = set()
         self._written_at = now
 
@@ -264,6 +266,7 @@ class Simulation:
             "mission_step": self.mission_step(),
             "step_s": self.step_s,
             "rate": self.rate,
+            "timing": dict(self.timing),
             "rejected_by_vehicle": {
                 v.drone.id: link.rejected for v, link in zip(self.vehicles, self.links, strict=True)
             },

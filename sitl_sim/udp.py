@@ -90,6 +90,9 @@ class UdpServer:
                 if lag > period:
                     self.ticks_late += 1
                 self.max_lag_s = max(self.max_lag_s, lag)
+                sim.timing["ticks"] += 1
+                sim.timing["ticks_late"] = self.ticks_late
+                sim.timing["max_lag_s"] = round(self.max_lag_s, 4)
                 sim.tick(now)
                 ticked = True
                 now = self.clock()
