@@ -267,6 +267,8 @@ class Simulation:
             "step_s": self.step_s,
             "rate": self.rate,
             "timing": dict(self.timing),
+            "dropped_by_vehicle": {v.drone.id: link.dropped for v, link in zip(self.vehicles, self.links, strict=True)},
+            "last_dropped": next((link.last_drop for link in reversed(self.links) if link.last_drop), ""),
             "rejected_by_vehicle": {
                 v.drone.id: link.rejected for v, link in zip(self.vehicles, self.links, strict=True)
             },

@@ -7,6 +7,8 @@ keeps the old list until the new one is complete. Download, clear and set-curren
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +34,17 @@ class _Upload:
     items: list[MissionItem] = field(default_factory=list)
     requested_at: float = 0.0
     retries: int = 0
+
+
+COORDINATE_CODES = (("x", mavlink.MAV_MISSION_INVALID_PARAM5_X), ("y", mavlink.MAV_MISSION_INVALID_PARAM6_Y),
+                    ("z", mavlink.MAV_MISSION_INVALID_PARAM7))
+MAX_COORDINATE = 1e10
+"""An item coordinate beyond this (or not finite) is refused: degrees x 1e7 reach 1.8e9, metres far less."""
+
+
+def _sane(value: object) -> bool:
+    number = float(value)  # type: ignore[arg-type]
+    return math.isfinite(number) and abs(number) <= MAX_COORDINATE
 
 
 @dataclass
@@ -137,6 +150,10 @@ class MissionServer:
             return []
         if seq != up.expected:
             return [self._request(up, now)]  # out of sequence (a duplicate or a skip): ask again
+        bad = next((code for name, code in COORDINATE_CODES if not _sane(getattr(msg, name))), None)
+        if bad is not None:
+            self.upload = None  # as ArduPilot: the upload ends with the error, the client starts again
+            return [self._ack(partner, bad, mission_type)]
         item = MissionItem.from_message(msg)
         if (
             item.command in NAV_COMMANDS

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -12,6 +13,9 @@ REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT8 = mavlink.MAV_PARAM_TYPE_INT8
 INT16 = mavlink.MAV_PARAM_TYPE_INT16
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
+MAX_PARAM_VALUE = 1e9
+"""PARAM_SET with a value that is not finite or larger than this leaves the parameter as it was (the reply
+says so: it carries the unchanged value)."""
 
 
 @dataclass
@@ -67,8 +71,8 @@ class ParamTable:
             p = self._by_name.get(_name(msg.param_id))
             if p is None:
                 return []  # ArduPilot ignores unknown names (the ground station times out and says so)
-            if not p.read_only:
-                value = float(msg.param_value)
+            value = float(msg.param_value)
+            if not p.read_only and math.isfinite(value) and abs(value) <= MAX_PARAM_VALUE:
                 if p.ptype != REAL32:
                     value = float(round(value))
                 if p.setter is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any, Protocol
 
@@ -22,6 +23,21 @@ MAVLINK_EPOCH_UNIX_S = 1420070400
 """Signing timestamps count 10 us units from 2015-01-01 (MAVLink 2 signing spec)."""
 FTP_NAK = 129
 FTP_ERR_FAIL = 1
+DENIED: int = int(S.MAV_RESULT_DENIED)
+MAX_PARAM_MAGNITUDE = 1e9
+"""A command parameter the emulator acts on must be finite and no larger than this (else MAV_RESULT_DENIED)."""
+USED_PARAMS: dict[int, tuple[int, ...]] = {
+    int(S.MAV_CMD_COMPONENT_ARM_DISARM): (0, 1),
+    int(S.MAV_CMD_DO_SET_MODE): (0, 1),
+    int(S.MAV_CMD_NAV_TAKEOFF): (6,),
+    int(S.MAV_CMD_DO_SET_MISSION_CURRENT): (0,),
+    int(S.MAV_CMD_SET_MESSAGE_INTERVAL): (0, 1),
+    int(S.MAV_CMD_REQUEST_MESSAGE): (0,),
+    int(S.MAV_CMD_DO_CHANGE_SPEED): (1,),
+}
+"""The parameters each command reads (others may be NaN, which MAVLink uses for "unchanged")."""
+HANDLER_ERRORS = (ValueError, OverflowError, ArithmeticError, IndexError, KeyError, TypeError, AttributeError)
+"""What a hostile message may still raise in a handler: the message is dropped and counted, never fatal."""
 
 
 class SimHost(SimView, Protocol):
@@ -90,6 +106,9 @@ class VehicleLink:
         )
         self.home_sent = False
         self.received = 0
+        self.dropped = 0
+        """Messages refused because handling them failed (a value no check foresaw): counted in the summary."""
+        self.last_drop = ""
         self._after_ack: list[Any] = []
 
     @property
@@ -125,7 +144,13 @@ class VehicleLink:
             if kind == "BAD_DATA":
                 continue
             self.received += 1
-            self.handle(msg, now)
+            try:
+                self.handle(msg, now)
+            except HANDLER_ERRORS as exc:
+                # A vehicle on a network must outlive any datagram: the message is dropped and counted (the
+                # summary shows the count and the last one), the vehicle goes on flying.
+                self.dropped += 1
+                self.last_drop = f"{kind}: {type(exc).__name__}: {exc}"[:200]
 
     def handle(self, msg: Any, now: float) -> None:
         kind = msg.get_type()
@@ -185,6 +210,8 @@ class VehicleLink:
     ) -> int:
         """Execute a COMMAND_LONG/COMMAND_INT; returns the MAV_RESULT (every command gets an ACK)."""
         v = self.v
+        if any(not (math.isfinite(p[i]) and abs(p[i]) <= MAX_PARAM_MAGNITUDE) for i in USED_PARAMS.get(cmd, ())):
+            return DENIED
         if cmd == S.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._arm(p[0] >= 0.5, round(p[1]) == FORCE_ARM_MAGIC, now)
         if cmd == S.MAV_CMD_DO_SET_MODE:
@@ -330,9 +357,13 @@ class VehicleLink:
             return
         world = self.sim.truth.world
         alt = msg.alt
+        if not math.isfinite(alt) or abs(alt) > MAX_PARAM_MAGNITUDE:
+            return
         if msg.coordinate_frame in (S.MAV_FRAME_GLOBAL_RELATIVE_ALT, S.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
             alt += world.frame.origin_alt_m
-        v.guided_target = world.frame.geo_to_cell(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+        target = world.frame.geo_to_cell(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+        if world.in_bounds(target):
+            v.guided_target = target
 
     def _ftp_nak(self, msg: Any) -> None:
         """Refuse MAVFTP so MAVProxy falls back to the parameter protocol at once (FIELD-NOTES)."""

@@ -46,6 +46,9 @@ DEFAULT_STREAM_HZ = 4.0
 """``--stream-defaults``: every group at this rate (MAVProxy's default --streamrate is also 4 Hz)."""
 
 HEARTBEAT_S = 1.0
+"""HEARTBEAT goes out once a second whatever a client asks (a link's liveness, never switched off or flooded)."""
+INTERVAL_RANGE_S = (0.01, 60.0)
+"""A requested stream interval is clamped to this (100 Hz at most, at least once a minute)."""
 
 
 @dataclass
@@ -58,12 +61,14 @@ class StreamSchedule:
     """The earliest due time of any stream (the socket loop checks only this per vehicle)."""
 
     def set_interval(self, name: str, interval_s: float | None, now: float) -> None:
-        """Stream ``name`` every ``interval_s`` seconds; None stops it (HEARTBEAT cannot be stopped)."""
-        if interval_s is None or interval_s <= 0:
-            if name != "HEARTBEAT":
-                self.intervals.pop(name, None)
-                self.due.pop(name, None)
+        """Stream ``name`` every ``interval_s`` seconds; None stops it (HEARTBEAT cannot be changed)."""
+        if name == "HEARTBEAT":
+            return
+        if interval_s is None or not interval_s > 0:  # NaN stops it too
+            self.intervals.pop(name, None)
+            self.due.pop(name, None)
         else:
+            interval_s = min(max(interval_s, INTERVAL_RANGE_S[0]), INTERVAL_RANGE_S[1])
             self.intervals[name] = interval_s
             self.due[name] = now
         self._refresh()
