@@ -129,7 +129,7 @@ class Checker:
             raise MissionError(self.path, 0, 0, "", f"broken YAML: {exc}") from None
         if root is None:
             root = yaml.MappingNode(_STR, [])
-            root.start_mark = yaml.Mark(self.path, 0, 0, 0, None, None)
+            root.start_mark = yaml.Mark(self.path, 0, 0, 0, None, 0)
         return At(root, "")
 
     # --- containers ------------------------------------------------------------------------------------

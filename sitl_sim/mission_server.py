@@ -8,7 +8,6 @@ keeps the old list until the new one is complete. Download, clear and set-curren
 from __future__ import annotations
 
 import math
-
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
