@@ -7,7 +7,9 @@ running loop (``loop.add_reader``), so no receive ever blocks the loop and no th
 from __future__ import annotations
 
 import asyncio
+import ipaddress
 import socket
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
@@ -46,16 +48,26 @@ class Transport(ABC):
         """Stop reading and release the socket."""
 
 
-class UdpTransport(Transport):
-    """``udpout:`` sends to HOST:PORT from an ephemeral port; ``udpin:`` binds HOST:PORT and answers the
-    address it last heard from (as pymavlink's udpin does with one client)."""
+UDPIN_RELOCK_S = 10.0
+"""A udpin link locked to a peer that has been silent this long takes the next sender as its peer (a vehicle
+or router that restarted on a new port); while the peer talks, nobody else is heard."""
 
-    def __init__(self, endpoint: Endpoint) -> None:
+
+class UdpTransport(Transport):
+    """``udpout:`` sends to HOST:PORT from an ephemeral port (bound on loopback when HOST is loopback) and hears
+    only HOST:PORT; ``udpin:`` binds HOST:PORT and hears and answers only the first address it heard (again
+    another one after UDPIN_RELOCK_S of silence). Datagrams from anyone else are counted and dropped."""
+
+    def __init__(self, endpoint: Endpoint, clock: Callable[[], float] = time.monotonic) -> None:
         self.endpoint = endpoint
         self.description = str(endpoint)
         self._sock: socket.socket | None = None
         self._peer: tuple[str, int] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._clock = clock
+        self._peer_heard_s = 0.0
+        self.foreign_datagrams = 0
+        """Datagrams dropped because they came from an address other than the vehicle's."""
 
     async def open(self, on_data: DataCallback, on_error: ErrorCallback) -> None:
         loop = asyncio.get_running_loop()
@@ -71,6 +83,8 @@ class UdpTransport(Transport):
                                                type=socket.SOCK_DGRAM)
                 host, port = infos[0][4][:2]
                 self._peer = (str(host), int(port))
+                if ipaddress.ip_address(self._peer[0]).is_loopback:
+                    sock.bind((self._peer[0], 0))  # a vehicle on this machine: nobody outside can reach us
         except OSError:
             sock.close()
             raise
@@ -89,11 +103,21 @@ class UdpTransport(Transport):
                 except OSError as exc:
                     on_error(exc)
                     return
-                if self.endpoint.kind == "udpin":
-                    self._peer = addr
+                if not self._accept(addr):
+                    self.foreign_datagrams += 1
+                    continue
                 on_data(data)
 
         loop.add_reader(sock.fileno(), readable)
+
+    def _accept(self, addr: tuple[str, int]) -> bool:
+        now = self._clock()
+        if self.endpoint.kind == "udpin" and (self._peer is None or now - self._peer_heard_s > UDPIN_RELOCK_S):
+            self._peer = (str(addr[0]), int(addr[1]))
+        if (str(addr[0]), int(addr[1])) != self._peer:
+            return False
+        self._peer_heard_s = now
+        return True
 
     def write(self, data: bytes) -> None:
         if self._sock is None or self._peer is None:
