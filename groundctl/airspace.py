@@ -31,7 +31,14 @@ from planner.mission_model import Event, Mission, Traffic
 from planner.types import Cell, Wind
 from planner.wind import WindEpoch, WindSchedule
 
-OBSTACLE_TEXT = re.compile(r"Obstacle at (-?\d+),(-?\d+),(-?\d+)")
+OBSTACLE_TEXT = re.compile(r"^Obstacle at (\d{1,4}),(\d{1,4}),(\d{1,4}): holding$")
+"""The emulator's whole report, nothing else: a text that merely contains it is not an obstacle report."""
+OBSTACLES_PER_STEP_PER_DRONE = 1
+"""A drone refuses at most one move a step, so it reports at most one obstacle a step: more new obstacle cells
+in one step than drones are not believed (a flood of spoofed STATUSTEXTs cannot close the airspace)."""
+TRAFFIC_MARGIN_CELLS = 10
+"""ADS-B traffic farther than this outside the grid is ignored (garbage or far away: it cannot reach the
+fleet within the traffic horizon it is predicted over before newer reports come)."""
 """The emulator's STATUSTEXT when a vehicle refuses a move into a blocked cell and holds (docs/emulator.md)."""
 
 WIND_INFER_RADIUS = 0
@@ -165,6 +172,10 @@ class Airspace:
         self._wind_news: list[tuple[Cell, Wind, Wind]] = []
         self._wind_step: int | None = None
         self.obstacles_reported: set[Cell] = set()
+        self._obstacles_at: dict[int, int] = {}
+        """Step -> new obstacle cells believed at that step (capped by OBSTACLES_PER_STEP_PER_DRONE)."""
+        self.reports_refused = 0
+        """Obstacle and traffic reports not believed (malformed, out of range, over the per-step cap)."""
         self.tracks: dict[int, TrafficTrack] = {}
         self._static = (frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.blocked)),
                         frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.alpha > 1.0)))  # type: ignore[operator]
@@ -259,12 +270,16 @@ class Airspace:
 
     def report_obstacle(self, text: str, step: int) -> Cell | None:
         """Parse an obstacle STATUSTEXT; queue a closure of that cell; returns the cell if it is news."""
-        match = OBSTACLE_TEXT.search(text)
+        match = OBSTACLE_TEXT.match(text)
         if match is None:
             return None
         cell = Cell(int(match.group(1)), int(match.group(2)), int(match.group(3)))
         if cell in self.obstacles_reported or not self.world.in_bounds(cell) or not self.world.is_open(cell, step):
             return None
+        if self._obstacles_at.get(step, 0) >= OBSTACLES_PER_STEP_PER_DRONE * max(1, len(self.mission.drones)):
+            self.reports_refused += 1
+            return None
+        self._obstacles_at[step] = self._obstacles_at.get(step, 0) + 1
         self.obstacles_reported.add(cell)
         if not self.enabled:
             return cell
@@ -274,6 +289,11 @@ class Airspace:
 
     def report_traffic(self, icao: int, ident: str, cell: Cell, step: int, velocity: Wind | None) -> Traffic | None:
         """An ADS-B report of aircraft ``icao`` in ``cell`` at ``step``; returns a new prediction if issued."""
+        margin = TRAFFIC_MARGIN_CELLS
+        if not all(-margin <= c < n + margin for c, n in zip(cell, self.world.size, strict=True)) \
+                or not 0 <= icao <= 0xFFFFFF:
+            self.reports_refused += 1
+            return None
         track = self.tracks.get(icao)
         if track is None:
             track = self.tracks[icao] = TrafficTrack(icao, ident or f"{icao:06X}")

@@ -16,9 +16,16 @@ PROGRESS_PERIOD_S = 2.0
 """Without a TTY, a progress line is printed at most this often (logs stay readable)."""
 
 
+def printable(text: str) -> str:
+    """``text`` with control characters (from the wire or a file) shown as escapes, never sent to a terminal."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def format_event(record: EventRecord) -> str:
-    """``[step   12] replan     d3     wind (1, 0, 0) at (4, 5, 6)``."""
-    return f"[step {record.step:>4}] {record.kind:<13} {record.drone or '-':<6} {record.message}"
+    """``[step   12] replan     d3     wind (1, 0, 0) at (4, 5, 6)`` (control characters escaped)."""
+    return printable(f"[step {record.step:>4}] {record.kind:<13} {record.drone or '-':<6} {record.message}")
 
 
 def format_progress(snapshot: FleetSnapshot) -> str:
@@ -95,13 +102,13 @@ def run_headless(mission: Mission, *, out_dir: Path, rate: float | None, lead_st
         report = await supervise(controller, safe_mode=safe_mode)
         printer.close()
         out = printer.stream
-        out.write(format_table1(report) + "\n")
+        out.write("\n".join(printable(line) for line in format_table1(report).splitlines()) + "\n")
         out.write(f"Wrote {out_dir / 'flight.tlog'}, {out_dir / 'events.jsonl'}, {out_dir / 'report.json'}\n")
         out.flush()
         code, why = report.verdict()
         if code:
             err = errors if errors is not None else sys.stderr
-            err.write(f"groundctl fly: FAILED: {why}\n")
+            err.write(printable(f"groundctl fly: FAILED: {why}") + "\n")
             err.flush()
         return code
 
