@@ -25,6 +25,11 @@ asked). MISSION_ITEM_REACHED, STATUSTEXT and ADSB_VEHICLE are sent on events, no
 SLOW_STREAMED = (mavlink2.MAVLINK_MSG_ID_HOME_POSITION,)
 """Asked for at 1 Hz: home changes rarely, but ArduPilot sends it only once it is set."""
 
+STREAM_COMMAND_TIMING = {True: {"timeout_s": 0.2, "retries": 25}, False: {"timeout_s": 1.0, "retries": 8}}
+"""SET_MESSAGE_INTERVAL patience per message, by whether the vehicle is on this machine. A round trip gets
+through 50% loss each way one time in four: loopback sends 26 times 0.2 s apart (one message in 1,800
+fails), a radio link 9 times 1 s apart (one in 13; the caller retries the whole request)."""
+
 # REQUEST_DATA_STREAM ids covering STREAMED, for autopilots without SET_MESSAGE_INTERVAL.
 _LEGACY_STREAMS = (mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS, mavlink2.MAV_DATA_STREAM_POSITION,
                    mavlink2.MAV_DATA_STREAM_EXTRA1, mavlink2.MAV_DATA_STREAM_EXTRA2,
@@ -52,9 +57,12 @@ async def request_streams(link: VehicleLink, rate_hz: float = 4.0,
     """
     wanted = [(msg_id, rate_hz) for msg_id in messages] + [(msg_id, 1.0) for msg_id in SLOW_STREAMED]
     accepted: dict[int, bool] = {}
+    timing = STREAM_COMMAND_TIMING[link.transport.loopback]
     for msg_id, hz in wanted:
         try:
-            await commands.set_message_interval(link, msg_id, hz)
+            interval_us = 1e6 / hz if hz > 0 else -1
+            await commands.command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
+                                        **timing)  # type: ignore[arg-type]
             accepted[msg_id] = True
         except CommandFailed as exc:
             if exc.result == mavlink2.MAV_RESULT_UNSUPPORTED and not any(accepted.values()):

@@ -31,6 +31,8 @@ class Transport(ABC):
     """
 
     description: str = ""
+    loopback: bool = False
+    """The peer is on this machine (round trips well under a millisecond): protocol timeouts can be short."""
     reopen_when_silent: bool = False
     """True when silence means the transport itself may be dead and should be reopened (TCP); for UDP the
     link just keeps sending heartbeats, which is how a udpout peer learns our address again."""
@@ -48,6 +50,15 @@ class Transport(ABC):
         """Stop reading and release the socket."""
 
 
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
 UDPIN_RELOCK_S = 10.0
 """A udpin link locked to a peer that has been silent this long takes the next sender as its peer (a vehicle
 or router that restarted on a new port); while the peer talks, nobody else is heard."""
@@ -61,6 +72,7 @@ class UdpTransport(Transport):
     def __init__(self, endpoint: Endpoint, clock: Callable[[], float] = time.monotonic) -> None:
         self.endpoint = endpoint
         self.description = str(endpoint)
+        self.loopback = _is_loopback(endpoint.host)
         self._sock: socket.socket | None = None
         self._peer: tuple[str, int] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None

@@ -128,7 +128,7 @@ def test_malformed_file_names_line_column_and_field(
         ("wind: {model: calm, seed: 3}\n", "wind.seed", "unknown key"),
         ("wind: {model: seeded, period: 0}\n", "wind.period", "less than 1"),
         ("run: {horizon: 10.5}\n", "run.horizon", "expected an integer"),
-        ("run: {step_s: 0}\n", "run.step_s", "greater than 0"),
+        ("run: {step_s: 0}\n", "run.step_s", "less than 0.01"),
         ("grid: {size: [10, 10, 5]}\n", "grid", "duplicate key"),
         ("events: [{type: storm, step: 3, cells: [[1, 1, 1]]}]\n", "events[0].to_step", "required"),
         ("events: [{type: landing, step: 3}]\n", "events[0].type", "expected one of"),
