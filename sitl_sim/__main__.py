@@ -12,6 +12,7 @@ from types import FrameType
 from planner.mission_model import Mission
 from sitl_sim.engine import SimOptions, Simulation
 from sitl_sim.faults import FaultModel
+from sitl_sim.signing import KEY_ENV, env_keys, load_keys
 from sitl_sim.udp import UdpServer
 
 EXIT_BAD_INPUT = 2
@@ -47,7 +48,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loss", type=float, default=0.0, help="drop probability per datagram, each way")
     p.add_argument("--latency-ms", type=float, default=0.0, help="delay per datagram, each way")
     p.add_argument("--seed", type=int, default=0, help="seed of the loss generator")
-    p.add_argument("--signing-key", type=parse_key, default=None, help="MAVLink 2 signing key (64 hex)")
+    p.add_argument("--signing-key", type=parse_key, default=None,
+                   help="MAVLink 2 signing key (64 hex; visible to other users in ps: prefer the file or env)")
+    p.add_argument("--signing-key-file", type=Path, default=None,
+                   help="signing keys: one KEY line (fleet-wide) or ID KEY lines (* for the rest); "
+                        f"or a fleet-wide key in ${KEY_ENV}")
     p.add_argument(
         "--kill",
         type=parse_kill,
@@ -91,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return serve(mission, args)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
         print(f"sitl-sim: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
@@ -109,11 +114,13 @@ def serve(mission: Mission, args: argparse.Namespace) -> int:
     )
     log = open(args.log, "a") if args.log else None  # noqa: SIM115 - closed in the finally below
     try:
+        keys = load_keys(args.signing_key_file) if args.signing_key_file is not None else env_keys()
         options = SimOptions(
             rate=args.rate,
             boot_s=args.boot_s,
             stream_defaults=args.stream_defaults,
             signing_key=args.signing_key,
+            signing_keys=keys,
             kills=kills,
             summary_path=summary,
             log=log,

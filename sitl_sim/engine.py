@@ -32,6 +32,8 @@ class SimOptions:
     """Wall seconds before the vehicles are ready to arm."""
     stream_defaults: bool = False
     signing_key: bytes | None = None
+    signing_keys: dict[str, bytes] = field(default_factory=dict)
+    """Per drone id (``*``: every other drone), from --signing-key-file; ``signing_key`` is the fleet-wide one."""
     kills: dict[str, int] = field(default_factory=dict)
     """drone id -> mission step from which its link is dead."""
     summary_path: Path = Path("sitl_sim_summary.json")
@@ -55,6 +57,8 @@ class Simulation:
         world = self.truth.world
         self.vehicles: list[Vehicle] = []
         self.links: list[VehicleLink] = []
+        replay_tables: dict[bytes, dict[tuple[int, int, int], int]] = {}
+        """One replay table per key: vehicles that share a key refuse each other's captured frames."""
         for index, drone in enumerate(mission.drones):
             start = Cell(*drone.start)
             v = Vehicle(
@@ -67,9 +71,15 @@ class Simulation:
                 step_s=self.step_s,
             )
             self.vehicles.append(v)
+            key = options.signing_keys.get(drone.id, options.signing_keys.get("*", options.signing_key))
             self.links.append(
                 VehicleLink(
-                    self, v, signing_key=options.signing_key, stream_defaults=options.stream_defaults, now=now
+                    self,
+                    v,
+                    signing_key=key,
+                    signing_streams=replay_tables.setdefault(key, {}) if key is not None else None,
+                    stream_defaults=options.stream_defaults,
+                    now=now,
                 )
             )
             self.referee.vehicles[drone.id] = VehicleRecord(

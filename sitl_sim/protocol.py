@@ -10,6 +10,7 @@ from sitl_sim.items import home_item, item_cell
 from sitl_sim.mav import ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink
 from sitl_sim.mission_server import MissionServer
 from sitl_sim.params import vehicle_params
+from sitl_sim.signing import install_safe_check
 from sitl_sim.streams import STREAMABLE, StreamSchedule
 from sitl_sim.telemetry import MAH_PER_FUEL, SimView, Telemetry
 from sitl_sim.vehicle import SEVERITY_INFO, Notice, Vehicle
@@ -75,6 +76,7 @@ class VehicleLink:
         vehicle: Vehicle,
         *,
         signing_key: bytes | None = None,
+        signing_streams: dict[tuple[int, int, int], int] | None = None,
         stream_defaults: bool = False,
         now: float = 0.0,
     ) -> None:
@@ -89,6 +91,9 @@ class VehicleLink:
             self.mav.signing.link_id = 0
             self.mav.signing.timestamp = int((time.time() - MAVLINK_EPOCH_UNIX_S) * 1e5)
             self.mav.signing.allow_unsigned_callback = lambda _mav, _msgid: False
+            # Vehicles sharing a key share the replay table (``signing_streams``): a frame signed for one is
+            # refused by every other; the check verifies the signature before it trusts the timestamp.
+            install_safe_check(self.mav, signing_streams if signing_streams is not None else {})
         self.has_client = False
         self.streams = StreamSchedule()
         if stream_defaults:
@@ -132,17 +137,20 @@ class VehicleLink:
 
     # --- input -----------------------------------------------------------------------------------------
 
-    def receive(self, data: bytes, now: float) -> None:
-        """Parse one datagram and act on every message in it."""
-        self.has_client = True
+    def receive(self, data: bytes, now: float) -> int:
+        """Parse one datagram and act on every message in it; returns how many were accepted (good CRC, and
+        a good signature when signing): only a datagram with one is from a client worth answering."""
         try:
             msgs = self.mav.parse_buffer(data) or []
         except S.MAVError:
-            return  # only without robust parsing; kept for safety against a garbled header
+            return 0  # only without robust parsing; kept for safety against a garbled header
+        accepted = 0
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
                 continue
+            accepted += 1
+            self.has_client = True
             self.received += 1
             try:
                 self.handle(msg, now)
@@ -151,6 +159,7 @@ class VehicleLink:
                 # summary shows the count and the last one), the vehicle goes on flying.
                 self.dropped += 1
                 self.last_drop = f"{kind}: {type(exc).__name__}: {exc}"[:200]
+        return accepted
 
     def handle(self, msg: Any, now: float) -> None:
         kind = msg.get_type()

@@ -123,8 +123,10 @@ class UdpServer:
     def _deliver(self, index: int, data: bytes, addr: Address, now: float) -> None:
         if not self.sim.link_alive(index):
             return
-        self.addrs[index] = addr
-        self.sim.links[index].receive(data, now)
+        # The reply address is learnt only from a datagram holding a message the vehicle accepted (valid, and
+        # signed when signing is on): noise or unsigned frames from elsewhere cannot take the telemetry away.
+        if self.sim.links[index].receive(data, now):
+            self.addrs[index] = addr
 
     def _flush(self, now: float) -> None:
         faults = self.faults

@@ -174,10 +174,8 @@ def test_signing_rejects_unsigned_and_wrongly_signed_commands(tmp_path):
     with running_emulator(mission, tmp_path, signing_key=key) as run:
         unsigned = Client(run.base_port)
         unsigned.heartbeat()
-        assert unsigned.recv("HEARTBEAT", 2.0) is not None
-        assert unsigned.raw and all(
-            d[0] == 0xFD and d[2] & mavlink.MAVLINK_IFLAG_SIGNED for d in unsigned.raw
-        )
+        # An unsigned sender is not a client: the vehicle does not learn its address, so it hears nothing.
+        assert unsigned.recv("HEARTBEAT", 1.5) is None
         assert unsigned.command(1, mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED, timeout=0.3, retries=2) is None
         unsigned.close()
         wrong = Client(run.base_port, signing_key=bytes(32))
