@@ -10,6 +10,7 @@ import click
 
 from groundctl.endpoints import parse_endpoint
 from groundctl.errors import EndpointError
+from groundctl.signing import KEY_ENV, SigningKeyError, resolve_keys
 from planner.errors import MissionError
 from planner.mission import RATE_RANGE
 
@@ -39,8 +40,11 @@ def _fail(message: str) -> None:
               help="Emulator only: drone ID stops answering from mission step STEP (fault injection).")
 @click.option("--on-signal", "safe_mode", type=click.Choice(["land", "loiter"]), default="land", show_default=True,
               help="Headless: what every airborne drone is told on SIGINT or SIGTERM before the flight ends.")
+@click.option("--signing-key-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Sign every link (MAVLink 2): one KEY line (fleet-wide) or ID KEY lines (* for the rest). "
+                   "Also $GROUNDCTL_SIGNING_KEY_FILE, or a fleet-wide key (64 hex) in $GROUNDCTL_SIGNING_KEY.")
 def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | None, lead_steps: int | None,
-        loss: float, timeout_s: float, kill: tuple[str, ...], safe_mode: str) -> None:
+        loss: float, timeout_s: float, kill: tuple[str, ...], safe_mode: str, signing_key_file: Path | None) -> None:
     """Plan, upload and fly MISSION; exit 0 only if every drone arrived or parked and the referee saw no
     collision, crash or fuel-out."""
     from planner.mission import load_mission
@@ -75,11 +79,25 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
     # Absolute from here on: the emulator child runs in a folder of its own and must write to the same place.
     out = (out_dir if out_dir is not None else Path("flight-out") / mission.name).resolve()
     emulator_args = tuple(arg for spec in kill for arg in ("--kill", spec))
+    try:
+        keys, key_file = resolve_keys(signing_key_file)
+    except SigningKeyError as exc:
+        _fail(str(exc))
+    if keys:
+        unknown = sorted(set(keys) - ids - {"*"})
+        if unknown:
+            _fail(f"signing keys for drones the mission does not have: {', '.join(unknown)}")
+        # The emulator reads the same keys the same way (a file path or the variable's name, never the key).
+        emulator_args += (("--signing-key-file", str(key_file)) if key_file is not None
+                          else ("--signing-key-env", KEY_ENV))
     if headless:
         from groundctl.headless import run_headless
 
         sys.exit(run_headless(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss,
-                              timeout_s=timeout_s, emulator_args=emulator_args, safe_mode=safe_mode))
+                              timeout_s=timeout_s, emulator_args=emulator_args, safe_mode=safe_mode,
+                              signing_keys=keys))
+    if keys:
+        _fail("signing works with --headless only in this build")
     try:
         from groundctl.tui.app import run_app
     except ImportError:

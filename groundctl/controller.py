@@ -12,7 +12,7 @@ import contextlib
 import math
 import statistics
 import time
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Mapping, Sequence
 from pathlib import Path
 
 from groundctl import commands
@@ -48,8 +48,8 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
 
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
                  lead_steps: int | None = None, loss: float = 0.0, clock: Callable[[], float] = time.monotonic,
-                 timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None
-                 ) -> None:
+                 timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None,
+                 signing_keys: Mapping[str, bytes] | None = None) -> None:
         self.mission = mission
         self.out_dir = Path(out_dir)
         self.rate = rate if rate is not None else mission.options.rate
@@ -58,6 +58,8 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.timeout_s = timeout_s if timeout_s is not None else 1800.0
         self.emulator_args = tuple(emulator_args)
         self.boot_s = boot_s
+        self.signing_keys: Mapping[str, bytes] = dict(signing_keys or {})
+        """Drone id (or ``*``) -> MAVLink 2 signing key (groundctl.signing); empty: unsigned links."""
         self._clock = clock
         self.step_s = mission.options.step_s
         self.world = mission.world

@@ -22,6 +22,7 @@ from typing import IO, Any
 import groundctl
 from groundctl.errors import EmulatorError, LinkTimeout
 from groundctl.link import VehicleLink
+from groundctl.signing import FLEET_WIDE, key_for, load_key_file, parse_key
 
 HOST = "127.0.0.1"
 PR_SET_PDEATHSIG = 1
@@ -203,7 +204,8 @@ class EmulatorProcess:
             if self.process is None:
                 self.start()
             probe = VehicleLink(self.endpoints[vehicle], name=f"emulator vehicle {vehicle + 1}",
-                                target_system=vehicle + 1, poll_period_s=0.05, heartbeat_period_s=0.2)
+                                target_system=vehicle + 1, poll_period_s=0.05, heartbeat_period_s=0.2,
+                                signing_key=self.probe_key(vehicle))
             deadline = time.monotonic() + timeout_s
             try:
                 await probe.start()
@@ -227,6 +229,22 @@ class EmulatorProcess:
             if code is not None:
                 raise EmulatorError(f"emulator exited with code {code}: {reason or 'no message'}")
             raise EmulatorError(f"emulator on {HOST}:{self.base_port} silent for {timeout_s:.0f} s")
+
+    def probe_key(self, vehicle: int) -> bytes | None:
+        """The signing key vehicle ``vehicle`` expects, from the same arguments the emulator got (a signed
+        emulator does not answer an unsigned probe)."""
+        args = self.extra_args
+        if "--signing-key-file" in args:
+            keys = load_key_file(Path(args[args.index("--signing-key-file") + 1]))
+            if FLEET_WIDE in keys and len(keys) == 1:
+                return keys[FLEET_WIDE]
+            from planner.mission import load_mission  # per-vehicle keys: the vehicle's drone id
+
+            return key_for(keys, load_mission(self.mission_path).drones[vehicle].id)
+        if "--signing-key-env" in args:
+            text = os.environ.get(args[args.index("--signing-key-env") + 1], "")
+            return parse_key(text, "signing key variable") if text else None
+        return None
 
     def stop(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 2.0) -> int | None:
         """Stop it: SIGINT (it writes its summary and exits 0), then SIGTERM, then SIGKILL.

@@ -20,6 +20,7 @@ from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.link import VehicleLink
 from groundctl.mission import MissionItem
 from groundctl.report import referee_counts
+from groundctl.signing import key_for
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack
 from groundctl.vehicle_runtime import DroneRuntime
@@ -98,7 +99,7 @@ async def open_links(ctl: FleetController) -> None:
         endpoint = endpoints[index]
         assert endpoint is not None
         link = VehicleLink(endpoint, name=spec.id, target_system=index + 1 if spec.endpoint is None else None,
-                           tlog=ctl._tlog)
+                           tlog=ctl._tlog, signing_key=key_for(ctl.signing_keys, spec.id))
         telemetry = VehicleTelemetry()
         telemetry.attach(link)
         drone = DroneRuntime(spec, link, telemetry, Cell(*spec.goal), DroneTrack(spec.id))

@@ -83,7 +83,8 @@ class HeadlessPrinter:
 
 def run_headless(mission: Mission, *, out_dir: Path, rate: float | None, lead_steps: int | None, loss: float,
                  timeout_s: float | None, emulator_args: tuple[str, ...] = (), stream: TextIO | None = None,
-                 safe_mode: str = "land", errors: TextIO | None = None) -> int:
+                 safe_mode: str = "land", errors: TextIO | None = None,
+                 signing_keys: dict[str, bytes] | None = None) -> int:
     """Fly a mission without a UI; prints events, progress and the final report; returns the exit code.
 
     SIGINT and SIGTERM send ``safe_mode`` (LAND or LOITER) to every airborne drone and end the flight with
@@ -95,7 +96,7 @@ def run_headless(mission: Mission, *, out_dir: Path, rate: float | None, lead_st
 
     printer = HeadlessPrinter(stream)
     controller = FleetController(mission, out_dir=out_dir, rate=rate, lead_steps=lead_steps, loss=loss,
-                                 timeout_s=timeout_s, emulator_args=emulator_args)
+                                 timeout_s=timeout_s, emulator_args=emulator_args, signing_keys=signing_keys)
     controller.add_listener(printer.on_event, printer.on_snapshot)
 
     async def main() -> int:

@@ -12,6 +12,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 import groundctl  # noqa: F401  (sets MAVLINK20 before pymavlink is imported)
 from groundctl.errors import LinkClosed, LinkError, LinkTimeout
+from groundctl.signing import install_safe_check
 from groundctl.tlog import TlogWriter
 from groundctl.transport import Transport, make_transport
 
@@ -128,8 +129,6 @@ class VehicleLink:
         self.mav = mavlink2.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
         """Encoder/decoder: build messages with ``link.mav.<name>_encode(...)`` and pass them to send()."""
         self.mav.robust_parsing = True  # SITL prints console text on a fresh TCP socket: skip, don't raise
-        if signing_key is not None:
-            self._setup_signing(signing_key)
         self._clock = clock
         self._tlog = tlog
         self._backoff_min_s, self._backoff_max_s = backoff_s
@@ -160,6 +159,8 @@ class VehicleLink:
         self._subscriptions: set[Subscription] = set()
         self._timer: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[None]] = set()
+        if signing_key is not None:
+            self._setup_signing(signing_key)
 
     # --- lifecycle ----------------------------------------------------------------------------------------
 
@@ -167,9 +168,12 @@ class VehicleLink:
         if len(key) != 32:
             raise ValueError("a MAVLink 2 signing key is 32 bytes")
         self.mav.signing.secret_key = key
-        self.mav.signing.link_id = 0
+        # One signing stream per vehicle link: vehicles sharing a key may share a replay table (the emulator
+        # does), where two links on one link id would make each other's frames look replayed.
+        self.mav.signing.link_id = (self.target_system or 0) & 0xFF
         self.mav.signing.sign_outgoing = True
         self.mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+        install_safe_check(self.mav)
 
     async def start(self, timer: bool = True) -> None:
         """Open the transport (a failure is retried later, not raised) and start heartbeats.

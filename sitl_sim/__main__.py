@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key-file", type=Path, default=None,
                    help="signing keys: one KEY line (fleet-wide) or ID KEY lines (* for the rest); "
                         f"or a fleet-wide key in ${KEY_ENV}")
+    p.add_argument("--signing-key-env", default=KEY_ENV, metavar="VAR",
+                   help=f"read the fleet-wide key (64 hex) from this environment variable (default {KEY_ENV})")
     p.add_argument(
         "--kill",
         type=parse_kill,
@@ -114,7 +116,8 @@ def serve(mission: Mission, args: argparse.Namespace) -> int:
     )
     log = open(args.log, "a") if args.log else None  # noqa: SIM115 - closed in the finally below
     try:
-        keys = load_keys(args.signing_key_file) if args.signing_key_file is not None else env_keys()
+        keys = (load_keys(args.signing_key_file) if args.signing_key_file is not None
+                else env_keys(args.signing_key_env))
         options = SimOptions(
             rate=args.rate,
             boot_s=args.boot_s,

@@ -58,10 +58,10 @@ def load_keys(path: Path) -> dict[str, bytes]:
     return keys
 
 
-def env_keys(environ: dict[str, str] | None = None) -> dict[str, bytes]:
-    """The fleet-wide key of SITL_SIM_SIGNING_KEY, if set."""
-    text = (environ if environ is not None else dict(os.environ)).get(KEY_ENV, "")
-    return {FLEET_WIDE: parse_key(text, KEY_ENV)} if text else {}
+def env_keys(variable: str = KEY_ENV, environ: dict[str, str] | None = None) -> dict[str, bytes]:
+    """The fleet-wide key in environment variable ``variable`` (SITL_SIM_SIGNING_KEY), if set."""
+    text = (environ if environ is not None else dict(os.environ)).get(variable, "")
+    return {FLEET_WIDE: parse_key(text, variable)} if text else {}
 
 
 def key_for(keys: dict[str, bytes], drone_id: str) -> bytes | None:
