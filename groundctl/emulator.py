@@ -234,6 +234,8 @@ class EmulatorProcess:
         """The signing key vehicle ``vehicle`` expects, from the same arguments the emulator got (a signed
         emulator does not answer an unsigned probe)."""
         args = self.extra_args
+        if "--signing-key" in args:
+            return parse_key(args[args.index("--signing-key") + 1], "--signing-key")
         if "--signing-key-file" in args:
             keys = load_key_file(Path(args[args.index("--signing-key-file") + 1]))
             if FLEET_WIDE in keys and len(keys) == 1:

@@ -17,7 +17,7 @@ import pytest
 
 from groundctl import bringup, commands, mission
 from groundctl.emulator import EmulatorProcess, free_udp_base_port
-from groundctl.errors import EmulatorError, LinkTimeout
+from groundctl.errors import EmulatorError
 from groundctl.link import VehicleLink
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tlog import TlogWriter
@@ -221,14 +221,10 @@ def test_signed_link_talks_to_a_signing_emulator_and_unsigned_is_ignored(five: P
                 await link.start()
             await signed.wait_state("up", 3.0)
             assert await commands.param_get(signed, "SIM_T0") == -1.0
-            await unsigned.wait_state("up", 3.0)  # we hear its signed messages, it ignores ours
-            with pytest.raises(LinkTimeout):
-                await commands.param_get(unsigned, "SIM_T0", retries=1, timeout_s=0.3)
-            for _ in range(60):  # the vehicle's 1 Hz heartbeats reach it, signed with the other key
-                if wrong.bad_bytes:
-                    break
-                await asyncio.sleep(0.05)
-            assert wrong.state == "connecting" and wrong.rx_messages == 0 and wrong.bad_bytes > 0
+            # An unsigned or wrongly signed sender is not a client: the vehicle never learns its address.
+            await asyncio.sleep(1.5)
+            for link in (unsigned, wrong):
+                assert link.state == "connecting" and link.rx_messages == 0
             for link in (signed, unsigned, wrong):
                 await link.close()
         assert emu.read_summary()["counts"]["rejected_messages"] > 0
