@@ -72,7 +72,7 @@ async def command_long(link: VehicleLink, command: int, params: Sequence[float] 
                     link.send(link.mav.command_long_encode(link.target_system or 0, link.target_component,
                                                            command, min(attempt, 255), *p))
                     try:
-                        ack = await acks.next(timeout_s)
+                        ack = await acks.next(link.patience_s(timeout_s))
                     except LinkTimeout:
                         continue
                     while ack.result == mavlink2.MAV_RESULT_IN_PROGRESS:

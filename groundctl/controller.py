@@ -39,6 +39,9 @@ LAUNCH_MARGIN_S = 2.0
 """T0 lies this much wall time (at least) after the uploads: arming and AUTO must fit before it."""
 LAUNCH_MARGIN_PER_LOSS_S = 15.0
 """Extra margin per unit of packet loss (20% loss: 3 s more), for the command retries."""
+LAUNCH_ROUND_TRIPS = 6
+"""Round trips between T0 being fixed and a vehicle in AUTO (SIM_T0, GUIDED, arm, AUTO, and two spare), each
+at the worst measured round trip of the fleet (300 ms latency each way: 3.6 s more)."""
 FINISH_GRACE_STEPS = 6
 """A lost drone is given up (its end unknown) this many steps after its plan says it lands."""
 
@@ -210,7 +213,8 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         flying = [d for d in self.drones.values() if d.route is not None and not d.ended]
         await asyncio.gather(*(self._prepare(d) for d in flying))
         # Arming and AUTO are a few command round trips per vehicle; each lost datagram costs a 1 s retry.
-        margin_s = LAUNCH_MARGIN_S + LAUNCH_MARGIN_PER_LOSS_S * self.loss
+        margin_s = (LAUNCH_MARGIN_S + LAUNCH_MARGIN_PER_LOSS_S * self.loss
+                    + LAUNCH_ROUND_TRIPS * max([d.link.rtt_s or 0.0 for d in flying], default=0.0))
         if isinstance(self.clock, TelemetryClock):
             for _ in range(50):  # the flight streams carry time_boot_ms: wait for the first stamp
                 if self.clock.known():

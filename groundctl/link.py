@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
+import statistics
 import time
 from collections.abc import AsyncIterator, Callable, Iterable
 from typing import Any
@@ -28,6 +30,10 @@ transport broke (we keep trying); closed: we closed it."""
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER
+ROUND_TRIP_SAMPLES = 20
+TIMESYNC_PERIOD_S = 1.0
+ROUND_TRIP_PATIENCE = 2.0
+"""A timeout is at least this many measured round trips (and 50 ms)."""
 SIGNING_EPOCH_S = 1420070400
 """MAVLink 2 signing timestamps count 10 us units from 2015-01-01 00:00 UTC."""
 
@@ -117,7 +123,7 @@ class VehicleLink:
                  source_system: int = GCS_SYSTEM_ID, source_component: int = GCS_COMPONENT_ID,
                  heartbeat_period_s: float = 1.0, lost_after_s: float = 3.0,
                  backoff_s: tuple[float, float] = (0.5, 8.0), poll_period_s: float = 0.1,
-                 signing_key: bytes | None = None) -> None:
+                 signing_key: bytes | None = None, timesync_period_s: float | None = TIMESYNC_PERIOD_S) -> None:
         self.transport = make_transport(transport) if isinstance(transport, str) else transport
         self.name = name or self.transport.description
         self.target_system = target_system
@@ -159,10 +165,41 @@ class VehicleLink:
         self._subscriptions: set[Subscription] = set()
         self._timer: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[None]] = set()
+        self._round_trips: collections.deque[float] = collections.deque(maxlen=ROUND_TRIP_SAMPLES)
+        self._timesync_sent: dict[int, float] = {}
+        self._next_timesync_s = 0.0
+        self.timesync_period_s = timesync_period_s
+        """How often the round trip is measured (TIMESYNC); None: never."""
         if signing_key is not None:
             self._setup_signing(signing_key)
 
     # --- lifecycle ----------------------------------------------------------------------------------------
+
+    @property
+    def rtt_s(self) -> float | None:
+        """The measured round trip (TIMESYNC, every TIMESYNC_PERIOD_S): the median of the recent samples, None
+        before the first answer (or from a vehicle that does not answer TIMESYNC)."""
+        return statistics.median(self._round_trips) if self._round_trips else None
+
+    def send_timesync(self, now: float) -> None:
+        """TIMESYNC request (tc1 = 0, ts1 = our clock in ns): the answer echoes ts1, so each round trip is
+        measured exactly, with no confusion between a resent request and its answer."""
+        stamp = int(now * 1e9)
+        self._timesync_sent[stamp] = now
+        while len(self._timesync_sent) > ROUND_TRIP_SAMPLES:
+            self._timesync_sent.pop(next(iter(self._timesync_sent)))
+        self.send(self.mav.timesync_encode(0, stamp))
+
+    def _on_timesync(self, msg: Message, now: float) -> None:
+        sent = self._timesync_sent.pop(int(msg.ts1), None)
+        if msg.tc1 != 0 and sent is not None:
+            self._round_trips.append(now - sent)
+
+    def patience_s(self, timeout_s: float) -> float:
+        """``timeout_s``, stretched so a wait covers the measured round trip (300 ms latency each way: a 0.3 s
+        command timeout would resend every command before its answer could come)."""
+        rtt = self.rtt_s
+        return timeout_s if rtt is None else max(timeout_s, ROUND_TRIP_PATIENCE * rtt + 0.05)
 
     def _setup_signing(self, key: bytes) -> None:
         if len(key) != 32:
@@ -250,6 +287,10 @@ class VehicleLink:
         if self._open and now >= self._next_heartbeat_s:
             self._next_heartbeat_s = now + self.heartbeat_period_s
             self.send_heartbeat()
+        if self._open and self.timesync_period_s is not None and now >= self._next_timesync_s \
+                and self.state == "up":
+            self._next_timesync_s = now + self.timesync_period_s
+            self.send_timesync(now)
         silent_s = None if self.last_heard_s is None else now - self.last_heard_s
         if self.state == "up" and silent_s is not None and silent_s > self.lost_after_s:
             self._lost_since_s = now
@@ -317,6 +358,8 @@ class VehicleLink:
             self._component_known = True
         self.rx_messages += 1
         self.last_heard_s = now
+        if mtype == "TIMESYNC":
+            self._on_timesync(msg, now)
         if self._tlog is not None:
             self._tlog.write(bytes(msg.get_msgbuf()))
         if self.state in ("connecting", "lost"):

@@ -136,7 +136,7 @@ async def upload(link: VehicleLink, items: Sequence[MissionItem], mission_type: 
             link.send(last)
             requested: set[int] = set()
             while True:
-                wait_s = item_timeout_s if requested and len(requested) < count else timeout_s
+                wait_s = link.patience_s(item_timeout_s if requested and len(requested) < count else timeout_s)
                 msg = await _next_or_resend(link, replies, last, wait_s, retries, "upload")
                 if msg.get_type() == "MISSION_ACK":
                     if msg.type != mavlink2.MAV_MISSION_ACCEPTED:

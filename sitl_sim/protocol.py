@@ -198,6 +198,10 @@ class VehicleLink:
             self._ftp_nak(msg)
         elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
             self._position_target(msg)
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            # As ArduPilot: answer a request with our clock in tc1 and the sender's ts1 echoed (the sender
+            # measures its round trip from it).
+            self.send(S.MAVLink_timesync_message(max(1, int(now * 1e9)), msg.ts1))
 
     # --- commands --------------------------------------------------------------------------------------
 

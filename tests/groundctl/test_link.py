@@ -116,7 +116,7 @@ def test_heartbeat_period_lost_after_silence_and_restored_with_fake_clock() -> N
     async def body() -> None:
         clock = FakeClock()
         vehicle = FakeVehicle()
-        link = memory_link(vehicle, clock=clock)
+        link = memory_link(vehicle, clock=clock, timesync_period_s=None)  # it counts heartbeats sent
         states: list[tuple[str, str]] = []
         link.add_state_listener(lambda old, new: states.append((old, new)))
         await link.start(timer=False)
