@@ -20,7 +20,7 @@ def readme_fly_headless_command() -> str:
     """The README's ``groundctl fly ... --headless`` line, without its comment."""
     readme = (ROOT / "README.md").read_text()
     lines = [ln.split("#", 1)[0].strip() for ln in readme.splitlines()
-             if ln.startswith("groundctl fly ") and "--headless" in ln]
+             if ln.startswith("groundctl fly ") and "--headless" in ln and "--out out/" in ln]
     assert len(lines) == 1, lines
     return lines[0]
 
