@@ -80,7 +80,7 @@ def request_data_streams(link: VehicleLink, rate_hz: float) -> None:
 
 
 async def wait_ready(link: VehicleLink, telemetry: VehicleTelemetry, timeout_s: float = 60.0,
-                     home_request_period_s: float = 2.0) -> None:
+                     home_request_period_s: float = 2.0, stream_rate_hz: float = 2.0) -> None:
     """Wait until the vehicle may arm by ArduPilot's rules (``telemetry.ready_to_arm``).
 
     ``telemetry`` must be attached to ``link``. HOME_POSITION is asked for (MAV_CMD_REQUEST_MESSAGE) while
@@ -92,6 +92,7 @@ async def wait_ready(link: VehicleLink, telemetry: VehicleTelemetry, timeout_s: 
     """
     deadline = time.monotonic() + timeout_s
     next_home_request = time.monotonic()
+    next_stream_check = time.monotonic() + STREAM_RECHECK_S
     asked_when_ready = False
     with link.subscribe(("SYS_STATUS", "EKF_STATUS_REPORT", "GPS_RAW_INT", "HOME_POSITION")) as updates:
         while not telemetry.ready_to_arm:
@@ -103,8 +104,28 @@ async def wait_ready(link: VehicleLink, telemetry: VehicleTelemetry, timeout_s: 
                 asked_when_ready = asked_when_ready or only_home
                 next_home_request = now + home_request_period_s
                 _request_home_soon(link)
+            if now >= next_stream_check:
+                next_stream_check = now + STREAM_RECHECK_S
+                _rerequest_missing(link, telemetry, stream_rate_hz)
             with contextlib.suppress(LinkTimeout):
                 await updates.next(min(deadline - now, 0.5))
+
+
+STREAM_RECHECK_S = 3.0
+"""While not ready, a readiness message still never seen after this long is asked for again: its request can
+look acknowledged when a late COMMAND_ACK of the request before it (same command, resent under loss) came
+instead of its own, which names only the command."""
+
+
+def _rerequest_missing(link: VehicleLink, telemetry: VehicleTelemetry, rate_hz: float) -> None:
+    missing = [msg_id for msg_id, seen in ((mavlink2.MAVLINK_MSG_ID_SYS_STATUS, telemetry.have_sys_status),
+                                           (mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT, telemetry.ekf_flags != 0),
+                                           (mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT, telemetry.gps_fix_type != 0))
+               if not seen]
+    for msg_id in missing:
+        link.send(link.mav.command_long_encode(link.target_system or 0, link.target_component,
+                                               mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / rate_hz,
+                                               0, 0, 0, 0, 0))
 
 
 def _request_home_soon(link: VehicleLink) -> None:

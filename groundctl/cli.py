@@ -8,6 +8,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import click
 
@@ -234,6 +235,42 @@ def _export(export_dir: str | None, mission: Mission, routes: Mapping[str, Route
 
 for _command in RECORD_COMMANDS:
     groundctl.add_command(_command)
+
+@groundctl.command()
+@click.argument("mission", type=click.Path(dir_okay=False))
+@click.option("--timeout-s", type=float, default=600.0, show_default=True,
+              help="Give up (exit 1) if not every vehicle is on the ground by then.")
+@click.option("--signing-key-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="The keys the vehicles were flown with (see `fly`); also the GROUNDCTL_SIGNING_KEY variables.")
+def resume(mission: str, timeout_s: float, signing_key_file: Path | None) -> None:
+    """Take over MISSION's vehicles after the ground station died: each flying its own mission to its goal
+    finishes it, any other airborne one lands where it is; exit 0 once all are on the ground."""
+    import asyncio
+
+    from groundctl.headless import printable
+    from groundctl.resume import resume_fleet
+    from groundctl.signing import SigningKeyError, resolve_keys
+
+    loaded = _load(mission)
+    missing = [d.id for d in loaded.drones if d.endpoint is None]
+    if missing:
+        click.echo(f"{mission}: resume needs an endpoint for every drone (the bundled emulator ends with the "
+                   f"station that started it); none for: {', '.join(missing)}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    try:
+        keys, _ = resolve_keys(signing_key_file)
+    except SigningKeyError as exc:
+        click.echo(f"groundctl resume: {exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    outcomes = asyncio.run(resume_fleet(loaded, timeout_s=timeout_s, signing_keys=keys,
+                                        emit=lambda line: click.echo(line)))
+    for outcome in outcomes:
+        state = "" if outcome.action == "on the ground" else (
+            "; on the ground" if outcome.landed else "; NOT on the ground")
+        click.echo(printable(f"{outcome.drone}: {outcome.action}{state}"
+                             + (f" ({outcome.detail})" if outcome.detail else "")))
+    sys.exit(EXIT_OK if all(o.landed for o in outcomes) else EXIT_INFEASIBLE)
+
 
 # `fly` lives in its own module (another engineer's); a missing module is fine, a broken one must show.
 if importlib.util.find_spec("groundctl.cli_fly") is not None:
