@@ -17,6 +17,8 @@ from planner.route import Route
 from planner.types import WAIT
 
 MISSION = mavlink2.MAV_MISSION_TYPE_MISSION
+REJECT_RESTARTS = 1
+"""An upload refused by MISSION_ACK is started over this many times before MissionRejected."""
 FENCE = mavlink2.MAV_MISSION_TYPE_FENCE
 RALLY = mavlink2.MAV_MISSION_TYPE_RALLY
 
@@ -135,11 +137,21 @@ async def upload(link: VehicleLink, items: Sequence[MissionItem], mission_type: 
                                                           count, mission_type)
             link.send(last)
             requested: set[int] = set()
+            restarts_left = REJECT_RESTARTS
             while True:
                 wait_s = link.patience_s(item_timeout_s if requested and len(requested) < count else timeout_s)
                 msg = await _next_or_resend(link, replies, last, wait_s, retries, "upload")
                 if msg.get_type() == "MISSION_ACK":
                     if msg.type != mavlink2.MAV_MISSION_ACCEPTED:
+                        if restarts_left > 0:
+                            # One refusal may be transient (ArduPilot answers NO_SPACE just after boot) or
+                            # not the vehicle's at all (a spoofed ACK): start over once before giving up.
+                            restarts_left -= 1
+                            requested.clear()
+                            last = link.mav.mission_count_encode(link.target_system or 0, link.target_component,
+                                                                 count, mission_type)
+                            link.send(last)
+                            continue
                         raise _rejected("upload", msg.type)
                     if count == 0 or len(requested) == count:
                         return

@@ -158,6 +158,25 @@ def test_upload_rejection_carries_the_result(code: int) -> None:
     run(body())
 
 
+def test_one_refusal_starts_the_upload_over() -> None:
+    """A single error ACK (ArduPilot's NO_SPACE just after boot, or a spoofed one) does not fail the upload."""
+    async def body() -> None:
+        vehicle = FakeVehicle(reject_upload=M.MAV_MISSION_ERROR)
+        real_ack = vehicle._ack
+
+        def once(result: int, *args: int) -> None:
+            vehicle.reject_upload = None
+            real_ack(result, *args)
+
+        vehicle._ack = once  # type: ignore[method-assign]
+        link = await connected(vehicle)
+        items = route_to_items(sample_route(), FRAME)
+        await mission.upload(link, items)
+        assert len(vehicle.mission) == len(items)
+        await link.close()
+    run(body())
+
+
 def test_upload_to_silent_vehicle_retries_then_times_out() -> None:
     async def body() -> None:
         vehicle = FakeVehicle()
