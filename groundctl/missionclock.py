@@ -7,6 +7,10 @@ import time
 from collections.abc import Callable
 from typing import Protocol
 
+MAX_JUMP_STEPS = 50
+MAX_JUMP_WALL_S = 30.0
+"""A time stamp may lead the extrapolated clock by at most 50 steps or 30 wall seconds of emulator time."""
+
 
 class MissionClockError(RuntimeError):
     """The mission clock was asked for a step before it knew the time."""
@@ -51,12 +55,22 @@ class TelemetryClock:
         self._last_sim_s = -math.inf
         self.t0_step: int | None = None
         """The emulator step that is mission step 0 (SIM_T0); None until launch is decided."""
+        self.implausible = 0
+        """Stamps ignored for leading the clock by more than ``max_jump_s``."""
 
     def observe(self, time_boot_ms: int) -> None:
         sim_s = time_boot_ms / 1000.0
+        if self._anchor_sim_s is not None and sim_s - self._extrapolate() > self.max_jump_s():
+            self.implausible += 1  # a stamp far ahead of every other: garbage or spoofed, never the time
+            return
         if self._anchor_sim_s is None or sim_s > self._extrapolate():
             self._anchor_sim_s = sim_s
             self._anchor_wall_s = self._clock()
+
+    def max_jump_s(self) -> float:
+        """The furthest a stamp may lead the clock (sim seconds): a stalled emulator catching up runs ahead
+        by its stall (seconds), a spoofed SYSTEM_TIME by anything (it stopped every launch)."""
+        return max(MAX_JUMP_STEPS * self.step_s, MAX_JUMP_WALL_S * self.rate * self.step_s)
 
     def known(self) -> bool:
         return self._anchor_sim_s is not None

@@ -42,3 +42,17 @@ def test_control_characters_are_escaped_before_printing() -> None:
     HeadlessPrinter(out, tty=False).on_event(EventRecord(3, "airspace", "d\x1b1", "traffic \x1b]0;pwned\x07 seen"))
     assert "\x1b" not in out.getvalue() and "\x07" not in out.getvalue()
     assert "\\x1b]0;pwned\\x07" in out.getvalue()
+
+
+def test_a_spoofed_far_future_time_stamp_does_not_move_the_mission_clock() -> None:
+    from groundctl.missionclock import TelemetryClock
+
+    now = [0.0]
+    clock = TelemetryClock(1.0, 10.0, clock=lambda: now[0])
+    clock.observe(5_000)
+    clock.set_t0(10)
+    clock.observe(4_000_000_000)  # SYSTEM_TIME's time_boot_ms from someone else: 46 days ahead
+    assert clock.emulator_step() == 5 and clock.implausible == 1
+    now[0] = 0.5
+    clock.observe(10_000)  # a stalled emulator catching up 5 s at once is still believed
+    assert clock.emulator_step() == 10 and clock.step() == 0
