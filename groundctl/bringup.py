@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import commands, mission
-from groundctl.errors import CommandFailed, LinkTimeout, MissionRejected, NotReady
+from groundctl.errors import CommandFailed, LinkClosed, LinkTimeout, MissionRejected, NotReady
 from groundctl.link import VehicleLink
 from groundctl.mission import MissionItem
 from groundctl.telemetry import VehicleTelemetry
@@ -25,10 +25,11 @@ asked). MISSION_ITEM_REACHED, STATUSTEXT and ADSB_VEHICLE are sent on events, no
 SLOW_STREAMED = (mavlink2.MAVLINK_MSG_ID_HOME_POSITION,)
 """Asked for at 1 Hz: home changes rarely, but ArduPilot sends it only once it is set."""
 
-STREAM_COMMAND_TIMING = {True: {"timeout_s": 0.2, "retries": 25}, False: {"timeout_s": 1.0, "retries": 8}}
+STREAM_COMMAND_TIMING = {True: {"timeout_s": 0.25, "retries": 40}, False: {"timeout_s": 1.0, "retries": 8}}
 """SET_MESSAGE_INTERVAL patience per message, by whether the vehicle is on this machine. A round trip gets
-through 50% loss each way one time in four: loopback sends 26 times 0.2 s apart (one message in 1,800
-fails), a radio link 9 times 1 s apart (one in 13; the caller retries the whole request)."""
+through 50% loss each way one time in four: loopback sends 41 times 0.25 s apart (10 s, for a machine so
+loaded that the emulator answers late too; one message in 130,000 fails on loss alone), a radio link 9 times
+1 s apart (one in 13; the caller retries the whole request)."""
 
 # REQUEST_DATA_STREAM ids covering STREAMED, for autopilots without SET_MESSAGE_INTERVAL.
 _LEGACY_STREAMS = (mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS, mavlink2.MAV_DATA_STREAM_POSITION,
@@ -132,7 +133,7 @@ def _request_home_soon(link: VehicleLink) -> None:
     # Fire and forget: the answer arrives as a HOME_POSITION that the telemetry picks up; a refusal
     # (not set yet) is normal during boot.
     async def ask() -> None:
-        with contextlib.suppress(CommandFailed, LinkTimeout):
+        with contextlib.suppress(CommandFailed, LinkTimeout, LinkClosed):
             await commands.command_long(link, mavlink2.MAV_CMD_REQUEST_MESSAGE,
                                         (mavlink2.MAVLINK_MSG_ID_HOME_POSITION,), retries=0, timeout_s=1.0)
 
