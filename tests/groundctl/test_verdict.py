@@ -49,3 +49,24 @@ def test_success_needs_every_drone_and_a_clean_referee(statuses: tuple[str, ...]
 
 def test_real_vehicles_need_no_referee() -> None:
     assert report([outcome("a")], expected=["a"], referee=None, emulator=False).verdict()[0] == 0
+
+
+def test_an_emulator_that_could_not_keep_the_rate_fails_the_flight(tmp_path) -> None:
+    import json
+
+    from groundctl.emulator import EmulatorProcess
+    from groundctl.supervisor import emulator_problem
+
+    summary = tmp_path / "summary.json"
+    emulator = EmulatorProcess(tmp_path / "m.yaml", 1, workdir=tmp_path, summary_path=summary)
+    emulator.returncode = 0
+    summary.write_text(json.dumps({"final": True, "rate": 1000.0,
+                                   "timing": {"ticks": 500, "ticks_late": 300, "max_lag_s": 2.0}}))
+    assert emulator_problem(emulator) == "the emulator could not keep 1000.0 steps/s (300 of 500 steps more than a " \
+                                         "step late)"
+    summary.write_text(json.dumps({"final": True, "rate": 10.0, "timing": {"ticks": 500, "ticks_late": 3}}))
+    assert emulator_problem(emulator) == ""
+    summary.write_text(json.dumps({"final": False}))
+    assert "not final" in emulator_problem(emulator)
+    emulator.returncode = -9
+    assert emulator_problem(emulator).startswith("the emulator exited with code -9")
