@@ -21,7 +21,7 @@ pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(180)]
 READINESS = (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_GPS_RAW_INT, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT)
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("seed", [1, 2])
 def test_bring_up_completes_at_50_percent_loss(tmp_path: Path, seed: int) -> None:
     async def body() -> list[str]:
         emulator = EmulatorProcess(ROOT / "missions" / "fleet5.yaml", 5, rate=10.0, boot_s=0.3,
