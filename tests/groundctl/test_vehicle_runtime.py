@@ -104,7 +104,7 @@ def test_headless_printer_tty_redraws_and_pipe_throttles() -> None:
 
 @pytest.mark.parametrize("args,needle", [
     (["missing.yaml"], "no such mission file"),
-    ([str(ROOT / "missions" / "fleet5.yaml"), "--rate", "0"], "--rate must be > 0"),
+    ([str(ROOT / "missions" / "fleet5.yaml"), "--rate", "0"], "--rate must be within 0.01..1000"),
     ([str(ROOT / "missions" / "fleet5.yaml"), "--loss", "1.5"], "--loss must be in [0, 1)"),
     ([str(ROOT / "missions" / "fleet5.yaml"), "--lead", "-1"], "--lead must be >= 0"),
     ([str(ROOT / "missions" / "fleet5.yaml"), "--kill", "zz@3"], "--kill 'zz@3'"),
