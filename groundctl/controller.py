@@ -12,7 +12,7 @@ import contextlib
 import math
 import statistics
 import time
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Mapping, Sequence
 from pathlib import Path
 
 from groundctl import commands
@@ -40,6 +40,9 @@ LAUNCH_MARGIN_S = 2.0
 """T0 lies this much wall time (at least) after the uploads: arming and AUTO must fit before it."""
 LAUNCH_MARGIN_PER_LOSS_S = 15.0
 """Extra margin per unit of packet loss (20% loss: 3 s more), for the command retries."""
+LAUNCH_ROUND_TRIPS = 6
+"""Round trips between T0 being fixed and a vehicle in AUTO (SIM_T0, GUIDED, arm, AUTO, and two spare), each
+at the worst measured round trip of the fleet (300 ms latency each way: 3.6 s more)."""
 FINISH_GRACE_STEPS = 6
 """A lost drone is given up (its end unknown) this many steps after its plan says it lands."""
 
@@ -50,7 +53,8 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
                  lead_steps: int | None = None, loss: float = 0.0, clock: Callable[[], float] = time.monotonic,
                  timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None,
-                 sitl_binary: str | None = None, sitl_speedup: float | None = None) -> None:
+                 signing_keys: Mapping[str, bytes] | None = None, sitl_binary: str | None = None,
+                 sitl_speedup: float | None = None) -> None:
         self.out_dir = Path(out_dir)
         sitl = sitl_options(mission, sitl_binary, sitl_speedup)
         self.ardupilot: ArdupilotFleet | None = None
@@ -65,6 +69,8 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.timeout_s = timeout_s if timeout_s is not None else 1800.0
         self.emulator_args = tuple(emulator_args)
         self.boot_s = boot_s
+        self.signing_keys: Mapping[str, bytes] = dict(signing_keys or {})
+        """Drone id (or ``*``) -> MAVLink 2 signing key (groundctl.signing); empty: unsigned links."""
         self._clock = clock
         self.step_s = mission.options.step_s
         self.world = mission.world
@@ -216,7 +222,8 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         flying = [d for d in self.drones.values() if d.route is not None and not d.ended]
         await asyncio.gather(*(self._prepare(d) for d in flying))
         # Arming and AUTO are a few command round trips per vehicle; each lost datagram costs a 1 s retry.
-        margin_s = LAUNCH_MARGIN_S + LAUNCH_MARGIN_PER_LOSS_S * self.loss
+        margin_s = (LAUNCH_MARGIN_S + LAUNCH_MARGIN_PER_LOSS_S * self.loss
+                    + LAUNCH_ROUND_TRIPS * max([d.link.rtt_s or 0.0 for d in flying], default=0.0))
         if self.ardupilot is not None:
             # Real vehicles: take off and climb first (however long it takes), then T0 and the steering.
             await self.ardupilot.launch(self, flying)

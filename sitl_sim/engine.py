@@ -34,6 +34,8 @@ class SimOptions:
     """Wall seconds before the vehicles are ready to arm."""
     stream_defaults: bool = False
     signing_key: bytes | None = None
+    signing_keys: dict[str, bytes] = field(default_factory=dict)
+    """Per drone id (``*``: every other drone), from --signing-key-file; ``signing_key`` is the fleet-wide one."""
     kills: dict[str, int] = field(default_factory=dict)
     """drone id -> mission step from which its link is dead."""
     summary_path: Path = Path("sitl_sim_summary.json")
@@ -62,6 +64,8 @@ class Simulation:
         world = self.truth.world
         self.vehicles: list[Vehicle] = []
         self.links: list[VehicleLink] = []
+        replay_tables: dict[bytes, dict[tuple[int, int, int], int]] = {}
+        """One replay table per key: vehicles that share a key refuse each other's captured frames."""
         for index, drone in enumerate(mission.drones):
             start = Cell(*drone.start)
             v = Vehicle(
@@ -75,9 +79,15 @@ class Simulation:
                 upload_brake_steps=math.ceil(options.upload_brake_s / self.step_s - 1e-9),
             )
             self.vehicles.append(v)
+            key = options.signing_keys.get(drone.id, options.signing_keys.get("*", options.signing_key))
             self.links.append(
                 VehicleLink(
-                    self, v, signing_key=options.signing_key, stream_defaults=options.stream_defaults, now=now
+                    self,
+                    v,
+                    signing_key=key,
+                    signing_streams=replay_tables.setdefault(key, {}) if key is not None else None,
+                    stream_defaults=options.stream_defaults,
+                    now=now,
                 )
             )
             if options.kinematics == "ardupilot":
@@ -87,6 +97,8 @@ class Simulation:
                 drone.id, v.sysid, start, v.fuel, goal=Cell(*drone.goal)
             )
         self._rejected_seen = 0
+        self.timing: dict[str, float] = {"ticks": 0, "ticks_late": 0, "max_lag_s": 0.0}
+        """Kept by the socket loop: steps run, steps begun more than a step late, the worst lag."""
         self.arrived: set[str] = set()
         self._written_at = now
 
@@ -284,6 +296,9 @@ class Simulation:
             "mission_step": self.mission_step(),
             "step_s": self.step_s,
             "rate": self.rate,
+            "timing": dict(self.timing),
+            "dropped_by_vehicle": {v.drone.id: link.dropped for v, link in zip(self.vehicles, self.links, strict=True)},
+            "last_dropped": next((link.last_drop for link in reversed(self.links) if link.last_drop), ""),
             "rejected_by_vehicle": {
                 v.drone.id: link.rejected for v, link in zip(self.vehicles, self.links, strict=True)
             },

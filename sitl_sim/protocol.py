@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any, Protocol
 
@@ -10,6 +11,7 @@ from sitl_sim.items import home_item, item_cell
 from sitl_sim.mav import ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink
 from sitl_sim.mission_server import MissionServer
 from sitl_sim.params import vehicle_params
+from sitl_sim.signing import install_safe_check
 from sitl_sim.streams import STREAMABLE, StreamSchedule
 from sitl_sim.telemetry import MAH_PER_FUEL, SimView, Telemetry
 from sitl_sim.vehicle import SEVERITY_INFO, Notice, Vehicle
@@ -23,6 +25,21 @@ MAVLINK_EPOCH_UNIX_S = 1420070400
 """Signing timestamps count 10 us units from 2015-01-01 (MAVLink 2 signing spec)."""
 FTP_NAK = 129
 FTP_ERR_FAIL = 1
+DENIED: int = int(S.MAV_RESULT_DENIED)
+MAX_PARAM_MAGNITUDE = 1e9
+"""A command parameter the emulator acts on must be finite and no larger than this (else MAV_RESULT_DENIED)."""
+USED_PARAMS: dict[int, tuple[int, ...]] = {
+    int(S.MAV_CMD_COMPONENT_ARM_DISARM): (0, 1),
+    int(S.MAV_CMD_DO_SET_MODE): (0, 1),
+    int(S.MAV_CMD_NAV_TAKEOFF): (6,),
+    int(S.MAV_CMD_DO_SET_MISSION_CURRENT): (0,),
+    int(S.MAV_CMD_SET_MESSAGE_INTERVAL): (0, 1),
+    int(S.MAV_CMD_REQUEST_MESSAGE): (0,),
+    int(S.MAV_CMD_DO_CHANGE_SPEED): (1,),
+}
+"""The parameters each command reads (others may be NaN, which MAVLink uses for "unchanged")."""
+HANDLER_ERRORS = (ValueError, OverflowError, ArithmeticError, IndexError, KeyError, TypeError, AttributeError)
+"""What a hostile message may still raise in a handler: the message is dropped and counted, never fatal."""
 
 
 class SimHost(SimView, Protocol):
@@ -62,6 +79,7 @@ class VehicleLink:
         vehicle: Vehicle,
         *,
         signing_key: bytes | None = None,
+        signing_streams: dict[tuple[int, int, int], int] | None = None,
         stream_defaults: bool = False,
         now: float = 0.0,
     ) -> None:
@@ -76,6 +94,9 @@ class VehicleLink:
             self.mav.signing.link_id = 0
             self.mav.signing.timestamp = int((time.time() - MAVLINK_EPOCH_UNIX_S) * 1e5)
             self.mav.signing.allow_unsigned_callback = lambda _mav, _msgid: False
+            # Vehicles sharing a key share the replay table (``signing_streams``): a frame signed for one is
+            # refused by every other; the check verifies the signature before it trusts the timestamp.
+            install_safe_check(self.mav, signing_streams if signing_streams is not None else {})
         self.has_client = False
         self.streams = StreamSchedule()
         if stream_defaults:
@@ -93,6 +114,9 @@ class VehicleLink:
         )
         self.home_sent = False
         self.received = 0
+        self.dropped = 0
+        """Messages refused because handling them failed (a value no check foresaw): counted in the summary."""
+        self.last_drop = ""
         self._after_ack: list[Any] = []
 
     @property
@@ -116,19 +140,29 @@ class VehicleLink:
 
     # --- input -----------------------------------------------------------------------------------------
 
-    def receive(self, data: bytes, now: float) -> None:
-        """Parse one datagram and act on every message in it."""
-        self.has_client = True
+    def receive(self, data: bytes, now: float) -> int:
+        """Parse one datagram and act on every message in it; returns how many were accepted (good CRC, and
+        a good signature when signing): only a datagram with one is from a client worth answering."""
         try:
             msgs = self.mav.parse_buffer(data) or []
         except S.MAVError:
-            return  # only without robust parsing; kept for safety against a garbled header
+            return 0  # only without robust parsing; kept for safety against a garbled header
+        accepted = 0
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
                 continue
+            accepted += 1
+            self.has_client = True
             self.received += 1
-            self.handle(msg, now)
+            try:
+                self.handle(msg, now)
+            except HANDLER_ERRORS as exc:
+                # A vehicle on a network must outlive any datagram: the message is dropped and counted (the
+                # summary shows the count and the last one), the vehicle goes on flying.
+                self.dropped += 1
+                self.last_drop = f"{kind}: {type(exc).__name__}: {exc}"[:200]
+        return accepted
 
     def handle(self, msg: Any, now: float) -> None:
         kind = msg.get_type()
@@ -167,6 +201,10 @@ class VehicleLink:
             self._ftp_nak(msg)
         elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
             self._position_target(msg)
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            # As ArduPilot: answer a request with our clock in tc1 and the sender's ts1 echoed (the sender
+            # measures its round trip from it).
+            self.send(S.MAVLink_timesync_message(max(1, int(now * 1e9)), msg.ts1))
 
     # --- commands --------------------------------------------------------------------------------------
 
@@ -188,6 +226,8 @@ class VehicleLink:
     ) -> int:
         """Execute a COMMAND_LONG/COMMAND_INT; returns the MAV_RESULT (every command gets an ACK)."""
         v = self.v
+        if any(not (math.isfinite(p[i]) and abs(p[i]) <= MAX_PARAM_MAGNITUDE) for i in USED_PARAMS.get(cmd, ())):
+            return DENIED
         if cmd == S.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._arm(p[0] >= 0.5, round(p[1]) == FORCE_ARM_MAGIC, now)
         if cmd == S.MAV_CMD_DO_SET_MODE:
@@ -335,9 +375,13 @@ class VehicleLink:
             return
         world = self.sim.truth.world
         alt = msg.alt
+        if not math.isfinite(alt) or abs(alt) > MAX_PARAM_MAGNITUDE:
+            return
         if msg.coordinate_frame in (S.MAV_FRAME_GLOBAL_RELATIVE_ALT, S.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
             alt += world.frame.origin_alt_m
-        v.guided_target = world.frame.geo_to_cell(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+        target = world.frame.geo_to_cell(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+        if world.in_bounds(target):
+            v.guided_target = target
         if v.kin is not None and v.clock_s is not None:
             guided_target_continuous(v, world, msg, alt)
 
