@@ -29,7 +29,8 @@ from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
 from groundctl.planner_process import _child_init, stop_pool
 from groundctl.report import percentile
-from groundctl.vehicle_runtime import EMERGENCY_RESERVE_FUEL, HOVER_BURN, DroneRuntime, merge_route
+from groundctl.vehicle_runtime import EMERGENCY_RESERVE_FUEL, DroneRuntime, merge_route
+from planner.autopilot import hold_burn
 from planner.grid import World
 from planner.route import RouteStep
 from planner.types import WAIT, Cell
@@ -163,7 +164,7 @@ class LowFuelMixin(ControllerMixin):
             prefix = [RouteStep(now, cell, fuel)]
             for _ in range(self._park_lead()):  # it holds while the route is planned and uploaded
                 last = prefix[-1]
-                burn = 0.0 if world.is_pad(cell) else HOVER_BURN * world.alpha_at(cell)
+                burn = hold_burn(world, cell)
                 prefix.append(RouteStep(last.step + 1, cell, max(0.0, round(last.fuel - burn, 9)), WAIT, (0, 0, 0),
                                         burn))
             prefixes[drone.id] = prefix

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl.link import Message, VehicleLink
+from planner.autopilot import MAH_PER_FUEL_UNIT
 from planner.types import Cell, Wind
 
 EKF_READY_FLAGS = (mavlink2.EKF_ATTITUDE | mavlink2.EKF_VELOCITY_HORIZ | mavlink2.EKF_POS_HORIZ_ABS
@@ -21,8 +22,6 @@ absolute and predicted absolute horizontal position."""
 PREARM_CHECK_BIT = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 """SYS_STATUS health bit 0x10000000: ArduPilot sets it when its pre-arm checks pass."""
 GPS_FIX_3D = mavlink2.GPS_FIX_TYPE_3D_FIX
-MAH_PER_FUEL_UNIT = 100.0
-"""The emulator's BATTERY_STATUS scale: one planner fuel unit is 100 mAh consumed."""
 
 TELEMETRY_MESSAGES = ("HEARTBEAT", "SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED",
                       "BATTERY_STATUS", "GPS_RAW_INT", "EKF_STATUS_REPORT", "HOME_POSITION",

@@ -7,10 +7,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from planner.cost import clip, fuel_after, outcome
+from planner.autopilot import choose_move
+from planner.cost import fuel_after, outcome
 from planner.grid import Frame, World
 from planner.route import Route, RouteStep
-from planner.types import MOVES, WAIT, Action, Cell, Move
+from planner.types import WAIT, Action, Cell
 
 SNAP_TOLERANCE_FRACTION = 0.35
 """A position snaps to the cell containing it when it lies within this fraction of the (horizontal) cell
@@ -19,10 +20,6 @@ transit, or hovering off-centre in wind) is not judged at all rather than judged
 
 FUEL_TOLERANCE = 0.25
 """Observed fuel may differ from the plan by this much before it counts as a deviation (DESIGN decision)."""
-
-MAH_PER_FUEL_UNIT = 100.0
-"""BATTERY_STATUS scale of the emulator (docs/emulator.md): 1 fuel unit = 100 mAh consumed."""
-
 
 @dataclass(frozen=True)
 class Snap:
@@ -54,20 +51,6 @@ def snap_position(frame: Frame, lat_deg: float, lon_deg: float, alt_m: float,
     cell = frame.local_m_to_cell(*local)
     offset = frame.offset_from_centre_m(cell, *local)
     return Snap(cell if offset <= tolerance_m else None, offset)
-
-
-def fuel_from_battery(capacity: float, current_consumed_mah: int | None,
-                      battery_remaining_pct: int | None = None) -> float | None:
-    """Fuel units on board from BATTERY_STATUS.
-
-    The emulator reports ``current_consumed`` with 1 fuel unit = 100 mAh (going down again on refuelling);
-    a vehicle that does not report it (-1) falls back to ``battery_remaining`` percent of the capacity.
-    """
-    if current_consumed_mah is not None and current_consumed_mah >= 0:
-        return max(0.0, round(capacity - current_consumed_mah / MAH_PER_FUEL_UNIT, 6))
-    if battery_remaining_pct is not None and 0 <= battery_remaining_pct <= 100:
-        return capacity * battery_remaining_pct / 100.0
-    return None
 
 
 @dataclass(frozen=True)
@@ -154,46 +137,16 @@ class DroneTrack:
         return refuelled
 
 
-def _chebyshev(a: Cell, b: Cell) -> int:
-    return max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2]))
-
-
-def _euclid2(a: Cell, b: Cell) -> int:
-    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2
-
-
 def autopilot_action(world: World, cell: Cell, step: int, target: Cell, hold: bool) -> Action | None:
     """The action the vehicle's autopilot takes at ``step`` towards waypoint ``target`` (DESIGN section 5).
 
-    The model of the emulator's autopilot (docs/emulator.md): it compensates for the wind it measures and
-    ranks every move by where the wind puts it: exact landing first, then the Chebyshev and Euclidean
-    distance of the landing to the target, then the burn, then the fixed move order. Only the best distance
-    class is considered (it flies the straight line and stops at an obstacle, it does not detour). A hold
-    item on the current cell of a pad is a wait. None: it holds in place (blocked).
+    The move is `planner.autopilot.choose_move`'s, the model the emulator flies by. A hold item on the
+    current cell of a pad is a wait. None: it holds in place (blocked, or at a waypoint off a pad).
     """
     if tuple(target) == tuple(cell):
         return WAIT if hold and world.is_pad(cell) else None
-    ranked: list[tuple[int, float, int, Move]] = []
-    for order, move in enumerate(MOVES):
-        intended = Cell(cell[0] + move[0], cell[1] + move[1], cell[2] + move[2])
-        if not world.in_bounds(intended):
-            continue
-        wind = world.wind_at(intended, step)
-        landing = Cell(clip(intended[0] + wind[0], world.size[0]), clip(intended[1] + wind[1], world.size[1]),
-                       clip(intended[2] + wind[2], world.size[2]))
-        ranked.append((_chebyshev(landing, target), _euclid2(landing, target), order, move))
-    if not ranked:
-        return None
-    ranked.sort()
-    best_class = ranked[0][:2]
-    legal: list[tuple[float, int, Move]] = []
-    for cheb, eucl, order, move in ranked:
-        if (cheb, eucl) != best_class:
-            break
-        result = outcome(world, cell, move, step)
-        if not isinstance(result, str):
-            legal.append((result.burn, order, move))
-    return min(legal)[2] if legal else None
+    choice = choose_move(world, cell, target, step)
+    return None if choice.outcome is None else choice.outcome.action
 
 
 def remaining_waypoints(route: Route, seq: int | None, seen_step: int) -> list[tuple[Cell, bool]]:

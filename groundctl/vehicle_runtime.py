@@ -28,6 +28,7 @@ from groundctl.tracking import (
     route_step_at,
     snap_position,
 )
+from planner.autopilot import HOVER_BURN, hold_burn
 from planner.grid import World
 from planner.mission_model import DroneSpec
 from planner.route import Route, RouteStep
@@ -37,8 +38,6 @@ if TYPE_CHECKING:
     from groundctl.controller import FleetController
     from groundctl.controller_host import ControllerHost
 
-HOVER_BURN = 1.0
-"""A vehicle holding off a pad burns this much per step times alpha (the emulator's documented rule)."""
 ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
 TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
 
@@ -359,7 +358,7 @@ class DroneRuntime:
         if self.prefix_hold:
             assert self.hold_cell is not None  # prefix_hold says so (set just above)
             lead = ctl.hold_lead()
-            burn = 0.0 if world.is_pad(self.hold_cell) else HOVER_BURN * world.alpha_at(self.hold_cell)
+            burn = hold_burn(world, self.hold_cell)
             if burn > 0:
                 # A route that starts after the tank is half spent on holding cannot go far: ask for an earlier
                 # start (if it comes late, it is asked again with the latency measured meanwhile).
@@ -376,7 +375,7 @@ class DroneRuntime:
             # Marked as waits so that the upload makes it hold (param1 = step_s) rather than skip ahead:
             # the emulator's hold off a pad burns HOVER_BURN * alpha (docs/emulator.md).
             last = prefix[-1]
-            burn = 0.0 if world.is_pad(last.cell) else HOVER_BURN * world.alpha_at(last.cell)
+            burn = hold_burn(world, last.cell)
             prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9)), WAIT,
                                     (0, 0, 0), burn))
         self.prefix = prefix

@@ -32,6 +32,14 @@ def clip(value: int, size: int) -> int:
     return 0 if value < 0 else (size - 1 if value >= size else value)
 
 
+def blown(world: World, intended: Cell, step: int) -> tuple[Wind, Cell]:
+    """The wind at ``intended`` in force at ``step`` and where it puts a drone aiming there (clipped to the grid)."""
+    wind = world.wind_at(intended, step)
+    nx, ny, nz = world.size
+    return wind, Cell(clip(intended[0] + wind[0], nx), clip(intended[1] + wind[1], ny),
+                      clip(intended[2] + wind[2], nz))
+
+
 @dataclass(frozen=True, slots=True)
 class Outcome:
     """Where an action from a cell ends and what it burns, independent of the fuel on board."""
@@ -63,10 +71,7 @@ def outcome(world: World, cell: Cell, action: Action, step: int) -> Outcome | st
         return "out-of-grid"
     if not world.is_open(intended, step + 1):
         return "blocked"
-    wind = world.wind_at(intended, step)
-    nx, ny, nz = world.size
-    landing = Cell(clip(intended[0] + wind[0], nx), clip(intended[1] + wind[1], ny),
-                   clip(intended[2] + wind[2], nz))
+    wind, landing = blown(world, intended, step)
     if landing != intended and not world.is_open(landing, step + 1):
         return "blown-into-obstacle"
     return Outcome(action, intended, landing, wind, burn(action, wind, world.alpha_at(landing)))

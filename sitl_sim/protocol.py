@@ -5,12 +5,13 @@ from __future__ import annotations
 import time
 from typing import Any, Protocol
 
+from planner.autopilot import MAH_PER_FUEL_UNIT
 from sitl_sim.items import home_item, item_cell
 from sitl_sim.mav import ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink
 from sitl_sim.mission_server import MissionServer
 from sitl_sim.params import vehicle_params
 from sitl_sim.streams import STREAMABLE, StreamSchedule
-from sitl_sim.telemetry import MAH_PER_FUEL, SimView, Telemetry
+from sitl_sim.telemetry import SimView, Telemetry
 from sitl_sim.vehicle import SEVERITY_INFO, Notice, Vehicle
 
 S = mavlink
@@ -80,7 +81,7 @@ class VehicleLink:
         self.telemetry = Telemetry(sim, vehicle)
         world = sim.truth.world
         self.params = vehicle_params(
-            vehicle.sysid, vehicle.capacity * MAH_PER_FUEL, sim.step_s, sim.rate, sim.get_t0, sim.set_t0
+            vehicle.sysid, vehicle.capacity * MAH_PER_FUEL_UNIT, sim.step_s, sim.rate, sim.get_t0, sim.set_t0
         )
         self.missions = MissionServer(
             home=lambda: home_item(world.frame, vehicle.home_cell),

@@ -6,6 +6,7 @@ import math
 from functools import lru_cache
 from typing import Any, Protocol
 
+from planner.autopilot import MAH_PER_FUEL_UNIT
 from planner.grid import Frame
 from planner.types import Cell
 from sitl_sim.mav import AUTO, mavlink
@@ -39,8 +40,6 @@ EKF_READY = (
 )
 EKF_BOOTING = S.EKF_ATTITUDE | S.EKF_CONST_POS_MODE
 VOLTAGE_MV = 12600
-MAH_PER_FUEL = 100.0
-"""1 fuel unit = 100 mAh (BATTERY_STATUS.current_consumed, BATT_CAPACITY)."""
 
 
 class SimView(Protocol):
@@ -227,7 +226,7 @@ class Telemetry:
     def _battery_status(self, now: float) -> Any:
         v = self.v
         voltages = [VOLTAGE_MV] + [65535] * 9
-        consumed = round((v.capacity - v.fuel) * MAH_PER_FUEL)
+        consumed = round((v.capacity - v.fuel) * MAH_PER_FUEL_UNIT)
         return S.MAVLink_battery_status_message(
             0,
             S.MAV_BATTERY_FUNCTION_ALL,

@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from planner.autopilot import HOVER_BURN, choose_move
 from planner.cost import fuel_after, transition
 from planner.grid import World
 from planner.mission_model import DroneSpec
 from planner.types import WAIT, Cell
-from sitl_sim.autopilot import choose_move
 from sitl_sim.items import MissionItem, item_cell
 from sitl_sim.mav import AUTO, GUIDED, LAND, NAV_COMMANDS, RTL, STABILIZE, mavlink
 from sitl_sim.world_truth import TrueWorld
@@ -17,9 +17,6 @@ from sitl_sim.world_truth import TrueWorld
 SEVERITY_INFO = mavlink.MAV_SEVERITY_INFO
 SEVERITY_WARNING = mavlink.MAV_SEVERITY_WARNING
 SEVERITY_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
-
-HOVER_BURN = 1.0
-"""Fuel a hold off a pad burns per step, times the cell's alpha: hovering is flying (docs/emulator.md)."""
 
 DISARM_AFTER_LANDING_STEPS = 2
 """ArduCopter disarms about 2 s after touchdown; the emulator does it this many steps later."""
@@ -242,7 +239,7 @@ class Vehicle:
 
     def _move_toward(self, truth: TrueWorld, step: int, target: Cell, notes: list[Notice]) -> None:
         world = truth.world
-        choice = choose_move(world, truth.wind_field(step), self.cell, target, step)
+        choice = choose_move(world, self.cell, target, step)
         if choice.outcome is None:
             b = choice.blocked_cell or self.cell
             notes.append(

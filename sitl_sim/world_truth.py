@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from planner.grid import Closure, World
 from planner.mission_model import DroneSpec, Event, Mission, Traffic
 from planner.types import Cell
@@ -90,8 +88,3 @@ class TrueWorld:
         if known:
             return [e for e in self.events if e.announced and e.known_step == step]
         return [e for e in self.events if e.step == step]
-
-    def wind_field(self, step: int) -> np.ndarray | None:
-        """The wind field (X, Y, Z, 3) in force at ``step``, None when calm."""
-        index = self.world.wind.epoch_index(step)
-        return None if index < 0 else self.world.wind.epochs[index].field

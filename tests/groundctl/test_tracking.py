@@ -1,15 +1,13 @@
-"""Tracking: snapping with a tolerance, fuel from BATTERY_STATUS, deviations, and the autopilot prediction."""
+"""Tracking: snapping with a tolerance, deviations, and the autopilot prediction."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from groundctl.tracking import (
     DroneTrack,
     autopilot_action,
     compare,
-    fuel_from_battery,
     predict_flight,
     snap_position,
 )
@@ -49,13 +47,6 @@ def test_position_between_cells_does_not_snap() -> None:
     assert snap_position(FRAME, lat, lon, alt, tolerance_m=6.0).cell == Cell(3, 7, 2)
     lat, lon, alt = FRAME.local_m_to_geo(east + 2.0, north - 1.0, up + 0.5)  # hovering a little off-centre
     assert snap_position(FRAME, lat, lon, alt).cell == Cell(3, 7, 2)
-
-
-@pytest.mark.parametrize("consumed,remaining,expected", [
-    (0, 100, 20.0), (250, 88, 17.5), (2000, 0, 0.0), (-1, 50, 10.0), (None, None, None), (-1, -1, None),
-])
-def test_fuel_from_battery(consumed, remaining, expected) -> None:
-    assert fuel_from_battery(20.0, consumed, remaining) == expected
 
 
 def test_on_plan_observation_is_no_deviation() -> None:

@@ -1,4 +1,8 @@
-"""Wind-compensating move choice: which of the 26 moves lands the vehicle on its next waypoint."""
+"""The vehicle's autopilot model: the move it takes towards its waypoint, the burn of a hold, the battery scale.
+
+One model for the whole house: the emulator flies by it (`sitl_sim.vehicle`) and the ground station predicts
+flights with it (`groundctl.tracking.predict_flight`), so a predicted flight is the flight the emulator makes.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +10,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.cost import Outcome, outcome
+from planner.cost import Outcome, blown, outcome, wind_field
 from planner.grid import World
 from planner.types import MOVES, Cell, Move
+
+HOVER_BURN = 1.0
+"""Fuel a hold off a pad burns per step, times the cell's alpha: hovering is flying (docs/emulator.md)."""
+
+MAH_PER_FUEL_UNIT = 100.0
+"""The emulator's battery: one fuel unit is 100 mAh (BATTERY_STATUS.current_consumed, BATT_CAPACITY)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -21,7 +31,12 @@ class Choice:
     """When holding: the cell that stopped the move (the obstacle the vehicle reports)."""
 
 
-def neighbourhood(
+def hold_burn(world: World, cell: Cell) -> float:
+    """Fuel one step of holding at ``cell`` burns: nothing on a pad (a wait), a hover elsewhere."""
+    return 0.0 if world.is_pad(cell) else HOVER_BURN * world.alpha_at(cell)
+
+
+def _neighbourhood(
     field: np.ndarray | None, cell: Cell
 ) -> tuple[list[list[list[list[int]]]] | None, int, int, int]:
     """The wind of the 3x3x3 cells around ``cell`` as nested lists, and the index offset of its corner.
@@ -35,20 +50,21 @@ def neighbourhood(
     return field[x0 : cell[0] + 2, y0 : cell[1] + 2, z0 : cell[2] + 2].tolist(), x0, y0, z0
 
 
-def choose_move(world: World, field: np.ndarray | None, cell: Cell, target: Cell, step: int) -> Choice:
-    """Pick the move whose wind-displaced landing is ``target`` (or nearest to it) under the true world.
+def choose_move(world: World, cell: Cell, target: Cell, step: int) -> Choice:
+    """Pick the move whose wind-displaced landing is ``target`` (or nearest to it) in ``world``.
 
-    The vehicle measures the true local wind, so it ranks every move by where the wind really puts it:
-    exact landing first, then Chebyshev and Euclidean distance to ``target``, then the least burn, then
-    the fixed MOVES order (the order the planner breaks ties in, so it repeats the plan's choice). Only
-    the best-ranked distance class is considered: a real autopilot flies the straight line and stops at
-    an obstacle, it does not invent a detour. If no move of that class is legal, it holds and reports.
+    The autopilot measures the local wind, so it ranks every move by where the wind puts it: exact landing
+    first, then Chebyshev and Euclidean distance to ``target``. Only the best-ranked distance class is
+    considered: a real autopilot flies the straight line and stops at an obstacle, it does not invent a
+    detour. Among the legal moves of that class it takes the least burn (turbulence included), ties broken
+    by the burn without turbulence and then the fixed MOVES order (the order the planner breaks ties in, so
+    it repeats the plan's choice). If no move of that class is legal, it holds and reports the cell that
+    stopped it.
 
     Args:
-        world: the true world (planner physics).
-        field: the wind field in force at ``step`` (``TrueWorld.wind_field``), None if calm.
+        world: the world the autopilot flies in (the emulator's truth, or the ground station's belief).
         cell: where the vehicle is at ``step``.
-        target: the waypoint cell.
+        target: the waypoint cell (not ``cell``: waiting on a waypoint is the caller's decision).
         step: the mission step (the transition goes to step + 1).
 
     Returns:
@@ -57,7 +73,7 @@ def choose_move(world: World, field: np.ndarray | None, cell: Cell, target: Cell
     nx, ny, nz = world.size
     tx, ty, tz = target
     cx, cy, cz = cell
-    wind, ox, oy, oz = neighbourhood(field, cell)
+    wind, ox, oy, oz = _neighbourhood(wind_field(world, step), cell)
     best: tuple[int, int] | None = None
     group: list[tuple[float, int, Move]] = []
     for order, move in enumerate(MOVES):
@@ -92,21 +108,12 @@ def choose_move(world: World, field: np.ndarray | None, cell: Cell, target: Cell
         if isinstance(result, str):
             if first_block is None:
                 intended = Cell(cx + move[0], cy + move[1], cz + move[2])
-                first_block = intended if result == "blocked" else _landing_of(world, intended, step)
+                first_block = intended if result == "blocked" else blown(world, intended, step)[1]
             continue
         legal.append(result)
     if legal:
-        # The true burn (with turbulence) decides among legal equals; sort is stable, so MOVES order stays.
+        # The true burn (with turbulence) decides among legal equals; sort is stable, so the order above stays.
         legal.sort(key=lambda o: o.burn)
         return Choice(legal[0])
     return Choice(None, first_block if first_block is not None else cell)
 
-
-def _landing_of(world: World, intended: Cell, step: int) -> Cell:
-    wx, wy, wz = world.wind_at(intended, step)
-    nx, ny, nz = world.size
-    return Cell(
-        min(max(intended[0] + wx, 0), nx - 1),
-        min(max(intended[1] + wy, 0), ny - 1),
-        min(max(intended[2] + wz, 0), nz - 1),
-    )

@@ -2,58 +2,60 @@
 
 from __future__ import annotations
 
+import numpy as np
+
+from planner.autopilot import choose_move
 from planner.cost import outcome
-from planner.grid import empty_world
-from planner.mission_model import DroneSpec
+from planner.grid import World, empty_world
 from planner.types import Cell
 from planner.wind import WindEpoch, WindSchedule, uniform_field
-from sitl_sim.autopilot import choose_move
-from sitl_sim.world_truth import TrueWorld
-from tests.sitl_sim.helpers import blocked_world, make_mission
 
 SIZE = (6, 6, 3)
 
 
-def truth_of(world):
-    return TrueWorld(make_mission([DroneSpec("a", Cell(0, 0, 0), Cell(1, 1, 1))], world))
+def blocked_world(size, cells) -> World:
+    blocked = np.zeros(size, dtype=bool)
+    for c in cells:
+        blocked[c] = True
+    return World(size=size, blocked=blocked)
 
 
 def test_calm_moves_straight_to_the_neighbour():
-    t = truth_of(empty_world(SIZE))
-    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(3, 2, 1), 0)
+    world = empty_world(SIZE)
+    choice = choose_move(world, Cell(2, 2, 1), Cell(3, 2, 1), 0)
     assert choice.outcome is not None and choice.outcome.landing == Cell(3, 2, 1)
     assert choice.outcome.action == (1, 0, 0)
 
 
 def test_compensates_a_crosswind_to_land_exactly():
     wind = WindSchedule(SIZE, (WindEpoch(0, uniform_field(SIZE, (0, 1, 0))),))
-    t = truth_of(empty_world(SIZE, wind=wind))
-    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(3, 2, 1), 0)
+    world = empty_world(SIZE, wind=wind)
+    choice = choose_move(world, Cell(2, 2, 1), Cell(3, 2, 1), 0)
     assert choice.outcome is not None
     assert choice.outcome.landing == Cell(3, 2, 1)
     # it must head south-east so the northerly drift puts it on the waypoint
     assert choice.outcome.action == (1, -1, 0)
-    assert choice.outcome == outcome(t.world, Cell(2, 2, 1), (1, -1, 0), 0)
+    assert choice.outcome == outcome(world, Cell(2, 2, 1), (1, -1, 0), 0)
 
 
 def test_tailwind_two_cells_uses_the_cheapest_move():
     wind = WindSchedule(SIZE, (WindEpoch(0, uniform_field(SIZE, (1, 0, 0))),))
-    t = truth_of(empty_world(SIZE, wind=wind))
-    choice = choose_move(t.world, t.wind_field(0), Cell(1, 2, 1), Cell(3, 2, 1), 0)
+    world = empty_world(SIZE, wind=wind)
+    choice = choose_move(world, Cell(1, 2, 1), Cell(3, 2, 1), 0)
     assert choice.outcome is not None and choice.outcome.landing == Cell(3, 2, 1)
     assert choice.outcome.action == (1, 0, 0) and choice.outcome.burn == 0.5
 
 
 def test_wind_that_cannot_be_beaten_gets_as_near_as_possible():
     wind = WindSchedule(SIZE, (WindEpoch(0, uniform_field(SIZE, (-1, 0, 0))),))
-    t = truth_of(empty_world(SIZE, wind=wind))
-    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(4, 2, 1), 0)
+    world = empty_world(SIZE, wind=wind)
+    choice = choose_move(world, Cell(2, 2, 1), Cell(4, 2, 1), 0)
     assert choice.outcome is not None
     assert choice.outcome.landing == Cell(2, 2, 1)  # a headwind cancels the move: best it can do
 
 
 def test_holds_and_names_the_obstacle():
-    t = truth_of(blocked_world(SIZE, [Cell(3, 2, 1)]))
-    choice = choose_move(t.world, t.wind_field(0), Cell(2, 2, 1), Cell(4, 2, 1), 0)
+    world = blocked_world(SIZE, [Cell(3, 2, 1)])
+    choice = choose_move(world, Cell(2, 2, 1), Cell(4, 2, 1), 0)
     assert choice.outcome is None
     assert choice.blocked_cell == Cell(3, 2, 1)
