@@ -18,6 +18,7 @@ from pathlib import Path
 from groundctl import commands
 from groundctl import fleet_links as links
 from groundctl.airspace import Airspace, _replan
+from groundctl.drone_life import Phase
 from groundctl.errors import GroundctlError
 from groundctl.eventlog import EventLog
 from groundctl.fleet_state import EventRecord, FleetSnapshot
@@ -185,8 +186,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
             drone.planning_ms = plan.planning_ms.get(drone.id, 0.0)
             if route is None:
                 reason = plan.infeasible.get(drone.id)
-                drone.state = "failed"
-                drone.ended = True
+                drone.life.to(Phase.FAILED)
                 self._emit("failed", drone.id, f"no route: {reason.reason if reason else 'unknown'}")
                 continue
             drone.route = route
@@ -201,7 +201,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         """No plan: every vehicle stays on the ground, disarmed (nothing was uploaded or armed)."""
         for drone in self.drones.values():
             if not drone.ended:
-                drone.state, drone.ended, drone.status = "not launched", True, "failed"
+                drone.life.to(Phase.NOT_LAUNCHED)
 
     async def _launch(self) -> None:
         """Upload every route, fix T0, then fly: the step loop runs while the vehicles take off."""
@@ -283,7 +283,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self._changes.extend(taken)
         self.guard_step(step)
         if self._changes and not self.paused:
-            self._replan_wakeup.set()
+            self.wake_replanner()
         snap = self.snapshot()
         for listener in self._snapshot_listeners:
             listener(snap)
@@ -292,8 +292,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         pending = [d for d in self.drones.values() if not d.ended]
         for drone in pending:
             if not drone.link.is_up and drone.route is not None and step > drone.route.end.step + FINISH_GRACE_STEPS:
-                drone.state = "lost"
-                drone.ended = True
+                drone.life.to(Phase.LOST)
                 self._emit("link-lost", drone.id, "given up: silent past its planned landing")
         return all(d.ended for d in self.drones.values())
 

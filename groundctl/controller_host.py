@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from groundctl.vehicle_runtime import DroneRuntime
     from planner.grid import Closure, World
     from planner.mission_model import Mission
-    from planner.route import Route
+    from planner.route import Route, RouteStep
 
 
 class ControllerHost:
@@ -109,6 +109,12 @@ class ControllerHost:
     def _wall_step_s(self) -> float: ...
 
     # --- methods of one mixin that another one calls --------------------------------------------------------
+    @abstractmethod
+    def wake_replanner(self) -> None: ...
+
+    @abstractmethod
+    def replan_from(self, drone: DroneRuntime, state: RouteStep, seq: int | None = None) -> None: ...
+
     @abstractmethod
     def effective_lead(self) -> int: ...
 

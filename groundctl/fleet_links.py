@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import bringup, commands
 from groundctl import mission as mission_client
+from groundctl.drone_life import Phase
 from groundctl.emulator import EmulatorProcess
 from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.link import VehicleLink
@@ -129,10 +130,10 @@ async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
         await _request(drone, 2.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
                                     mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
         await bringup.wait_ready(drone.link, drone.telemetry, READY_TIMEOUT_S)
-        drone.state = "ready"
+        drone.life.to(Phase.READY)
         ctl._emit("info", drone.id, f"ready on {drone.link.name}")
     except (LinkError, GroundctlError) as exc:
-        drone.state, drone.ended, drone.status = "failed", True, "failed"
+        drone.life.to(Phase.FAILED)
         ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
 
 

@@ -21,6 +21,7 @@ from typing import cast
 from groundctl import fleet_links as links
 from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
+from groundctl.drone_life import Phase
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.meeting import Meeting, expected_flight, hold_is_clear, meetings
 from groundctl.report import percentile
@@ -261,12 +262,10 @@ class GuardMixin(ControllerMixin):
             cell = cast(Cell, drone.track.cells.get(step) or drone.flying.cell_at(step))
             planned = drone.flying.steps[max(0, min(len(drone.flying.steps) - 1, step - drone.flying.start.step))]
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else planned.fuel
-            drone.deviation = RouteStep(step, cell, fuel)
-            drone.deviation_sent = False
-            drone.deviation_seq = current_item(drone.telemetry)
+            drone.replan_from(RouteStep(step, cell, fuel), current_item(drone.telemetry))
         drone.guard_asked = True
         self._emit("safety", drone.id, f"{threat.describe()} and no avoiding route: replan asked")
-        self._replan_wakeup.set()
+        self.wake_replanner()
 
     def _start_hold(self, drone: DroneRuntime, step: int, threat: ClosureThreat, avoiding: bool) -> None:
         drone.guard_busy = True
@@ -317,7 +316,7 @@ class GuardMixin(ControllerMixin):
             return
         entry = route.steps[max(0, min(len(route.steps) - 1, at - route.start.step))] if route is not None else None
         fuel = drone.track.last_fuel if drone.track.last_fuel is not None else (entry.fuel if entry else 0.0)
-        drone.state = "holding"
+        drone.life.to(Phase.HOLDING)
         drone.hold_cell = cell
         drone.hold_since = at
         drone.hold_plan = None
@@ -325,13 +324,10 @@ class GuardMixin(ControllerMixin):
         if awaiting is not None and drone.upload is not None and not drone.upload.done() \
                 and drone.route is awaiting:
             drone.hold_plan = awaiting
-            drone.hold_until = 1 << 30  # flown late on purpose (see above)
+            drone.hold_until = None  # flown late on purpose (see above)
             return
         # The replan starts from the hold: the route uploaded holds there first, then avoids the closure.
-        drone.deviation = RouteStep(at, cell, fuel)
-        drone.deviation_sent = False
-        drone.deviation_seq = None
-        self._replan_wakeup.set()
+        self.replan_from(drone, RouteStep(at, cell, fuel))
 
     def held_seen(self, drone: DroneRuntime, step: int, cell: Cell) -> None:
         """A position report of a held drone: if it holds elsewhere than assumed, it is replanned from there."""
@@ -343,9 +339,7 @@ class GuardMixin(ControllerMixin):
         drone.hold_since = step
         drone.hold_plan = None  # planned from the wrong cell
         fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
-        drone.deviation = RouteStep(step, Cell(*cell), fuel)
-        drone.deviation_sent = False
-        self._replan_wakeup.set()
+        self.replan_from(drone, RouteStep(step, Cell(*cell), fuel))
 
     def _keep_holding(self, drone: DroneRuntime, step: int, world: World, need: float) -> None:
         """A held drone whose replan was lost (failed, superseded) asks again; resumes when its route is on.
@@ -365,9 +359,7 @@ class GuardMixin(ControllerMixin):
         awaiting = drone.hold_plan is not None and drone.upload is not None and not drone.upload.done()
         if drone.deviation is None and drone.hold_cell is not None and not self.replan_running and not awaiting:
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
-            drone.deviation = RouteStep(step, drone.hold_cell, fuel)
-            drone.deviation_sent = False
-            self._replan_wakeup.set()
+            self.replan_from(drone, RouteStep(step, drone.hold_cell, fuel))
 
     async def resume_auto(self, drone: DroneRuntime) -> None:
         """The route from the hold is on the vehicle (current item set): back to AUTO."""
@@ -383,7 +375,8 @@ class GuardMixin(ControllerMixin):
         finally:
             drone.guard_busy = False
         self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
-        drone.state = "flying"
+        if drone.life.phase is Phase.HOLDING:  # not if it was told to land meanwhile
+            drone.life.to(Phase.FLYING)
         drone.hold_cell = drone.hold_plan = None
         drone.deviation = None
         drone.guard_asked = False

@@ -9,6 +9,7 @@ import time
 from groundctl import bringup, commands
 from groundctl import fleet_links as links
 from groundctl.controller_host import ControllerMixin
+from groundctl.drone_life import Phase
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.missionclock import WallClock
 from groundctl.vehicle_runtime import DroneRuntime
@@ -51,7 +52,7 @@ class LaunchMixin(ControllerMixin):
         assert route is not None
         alt_m = self.world.frame.cell_to_local_m(route.start.cell)[2]
         speed = self.world.frame.cell_m / self.step_s
-        drone.state = "takeoff"
+        drone.life.to(Phase.TAKEOFF)
         for attempt in range(1, LAUNCH_ATTEMPTS + 1):
             try:
                 if drone.spec.endpoint is None:
@@ -66,14 +67,14 @@ class LaunchMixin(ControllerMixin):
                     if isinstance(self.clock, WallClock):
                         await asyncio.sleep(max(0.0, self.clock.wall_time_of_step(0) - self._clock()))
                 await links.set_mode(drone, "AUTO")
-                drone.state = "flying"
+                if drone.life.phase is Phase.TAKEOFF:  # not if it was told to land meanwhile
+                    drone.life.to(Phase.FLYING)
                 self._spawn(links.change_speed(drone, speed), f"{drone.id} speed")
                 if self.clock.step() > route.start.step:
                     self._emit("launch", drone.id, f"in AUTO late, at step {self.clock.step()}")
                 return
             except (LinkError, CommandFailed) as exc:
                 self._emit("error", drone.id, f"launch attempt {attempt} failed: {exc}")
-        drone.state = "failed"
-        drone.ended = True
-        drone.status = "failed"
+        if not drone.ended:
+            drone.life.to(Phase.FAILED)
         self._emit("failed", drone.id, "could not be launched")

@@ -11,6 +11,7 @@ from groundctl import commands
 from groundctl import fleet_links as links
 from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
+from groundctl.drone_life import Phase
 from groundctl.fleet_state import EventRecord, FleetSnapshot
 from planner.types import Cell
 
@@ -43,14 +44,14 @@ class OperatorMixin(ControllerMixin):
         # A drone the safety rules hold before a closure stays held: its own route from the hold resumes it.
         self._spawn(self._all(lambda d: links.set_mode(d, "AUTO") if d.state != "holding" else _noop()), "resume")
         self._emit("operator", None, "resume: AUTO again; drones are replanned from where they are")
-        self._replan_wakeup.set()
+        self.wake_replanner()
 
     def replan_all(self) -> None:
         if self.replanner is None:
             self._emit("error", None, "replan all: no replanner in this flight")
             return
         self._changes.append(("operator", _replan().ReplanAll(), "operator asked to replan all"))
-        self._replan_wakeup.set()
+        self.wake_replanner()
 
     def reassign_goal(self, drone_id: str, goal: Cell) -> str | None:
         drone = self.drones.get(drone_id)
@@ -65,7 +66,7 @@ class OperatorMixin(ControllerMixin):
         if self.replanner is None:
             return "no replanner in this flight (planner.replan is missing)"
         self._changes.append(("goal", _replan().GoalChange(drone_id, Cell(*goal)), f"operator: goal {tuple(goal)}"))
-        self._replan_wakeup.set()
+        self.wake_replanner()
         return None
 
     def land(self, drone_id: str) -> None:
@@ -76,7 +77,8 @@ class OperatorMixin(ControllerMixin):
         drone = self.drones.get(drone_id)
         if drone is not None:
             self._spawn(commands.land(drone.link), f"land {drone_id}")
-            drone.state = "landing"
+            if drone.life.airborne:
+                drone.life.to(Phase.LANDING)
             self._emit(kind, drone_id, why)
 
     def shutdown(self, land_all: bool) -> None:

@@ -15,6 +15,7 @@ from groundctl import fleet_links as links
 from groundctl import mission as mission_client
 from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
+from groundctl.drone_life import Phase
 from groundctl.errors import LinkError, MissionRejected
 from groundctl.planner_process import PlannerFailed, ReplannerProcess  # noqa: F401  (re-exported)
 from groundctl.report import percentile
@@ -128,18 +129,27 @@ class ReplanningMixin(ControllerMixin):
             self.replan_latency_ms.append((time.perf_counter() - began) * 1000.0)
             self._apply_result(result, batch, now)
 
+    def wake_replanner(self) -> None:
+        """Have the replan worker look for work now (changes, deviations)."""
+        self._replan_wakeup.set()
+
+    def replan_from(self, drone: DroneRuntime, state: RouteStep, seq: int | None = None) -> None:
+        """Replan ``drone`` from ``state`` (where it is, or holds): the next replan job starts it there."""
+        drone.replan_from(state, seq)
+        self.wake_replanner()
+
     def rejoin(self, drone: DroneRuntime) -> None:
         """Its link is back: the goal changes kept for it go to the replanner; a failed upload is sent again."""
         back = [b for b in self._deferred if getattr(b[1], "drone", None) == drone.id]
         self._deferred = [b for b in self._deferred if getattr(b[1], "drone", None) != drone.id]
         if back:
             self._changes.extend(back)
-            self._replan_wakeup.set()
+            self.wake_replanner()
         if drone.unsent is not None and not drone.ended:
             self._start_upload(drone, drone.unsent)
         if drone.deviation is not None:
             drone.deviation_sent = False  # judged again from where it is now
-            self._replan_wakeup.set()
+            self.wake_replanner()
 
     def pinned_drones(self) -> frozenset[str]:
         """Drones whose link is down: they fly their last uploaded mission, which stays reserved as it is."""
@@ -165,7 +175,7 @@ class ReplanningMixin(ControllerMixin):
             if self._replan_failures == REPLAN_ATTEMPTS:  # last try: replan everybody from where they are
                 self._changes.append(("replan", _replan().ReplanAll(), "retry after a failed replan"))
             loop = asyncio.get_running_loop()
-            loop.call_later(self._wall_step_s(), self._replan_wakeup.set)
+            loop.call_later(self._wall_step_s(), self.wake_replanner)
         else:
             self._replan_failures = 0
             if isinstance(exc, BrokenProcessPool):
@@ -256,7 +266,7 @@ class ReplanningMixin(ControllerMixin):
         began = time.perf_counter()
         try:
             if initial:
-                drone.state = "uploading"
+                drone.life.to(Phase.UPLOADING)
             await links.upload(drone, items)
             if not initial:
                 seq = seq_for_step(route, self.clock.step() + 1, len(items))
@@ -267,7 +277,7 @@ class ReplanningMixin(ControllerMixin):
             self._emit("error", drone.id, f"upload failed: {exc}")
             drone.unsent = route
             if initial:
-                drone.state, drone.ended = "failed", True
+                drone.life.to(Phase.FAILED)
             return
         took_ms = (time.perf_counter() - began) * 1000.0
         # The initial uploads count too: they measure the link (loss, latency) before the first replan.
@@ -277,22 +287,21 @@ class ReplanningMixin(ControllerMixin):
         drone.guard_asked = False
         if drone.state != "holding":
             drone.deviation = None
-        elif route is drone.hold_plan and drone.hold_until >= 1 << 30:
+        elif route is drone.hold_plan and drone.hold_until is None:
             await self.resume_auto(drone)  # the avoiding route it was held for: flown late, judged as it goes
         elif route is drone.hold_plan:
-            if self.clock.step() > drone.hold_until:
+            hold_until = drone.hold_until
+            if hold_until is not None and self.clock.step() > hold_until:
                 # It should have left the hold already: flying it now would chase waypoints in a straight line
                 # (across the closure, for an autopilot that does not know it). It holds on; asked again.
-                self._emit("safety", drone.id, f"route from the hold came {self.clock.step() - drone.hold_until} "
+                self._emit("safety", drone.id, f"route from the hold came {self.clock.step() - hold_until} "
                            "step(s) late: still holding, replanning with a longer hold")
                 drone.hold_plan = None
                 if self.rescued.pop(drone.id, None) is not None:
                     drone.pad_asked = False  # the rescue planner is asked again, with a longer hold
                 # cast, not a check: a held drone has its hold cell (guard._hold sets both).
-                drone.deviation = RouteStep(self.clock.step(), cast(Cell, drone.hold_cell),
-                                            drone.track.last_fuel or 0.0)
-                drone.deviation_sent = False
-                self._replan_wakeup.set()
+                self.replan_from(drone, RouteStep(self.clock.step(), cast(Cell, drone.hold_cell),
+                                                  drone.track.last_fuel or 0.0))
             else:
                 if drone.id in self.rescued:
                     drone.pad_asked = False  # a deviation on the rescue route asks the rescue planner again

@@ -219,7 +219,7 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
     referee_vehicles: dict[str, Any] = getattr(ctl, "referee_vehicles", {}) or {}
     outcomes = []
     for drone in ctl.drones.values():
-        status = drone.status or ("lost" if drone.state == "lost" else "flying" if not drone.ended else drone.state)
+        status = drone.status
         truth = referee_vehicles.get(drone.id, {})
         status = with_truth(status, truth.get("state"), truth.get("cell"), drone.goal)
         route = drone.flying or drone.route

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl.airspace import _replan
+from groundctl.drone_life import DroneLife, Phase
 from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import TelemetryClock
@@ -121,10 +122,10 @@ class DroneRuntime:
     upload: asyncio.Task[None] | None = None
     queued: Route | None = None
     """A newer plan waiting for the upload in flight to finish."""
-    state: str = "connecting"
+    life: DroneLife = field(default_factory=DroneLife)
+    """Its phase (groundctl.drone_life): every change is checked against the transition table."""
     replans: int = 0
     parked: bool = False
-    ended: bool = False
     deviation: RouteStep | None = None
     """The observed state of a deviation waiting for its replan (checks pause meanwhile)."""
     deviation_sent: bool = False
@@ -135,7 +136,6 @@ class DroneRuntime:
     was_airborne: bool = False
     link_was_up: bool = True
     landed_step: int | None = None
-    status: str = ""
     fuel_history: deque[float] = field(default_factory=lambda: deque(maxlen=120))
     hold_cell: Cell | None = None
     """Where the safety rules hold it (LOITER; state ``holding``); None when not held."""
@@ -143,8 +143,9 @@ class DroneRuntime:
     """The step from which it holds at ``hold_cell`` (reports of later steps elsewhere correct it)."""
     hold_plan: Route | None = None
     """The route planned from its hold: once it is on the vehicle, it goes back to AUTO."""
-    hold_until: int = 0
-    """The last step of the hold in ``hold_plan`` (a hold plan confirmed later than that is not flown)."""
+    hold_until: int | None = 0
+    """The last step of the hold in ``hold_plan`` (a hold plan confirmed later than that is not flown); None:
+    ``hold_plan`` is an avoiding route that was uploading when the hold began, flown whenever it lands."""
     prefix_hold: bool = False
     """The pending prefix is a hold in place (not a prediction of its mission)."""
     guard_busy: bool = False
@@ -157,6 +158,28 @@ class DroneRuntime:
     @property
     def id(self) -> str:
         return self.spec.id
+
+    def replan_from(self, state: RouteStep, seq: int | None = None) -> None:
+        """Mark it for a replan from ``state`` (where it is, or holds); its checks pause until the new route is
+        on board. ``seq``: the item it flies to, for the prediction of its mission meanwhile (None: it holds)."""
+        self.deviation = state
+        self.deviation_sent = False
+        self.deviation_seq = seq
+
+    @property
+    def state(self) -> str:
+        """Its phase as the front ends show it."""
+        return self.life.shown
+
+    @property
+    def ended(self) -> bool:
+        """Landed, failed or lost: nothing more happens to it."""
+        return self.life.ended
+
+    @property
+    def status(self) -> str:
+        """How its flight ended for the report (``flying`` while it has not)."""
+        return self.life.outcome
 
     @property
     def fast(self) -> bool:
@@ -230,13 +253,11 @@ class DroneRuntime:
             deviation = compare(self.id, route, step, cell, fuel)
         if deviation is None:
             return
-        self.deviation = RouteStep(step, deviation.observed_cell, deviation.observed_fuel
-                                   if deviation.observed_fuel is not None else deviation.planned_fuel)
-        self.deviation_sent = False
-        self.deviation_seq = current_item(self.telemetry)
         ctl._emit("deviation", self.id, deviation.describe(), what=deviation.kind,
                   observed=deviation.observed_cell, planned=deviation.planned_cell)
-        ctl._replan_wakeup.set()
+        ctl.replan_from(self, RouteStep(step, deviation.observed_cell, deviation.observed_fuel
+                                        if deviation.observed_fuel is not None else deviation.planned_fuel),
+                        current_item(self.telemetry))
 
     def _on_wind(self, ctl: FleetController, step: int) -> None:
         cell = self.track.cells.get(step)
@@ -274,7 +295,7 @@ class DroneRuntime:
         if cell is not None:
             ctl._emit("airspace", self.id, f"obstacle reported at {tuple(cell)}", cell=cell)
         elif text.startswith("Crash") and not self.ended:
-            self.state, self.ended, self.status = "failed", True, "failed"
+            self.life.to(Phase.FAILED)
             ctl._emit("failed", self.id, text)
 
     # --- per step --------------------------------------------------------------------------------------
@@ -297,7 +318,6 @@ class DroneRuntime:
         if self.ended or not self.was_airborne or t.landed_state != mavlink2.MAV_LANDED_STATE_ON_GROUND:
             return
         self.landed_step = max(self.track.cells) if self.track.cells else step  # its last step airborne
-        self.ended = True
         cell = self.track.last_cell
         if t.lat_deg is not None and t.lon_deg is not None and t.alt_m is not None:
             cell = ctl.world.frame.geo_to_cell(t.lat_deg, t.lon_deg, t.alt_m)  # where it touched down
@@ -309,13 +329,13 @@ class DroneRuntime:
         at_end = route is not None and ((cell is not None and (cell[0], cell[1]) == tuple(route.end.cell[:2]))
                                         or by_item)
         if at_end and route is not None and tuple(route.end.cell) == tuple(self.goal) and not self.parked:
-            self.state, self.status = "landed", "arrived"
+            self.life.to(Phase.ARRIVED)
             ctl._emit("arrival", self.id, f"landed at its goal {tuple(self.goal)}")
         elif at_end and self.parked:
-            self.state, self.status = "parked", "parked"
+            self.life.to(Phase.PARKED)
             ctl._emit("parked", self.id, f"landed on pad {tuple(route.end.cell)}")  # type: ignore[union-attr]
         else:
-            self.state, self.status = "landed", "landed"
+            self.life.to(Phase.LANDED)
             ctl._emit("arrival", self.id, f"landed away from its goal, at {tuple(cell or ())}")
 
     def _land_before_fuel_out(self, ctl: FleetController) -> None:

@@ -153,7 +153,7 @@ def test_a_silent_drone_is_pinned_and_rejoins_when_its_link_is_back() -> None:
     uploads: list[object] = []
     ctl = SimpleNamespace(drones={"a": a, "b": b, "c": c}, rescued={}, _changes=[],
                           _deferred=[("goal", GoalChange("b", (1, 1, 1)), "operator")],
-                          _replan_wakeup=SimpleNamespace(set=lambda: woken.append(True)),
+                          wake_replanner=lambda: woken.append(True),
                           _start_upload=lambda d, route: uploads.append((d.id, route)))
     assert ReplanningMixin.pinned_drones(ctl) == frozenset({"b"})  # type: ignore[arg-type]
     b.link.is_up = True
