@@ -18,6 +18,7 @@ from pathlib import Path
 from groundctl import commands
 from groundctl import fleet_links as links
 from groundctl.airspace import Airspace, _replan
+from groundctl.deviation import DeviationPolicy, GridDeviation
 from groundctl.drone_life import Phase
 from groundctl.errors import GroundctlError
 from groundctl.eventlog import EventLog
@@ -25,7 +26,7 @@ from groundctl.fleet_state import EventRecord, FleetSnapshot
 from groundctl.guard import GuardMixin
 from groundctl.launch import LAUNCH_ATTEMPTS, LaunchMixin  # noqa: F401  (re-exported)
 from groundctl.low_fuel import LowFuelMixin, RescuePlanner
-from groundctl.missionclock import MissionClockError, TelemetryClock, WallClock
+from groundctl.missionclock import MissionClock, MissionClockError, TelemetryClock, WallClock
 from groundctl.operator import OperatorMixin
 from groundctl.planner_process import PlannerFailed, ReplannerProcess
 from groundctl.replanning import ReplanningMixin
@@ -49,8 +50,14 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
 
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
                  lead_steps: int | None = None, loss: float = 0.0, clock: Callable[[], float] = time.monotonic,
-                 timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None
-                 ) -> None:
+                 timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None,
+                 deviation: DeviationPolicy | None = None, mission_clock: MissionClock | None = None) -> None:
+        """Args (besides the mission and the command line's options):
+            clock: the ground station's monotonic clock (seconds); tests pass a fake one.
+            deviation: the deviation judgement (default `GridDeviation`, the emulator's cell-per-step world).
+            mission_clock: the mission-time source (default: the emulator's time_boot_ms when the mission names
+                no endpoints, else the ground clock from T0).
+        """
         self.mission = mission
         self.out_dir = Path(out_dir)
         self.rate = rate if rate is not None else mission.options.rate
@@ -63,8 +70,9 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.step_s = mission.options.step_s
         self.world = mission.world
         self.use_emulator = any(d.endpoint is None for d in mission.drones)
-        self.clock: TelemetryClock | WallClock = (TelemetryClock(self.step_s, self.rate, clock) if self.use_emulator
-                                                  else WallClock(self.step_s, clock))
+        self.clock: MissionClock = mission_clock or (TelemetryClock(self.step_s, self.rate, clock)
+                                                     if self.use_emulator else WallClock(self.step_s, clock))
+        self.deviation_policy: DeviationPolicy = deviation or GridDeviation()
         self.airspace = Airspace(mission)
         self.drones: dict[str, DroneRuntime] = {}
         self.events = EventLog(None, clock)
@@ -153,7 +161,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         # A vehicle that did not come up stays on the ground: it takes no airspace.
         tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in self.mission.drones
                  if not self.drones[d.id].ended]
-        began = time.perf_counter()
+        began = self._clock()
         try:
             _replan()
         except ImportError as exc:
@@ -176,7 +184,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
                 self.replanner = None
                 self._not_launched()
                 raise
-        self.initial_planning_ms = (time.perf_counter() - began) * 1000.0
+        self.initial_planning_ms = (self._clock() - began) * 1000.0
         for drone in self.drones.values():
             if drone.ended:
                 continue
@@ -219,7 +227,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
             t0 = self.clock.emulator_step() + max(3, math.ceil(margin_s * self.rate / self.step_s))
             await self._set_t0(t0)
             self.clock.set_t0(t0)
-        else:
+        elif isinstance(self.clock, WallClock):
             self.clock.start_at(self._clock() + margin_s + 2.0)
         self._emit("launch", None, f"mission step 0 in {-self.clock.step()} steps")
         loop = asyncio.get_running_loop()
@@ -311,6 +319,10 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         task = asyncio.get_running_loop().create_task(guarded())
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
+
+    def _after(self, delay_s: float, callback: Callable[[], None]) -> None:
+        """Call ``callback`` on the event loop ``delay_s`` seconds from now (a timer the rules ask for)."""
+        asyncio.get_running_loop().call_later(delay_s, callback)
 
     async def _all(self, action: Callable[[DroneRuntime], Awaitable[object]]) -> None:
         results = await asyncio.gather(*(action(d) for d in self.drones.values() if not d.ended),

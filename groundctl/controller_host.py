@@ -21,10 +21,11 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from groundctl.airspace import Airspace
+    from groundctl.deviation import DeviationPolicy
     from groundctl.eventlog import EventLog
     from groundctl.fleet_state import EventRecord, FleetSnapshot
     from groundctl.low_fuel import RescuePlanner
-    from groundctl.missionclock import TelemetryClock, WallClock
+    from groundctl.missionclock import MissionClock
     from groundctl.planner_process import ReplannerProcess
     from groundctl.safety import ClosureThreat
     from groundctl.vehicle_runtime import DroneRuntime
@@ -52,7 +53,8 @@ class ControllerHost:
     use_emulator: bool
 
     # --- the flight ---------------------------------------------------------------------------------------
-    clock: TelemetryClock | WallClock
+    clock: MissionClock
+    deviation_policy: DeviationPolicy
     _clock: Callable[[], float]
     airspace: Airspace
     drones: dict[str, DroneRuntime]
@@ -101,6 +103,9 @@ class ControllerHost:
 
     @abstractmethod
     def _spawn(self, coro: Awaitable[object], what: str) -> None: ...
+
+    @abstractmethod
+    def _after(self, delay_s: float, callback: Callable[[], None]) -> None: ...
 
     @abstractmethod
     async def _all(self, action: Callable[[DroneRuntime], Awaitable[object]]) -> None: ...

@@ -15,7 +15,6 @@ ground station knows of, applied by the replanner or not yet (groundctl.safety.c
 from __future__ import annotations
 
 import math
-import time
 from typing import cast
 
 from groundctl import fleet_links as links
@@ -281,14 +280,14 @@ class GuardMixin(ControllerMixin):
         would take seconds more): the drone holds until it lands, then flies it, a step or two late, and the
         deviation check has it replanned from where it is.
         """
-        began = time.perf_counter()
+        began = self._clock()
         try:
             await links.set_mode(drone, "LOITER")
         except (LinkError, CommandFailed, GroundctlError) as exc:
             self._emit("error", drone.id, f"hold (LOITER) not confirmed: {exc}")
             drone.guard_busy = False  # the next step tries again (or lands it when it is too late)
             return
-        self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
+        self.command_latency_ms.append((self._clock() - began) * 1000.0)
         if drone.ended or drone.state not in ("flying", "holding"):
             drone.guard_busy = False  # landing meanwhile (low fuel, the operator): that stands
             return
@@ -366,7 +365,7 @@ class GuardMixin(ControllerMixin):
         if drone.guard_busy or drone.state != "holding":
             return
         drone.guard_busy = True
-        began = time.perf_counter()
+        began = self._clock()
         try:
             await links.set_mode(drone, "AUTO")
         except (LinkError, CommandFailed, GroundctlError) as exc:
@@ -374,7 +373,7 @@ class GuardMixin(ControllerMixin):
             return
         finally:
             drone.guard_busy = False
-        self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
+        self.command_latency_ms.append((self._clock() - began) * 1000.0)
         if drone.life.phase is Phase.HOLDING:  # not if it was told to land meanwhile
             drone.life.to(Phase.FLYING)
         drone.hold_cell = drone.hold_plan = None

@@ -4,7 +4,6 @@ groundctl.controller.FleetController, which owns the state and runs ``_launch``)
 from __future__ import annotations
 
 import asyncio
-import time
 
 from groundctl import bringup, commands
 from groundctl import fleet_links as links
@@ -58,9 +57,9 @@ class LaunchMixin(ControllerMixin):
                 if drone.spec.endpoint is None:
                     # The emulator takes off by item 1 when AUTO comes while armed on the ground: no hovering
                     # in GUIDED (burning fuel the plan does not know of) between takeoff and AUTO.
-                    began = time.perf_counter()
+                    began = self._clock()
                     await links.set_mode(drone, "GUIDED")
-                    self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
+                    self.command_latency_ms.append((self._clock() - began) * 1000.0)
                     await links.arm(drone)
                 else:
                     await bringup.launch(drone.link, drone.telemetry, alt_m)

@@ -20,7 +20,6 @@ import asyncio
 import dataclasses
 import math
 import multiprocessing
-import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -120,7 +119,7 @@ class LowFuelMixin(ControllerMixin):
             return
         if drone.upload is not None and not drone.upload.done():
             return  # a new route is on its way (under packet loss an upload takes seconds): not late yet
-        busy_s = time.monotonic() - self.replan_started_s if self.replan_running else 0.0
+        busy_s = self._clock() - self.replan_started_s if self.replan_running else 0.0
         if self.planner_state == "ok" and busy_s < RESCUE_AFTER_S:
             # The replanner will answer soon: a second search now would only slow it down (2 cores; measured
             # on fleet100's storm: with the rescue searching too, the storm replan did not finish in the flight,
@@ -176,14 +175,14 @@ class LowFuelMixin(ControllerMixin):
             assert plan is not None  # low_fuel asks only once there is one (a plan is never dropped)
             plan = dataclasses.replace(plan, routes={**plan.routes, **self.rescued},
                                        parked={**plan.parked, **{d: r.end.cell for d, r in self.rescued.items()}})
-        began = time.perf_counter()
+        began = self._clock()
         try:
             result = await self.rescue.park(world, plan, changes, now, process.horizon, process.objective,
                                             PARK_TIMEOUT_S)
         except Exception as exc:  # a timeout, a dead process, a planner error: they must come down somewhere
             self._emit("error", None, f"pad search failed ({type(exc).__name__}: {str(exc)[:120]})")
             result = None
-        took_ms = (time.perf_counter() - began) * 1000.0
+        took_ms = (self._clock() - began) * 1000.0
         self.rescue_latency_ms.append(took_ms)
         for drone in drones:
             self._take_rescue(drone, result, prefixes[drone.id], took_ms)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import time
 from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, cast
 
@@ -112,9 +111,9 @@ class ReplanningMixin(ControllerMixin):
                         if d.deviation is not None and d.id not in pinned and not d.ended
                         and d.state in ("flying", "holding")]  # a drone landing meanwhile needs no route
             changes = [c for c in changes if c is not None]
-            began = time.perf_counter()
+            began = self._clock()
             self.replan_running = True
-            self.replan_started_s = time.monotonic()
+            self.replan_started_s = self._clock()
             try:
                 result = await self.replanner.apply(changes, now, self.effective_lead(), pinned)
             except Exception as exc:  # a planner bug or a dead process must not end the flight: say so, retry
@@ -126,7 +125,7 @@ class ReplanningMixin(ControllerMixin):
             if self.planner_state != "ok":
                 self.planner_state = "ok"
                 self._emit("planner", None, "planner process running again (restarted from the last plan)")
-            self.replan_latency_ms.append((time.perf_counter() - began) * 1000.0)
+            self.replan_latency_ms.append((self._clock() - began) * 1000.0)
             self._apply_result(result, batch, now)
 
     def wake_replanner(self) -> None:
@@ -174,15 +173,14 @@ class ReplanningMixin(ControllerMixin):
             self._changes = batch + self._changes
             if self._replan_failures == REPLAN_ATTEMPTS:  # last try: replan everybody from where they are
                 self._changes.append(("replan", _replan().ReplanAll(), "retry after a failed replan"))
-            loop = asyncio.get_running_loop()
-            loop.call_later(self._wall_step_s(), self.wake_replanner)
+            self._after(self._wall_step_s(), self.wake_replanner)
         else:
             self._replan_failures = 0
             if isinstance(exc, BrokenProcessPool):
                 self.planner_state = "down"
             self._emit("error", None, f"replan failed {REPLAN_ATTEMPTS + 1} times, changes dropped: {text}")
             # Drones still waiting for a route (held, deviating) ask again later: never left waiting for good.
-            asyncio.get_running_loop().call_later(PLANNER_RETRY_S, self._replan_wakeup.set)
+            self._after(PLANNER_RETRY_S, self.wake_replanner)
 
     def _apply_result(self, result: ReplanResult, batch: list[tuple[str, object, str]], now: int) -> None:
         self.airspace.adopt(result.world)
@@ -263,7 +261,7 @@ class ReplanningMixin(ControllerMixin):
     async def _upload(self, drone: DroneRuntime, route: Route, initial: bool = False) -> None:
         items = mission_client.route_to_items(route, self.world.frame, step_s=self.step_s)
         previous = drone.flying
-        began = time.perf_counter()
+        began = self._clock()
         try:
             if initial:
                 drone.life.to(Phase.UPLOADING)
@@ -279,7 +277,7 @@ class ReplanningMixin(ControllerMixin):
             if initial:
                 drone.life.to(Phase.FAILED)
             return
-        took_ms = (time.perf_counter() - began) * 1000.0
+        took_ms = (self._clock() - began) * 1000.0
         # The initial uploads count too: they measure the link (loss, latency) before the first replan.
         self.upload_latency_ms.append(took_ms)
         drone.flying = route

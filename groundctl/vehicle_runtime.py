@@ -15,15 +15,14 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl.airspace import _replan
+from groundctl.deviation import Observation
 from groundctl.drone_life import DroneLife, Phase
 from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import TelemetryClock
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import (
-    Deviation,
     DroneTrack,
-    compare,
     predict_flight,
     remaining_waypoints,
     route_step_at,
@@ -191,8 +190,8 @@ class DroneRuntime:
     def on_message(self, ctl: FleetController, msg: Message) -> None:
         kind = msg.get_type()
         clock = ctl.clock
-        if kind in TIME_STAMPED and isinstance(clock, TelemetryClock):
-            clock.observe(msg.time_boot_ms)
+        if kind in TIME_STAMPED:
+            clock.observe(msg.time_boot_ms)  # a clock that does not use the stamps ignores it
         if not clock.known() or (isinstance(clock, TelemetryClock) and clock.t0_step is None):
             return
         if kind == "GLOBAL_POSITION_INT":
@@ -214,11 +213,12 @@ class DroneRuntime:
         self.was_airborne = self.was_airborne or airborne
         if not airborne:
             return
-        snap = snap_position(ctl.world.frame, t.lat_deg, t.lon_deg, t.alt_m)
+        frame = ctl.world.frame
+        snap = snap_position(frame, t.lat_deg, t.lon_deg, t.alt_m)
         self.track.record(step, snap.cell, None)
         if self.state == "holding" and snap.cell is not None:
             ctl.held_seen(self, step, snap.cell)
-        self._check(ctl, step, snap.cell, None)
+        self._check(ctl, step, snap.cell, None, frame.geo_to_local_m(t.lat_deg, t.lon_deg, t.alt_m))
 
     def _on_battery(self, ctl: FleetController, now_step: int) -> None:
         fuel = self.telemetry.fuel(ctl.world.fuel.capacity)
@@ -235,22 +235,15 @@ class DroneRuntime:
         if refuelled and self.state == "flying":
             ctl._emit("refuel", self.id, f"fuel up to {fuel:.1f} at {tuple(self.track.last_cell or ())}")
 
-    def _check(self, ctl: FleetController, step: int, cell: Cell | None, fuel: float | None) -> None:
+    def _check(self, ctl: FleetController, step: int, cell: Cell | None, fuel: float | None,
+               local_m: tuple[float, float, float] | None = None) -> None:
         route = self.flying
         if route is None or self.state != "flying" or self.deviation is not None or ctl.paused:
             return
         t = self.telemetry
-        end = route.end
-        if (step >= end.step or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING
-                or (t.mission_seq is not None and t.mission_seq >= len(route.steps) + 1)):
-            # Landing: it leaves the airspace at its last route step and its position drops to the ground.
-            # Not over its landing spot when the plan says it is there: it is late (e.g. a late upload).
-            if cell is None or (cell[0], cell[1]) == (end.cell[0], end.cell[1]) \
-                    or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING:
-                return
-            deviation: Deviation | None = Deviation(self.id, step, "position", Cell(*cell), end.cell, fuel, end.fuel)
-        else:
-            deviation = compare(self.id, route, step, cell, fuel)
+        seen = Observation(step, cell, fuel, t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING, t.mission_seq,
+                           local_m)
+        deviation = ctl.deviation_policy.judge(self.id, route, seen)
         if deviation is None:
             return
         ctl._emit("deviation", self.id, deviation.describe(), what=deviation.kind,

@@ -1,0 +1,217 @@
+"""The flight's safety rules, one table per rule: state in, effects out, with a fake clock and no sockets.
+
+Deviation, closure holds and landings, meeting holds, low fuel, link loss and planner death are each driven
+through the controller's own step (tests/groundctl/flight_harness.py); the real-time flights over UDP stay in
+test_controller_e2e.py, test_safety.py and test_controller_guard.py.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures.process import BrokenProcessPool
+from types import SimpleNamespace
+
+import pytest
+
+from groundctl.deviation import GridDeviation, Observation
+from groundctl.drone_life import IllegalTransition, Phase
+from planner.grid import Closure
+from planner.replan import ClosureChange
+from planner.route import RouteStep
+from planner.types import Cell
+from tests.groundctl.flight_harness import flight, seen, straight, world
+
+EAST = [(x, 0, 1) for x in range(12)]
+"""A route flying east along y = 0, one cell a step from step 0."""
+
+# --- deviation ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("step", "cell", "fuel", "landing", "seq", "expected"), [
+    (3, (3, 0, 1), None, False, None, None),  # on its route
+    (3, (3, 1, 1), None, False, None, "position"),  # off it
+    (3, None, 37.0, False, None, None),  # the planned fuel
+    (3, None, 36.8, False, None, None),  # within the tolerance
+    (3, None, 36.7, False, None, "fuel"),  # beyond it
+    (-1, (5, 5, 1), None, False, None, None),  # before its route starts
+    (11, (11, 0, 0), None, False, None, None),  # landing over its landing spot
+    (11, (9, 0, 1), None, False, None, "position"),  # late: not there when the plan lands it
+    (9, (8, 1, 1), None, True, None, None),  # the vehicle says it is landing
+    (9, (11, 0, 1), None, False, 13, None),  # at the LAND item (13), over its spot early
+])
+def test_grid_deviation(step, cell, fuel, landing, seq, expected) -> None:
+    route = straight(0, EAST)
+    deviation = GridDeviation().judge("a", route, Observation(step, Cell(*cell) if cell else None, fuel,
+                                                               landing, seq))
+    assert (deviation.kind if deviation else None) == expected
+
+
+def test_a_deviation_is_logged_and_replanned_from_where_it_is_seen() -> None:
+    f = flight({"a": straight(0, EAST)})
+    f.clock.at = 3
+    f.drone("a")._check(f.ctl, 3, Cell(3, 1, 1), None)
+    assert f.kinds("a") == ["deviation"]
+    assert f.replan_asked("a") is not None and f.replan_asked("a").cell == Cell(3, 1, 1)
+
+
+def test_no_deviation_is_judged_while_paused_or_for_a_deviation_pending() -> None:
+    f = flight({"a": straight(0, EAST)})
+    f.ctl.paused = True
+    f.drone("a")._check(f.ctl, 3, Cell(3, 1, 1), None)
+    assert f.kinds() == [] and f.replan_asked("a") is None
+
+
+# --- closures: hold before, land inside -------------------------------------------------------------------
+
+STORM_AT_6 = Closure(5, 50, frozenset({Cell(6, 0, 1)}))
+"""Closes the route's cell of step 6 from step 5: the hold cell is (5, 0, 1) at step 5."""
+
+
+@pytest.mark.parametrize(("step", "effects", "replan", "said"), [
+    (2, [], True, "no avoiding route: replan asked"),  # early: a replan can still land in time
+    (4, [], True, "no avoiding route: replan asked"),  # 4 + need (0.35) <= hold step 5: still waits
+    (5, ["hold a"], False, "holding (LOITER) before it"),  # the last moment
+])
+def test_closure_ahead(step, effects, replan, said) -> None:
+    f = flight({"a": straight(0, EAST)}, world(closures=(STORM_AT_6,)))
+    seen(f, "a", step, EAST[step])
+    f.step(step)
+    assert f.effects == effects
+    assert (f.replan_asked("a") is not None) == replan
+    assert any(said in e.message for e in f.events if e.kind == "safety")
+
+
+def test_no_closure_no_safety_action() -> None:
+    f = flight({"a": straight(0, EAST)})
+    for step in range(6):
+        seen(f, "a", step, EAST[step])
+        f.step(step)
+    assert f.effects == [] and "safety" not in f.kinds()
+
+
+def test_inside_an_area_about_to_close_it_lands() -> None:
+    row = Closure(3, 50, frozenset(Cell(*c) for c in EAST))  # its whole route closes at step 3: no hold cell
+    f = flight({"a": straight(0, EAST)}, world(closures=(row,)))
+    seen(f, "a", 1, EAST[1])
+    f.step(1)
+    assert f.effects == ["land a"]
+    assert f.drone("a").life.phase is Phase.LANDING
+
+
+def test_a_held_drone_resumes_once_its_route_from_the_hold_is_on_board() -> None:
+    f = flight({"a": straight(0, EAST)}, world(closures=(STORM_AT_6,)))
+    drone = f.drone("a")
+    drone.life.to(Phase.HOLDING)
+    drone.hold_cell, drone.hold_since = Cell(5, 0, 1), 5
+    drone.hold_plan = drone.flying
+    f.step(6)
+    assert f.effects == ["resume a"]
+
+
+# --- meetings sooner than an upload ------------------------------------------------------------------------
+
+B_ACROSS = straight(1, [(3, 3, 1), (3, 2, 1), (3, 1, 1), (3, 0, 1), (4, 1, 1), (5, 2, 1)])
+"""Crosses a's row at (3, 0, 1) at step 4, a step after a's plan has passed it."""
+
+
+@pytest.mark.parametrize(("step", "late", "effects"), [
+    (2, True, ["hold a"]),  # a seen a step late: predicted into (3, 0, 1) at step 4 with b; a is held
+    (1, True, []),  # the meeting is still beyond the last moment: b may yet be replanned
+    (2, False, []),  # a on its route: no meeting
+])
+def test_meeting(step, late, effects) -> None:
+    f = flight({"a": straight(0, EAST), "b": B_ACROSS})
+    seen(f, "a", step, EAST[step - 1] if late else EAST[step], 40.0 - step)
+    f.step(step)
+    assert f.effects == effects
+    if effects:
+        assert any("predicted to meet b" in e.message for e in f.events)
+
+
+# --- low fuel ----------------------------------------------------------------------------------------------
+
+PAD = Cell(11, 5, 1)
+"""Nine cells from (2, 0, 1): the pad reserve there is 2.0 + 1.5 * 9 = 15.5."""
+
+
+@pytest.mark.parametrize(("fuel", "planner_state", "effects", "rescued"), [
+    (10.0, "restarting", [], True),  # below the pad reserve, the replanner down: the rescue planner
+    (20.0, "restarting", [], False),  # enough for the pad: it waits for its replan
+    (10.0, "ok", [], False),  # the replanner answers soon: no second search
+    (1.5, "restarting", ["land a"], False),  # below the landing reserve: it lands where it is
+])
+def test_low_fuel(fuel, planner_state, effects, rescued) -> None:
+    f = flight({"a": straight(0, EAST)}, world(stations=frozenset({PAD})))
+    f.ctl.planner_state = planner_state
+    f.ctl._rescue_task = SimpleNamespace(done=lambda: False)  # a rescue worker is running: jobs queue for it
+    seen(f, "a", 2, (2, 1, 1), fuel)
+    f.drone("a").replan_from(RouteStep(2, Cell(2, 1, 1), fuel))  # off its plan, no route yet
+    f.step(2)
+    assert f.effects == effects
+    assert (f.ctl._rescue_queue == [f.drone("a")]) == rescued
+
+
+# --- link loss ---------------------------------------------------------------------------------------------
+
+
+def test_link_loss_and_rejoin() -> None:
+    f = flight({"a": straight(0, EAST)})
+    f.drone("a").link.is_up = False
+    f.step(2)
+    assert f.kinds("a") == ["link-lost"]
+    assert f.ctl.pinned_drones() == frozenset({"a"})  # its uploaded route stays reserved as it is
+    f.drone("a").link.is_up = True
+    f.step(3)
+    assert f.kinds("a") == ["link-lost", "link-restored"] and f.ctl.pinned_drones() == frozenset()
+
+
+@pytest.mark.parametrize(("step", "lost"), [(18, True), (17, False)])
+def test_a_silent_drone_is_given_up_past_its_planned_landing(step, lost) -> None:
+    f = flight({"a": straight(0, EAST)})  # lands at step 11; given up more than 6 steps later
+    f.drone("a").link.is_up = False
+    f.ctl._all_done(step)
+    assert (f.drone("a").life.phase is Phase.LOST) == lost
+
+
+# --- planner death -----------------------------------------------------------------------------------------
+
+
+def test_a_dead_planner_is_restarted_and_its_job_kept() -> None:
+    f = flight({"a": straight(0, EAST)})
+    batch = [("closure", ClosureChange(STORM_AT_6), "storm")]
+    f.ctl._replan_failed(batch, BrokenProcessPool("killed"))
+    assert f.ctl.planner_state == "restarting"
+    assert f.kinds() == ["planner", "error"] and f.ctl._changes == batch  # tried again from the last plan
+    assert f.effects == ["wake in 1 s"]  # a step later
+
+
+def test_a_planner_that_keeps_dying_is_down_and_the_changes_are_dropped() -> None:
+    f = flight({"a": straight(0, EAST)})
+    for _ in range(4):
+        f.ctl._replan_failed([], BrokenProcessPool("killed"))
+    assert f.ctl.planner_state == "down"
+    assert "changes dropped" in f.events[-1].message
+    assert f.effects[-1] == "wake in 2 s"  # drones still waiting for a route ask again later
+
+
+# --- the drone's life ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("path", "legal"), [
+    ([Phase.READY, Phase.UPLOADING, Phase.TAKEOFF, Phase.FLYING, Phase.HOLDING, Phase.FLYING, Phase.ARRIVED], True),
+    ([Phase.READY, Phase.NOT_LAUNCHED], True),
+    ([Phase.READY, Phase.FLYING], False),  # never launched
+    ([Phase.READY, Phase.UPLOADING, Phase.TAKEOFF, Phase.FLYING, Phase.LANDED, Phase.FLYING], False),  # final
+    ([Phase.READY, Phase.UPLOADING, Phase.TAKEOFF, Phase.LANDING, Phase.HOLDING], False),
+])
+def test_drone_life_transitions(path, legal) -> None:
+    from groundctl.drone_life import DroneLife
+
+    life = DroneLife()
+    if legal:
+        for phase in path:
+            life.to(phase)
+        assert life.phase is path[-1]
+    else:
+        with pytest.raises(IllegalTransition):
+            for phase in path:
+                life.to(phase)
