@@ -21,15 +21,22 @@ from __future__ import annotations
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from groundctl.fleet_state import AirspaceView
 from planner.grid import Closure, World
 from planner.mission_model import Event, Mission, Traffic
+from planner.replan_changes import Change, ClosureChange, GoalChange, TrafficChange, WindChange
 from planner.types import Cell, Wind
 from planner.wind import WindEpoch, WindSchedule
+
+if TYPE_CHECKING:
+    from _collections_abc import dict_items, dict_keys, dict_values
+
+PendingChange = tuple[str, Change, str]
+"""A change waiting for the next replan job: (kind, the planner.replan change, why, for the event log)."""
 
 OBSTACLE_TEXT = re.compile(r"Obstacle at (-?\d+),(-?\d+),(-?\d+)")
 """The emulator's STATUSTEXT when a vehicle refuses a move into a blocked cell and holds (docs/emulator.md)."""
@@ -41,30 +48,20 @@ drones deviate more, not less; the deviation check is the better teacher (docs/f
 WIND_INFER_RADIUS_UP = 0
 """... and this far up and down (wind varies with altitude band)."""
 
-Change = Any
-"""A planner.replan change (WindChange, ClosureChange, TrafficChange, GoalChange, StateChange, ReplanAll)."""
-
-
-def _replan() -> Any:
-    # Imported late so this module (and the pure tests of reports) load while the replanner is being written.
-    import planner.replan as replan
-    return replan
-
 
 def event_change(event: Event) -> Change | None:
     """The replanning change an announced mission event stands for (None for a malformed one)."""
-    replan = _replan()
     if event.kind == "wind" and event.wind is not None:
         epoch = event.wind if event.wind.from_step == event.step else WindEpoch(event.step, event.wind.field)
-        return replan.WindChange(epoch)
+        return WindChange(epoch)
     if event.kind == "storm":
-        return replan.ClosureChange(Closure(event.step, event.to_step, event.cells, "storm"))
+        return ClosureChange(Closure(event.step, event.to_step, event.cells, "storm"))
     if event.kind == "obstacle":
-        return replan.ClosureChange(Closure(event.step, None, event.cells, "obstacle"))
+        return ClosureChange(Closure(event.step, None, event.cells, "obstacle"))
     if event.kind == "traffic" and event.traffic is not None:
-        return replan.TrafficChange(event.traffic)
+        return TrafficChange(event.traffic)
     if event.kind == "goal" and event.drone is not None and event.goal is not None:
-        return replan.GoalChange(event.drone, event.goal)
+        return GoalChange(event.drone, event.goal)
     return None
 
 
@@ -115,19 +112,19 @@ class LazyWindMap(dict[Cell, Wind]):
         self._fill()
         return super().__repr__()
 
-    def get(self, key: Cell, default: Any = None) -> Any:
+    def get(self, key: Cell, default: Wind | None = None) -> Wind | None:  # type: ignore[override]
         self._fill()
         return super().get(key, default)
 
-    def keys(self) -> Any:
+    def keys(self) -> dict_keys[Cell, Wind]:
         self._fill()
         return super().keys()
 
-    def values(self) -> Any:
+    def values(self) -> dict_values[Cell, Wind]:
         self._fill()
         return super().values()
 
-    def items(self) -> Any:
+    def items(self) -> dict_items[Cell, Wind]:
         self._fill()
         return super().items()
 
@@ -157,7 +154,7 @@ class Airspace:
         self.traffic_horizon_steps = traffic_horizon_steps
         self._announced = sorted((e for e in mission.events if e.announced), key=lambda e: (e.known_step, e.line))
         self._next_event = 0
-        self._pending: list[tuple[str, Change, str]] = []
+        self._pending: list[PendingChange] = []
         self._learned_wind: dict[int, dict[Cell, Wind]] = {}
         """Epoch start step (-1 before the first) -> cells learned from WIND reports for that epoch."""
         self._inferred_wind: dict[int, dict[Cell, Wind]] = {}
@@ -169,18 +166,16 @@ class Airspace:
         self._static = (frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.blocked)),
                         frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.alpha > 1.0)))  # type: ignore[operator]
         self._wind_view: tuple[int, int, LazyWindMap] | None = None
-        self.enabled = True
         """False when there is no replanner to take changes (planner.replan missing): reports are still
         recorded, no change is queued."""
 
     def preview(self, changes: list[Change]) -> World:
         """The believed world with the wind and closure changes of ``changes`` applied (not adopted)."""
-        replan = _replan()
         world = self.world
         for change in changes:
-            if isinstance(change, replan.WindChange):
+            if isinstance(change, WindChange):
                 world = world.with_wind(world.wind.with_epoch(change.epoch))
-            elif isinstance(change, replan.ClosureChange):
+            elif isinstance(change, ClosureChange):
                 world = world.with_closure(change.closure)
         return world
 
@@ -196,7 +191,7 @@ class Airspace:
         while self._next_event < len(self._announced) and self._announced[self._next_event].known_step <= step:
             event = self._announced[self._next_event]
             self._next_event += 1
-            change = event_change(event) if self.enabled else None
+            change = event_change(event)
             if change is not None:
                 reason = "goal" if event.kind == "goal" else event.kind
                 self._pending.append((reason, change, f"announced {event.kind} at step {event.step}"))
@@ -230,17 +225,16 @@ class Airspace:
         self._wind_step = step if self._wind_step is None else min(self._wind_step, step)
         return True
 
-    def _wind_changes(self) -> list[tuple[str, Change, str]]:
+    def _wind_changes(self) -> list[PendingChange]:
         """The learned cells as one new epoch from the earliest report, plus the believed later epochs.
 
         ``WindSchedule.with_epoch`` drops every later epoch, so they are handed back unchanged after it.
         """
-        if self._wind_step is None or not self.enabled:
+        if self._wind_step is None:
             self._wind_step = None
             return []
         step, self._wind_step = self._wind_step, None
         news, self._wind_news = self._wind_news, []
-        replan = _replan()
         schedule = self.world.wind
         index = schedule.epoch_index(step)
         epoch_start = schedule.epochs[index].from_step if index >= 0 else -1
@@ -252,8 +246,8 @@ class Airspace:
         text = "; ".join(f"wind {w} at {tuple(c)}, believed {b}" for c, w, b in news[:3])
         if len(news) > 3:
             text += f" (+{len(news) - 3} more)"
-        changes = [("wind", replan.WindChange(WindEpoch(step, field_now)), text)]
-        changes += [("wind", replan.WindChange(later), "") for later in schedule.epochs[index + 1:]
+        changes: list[PendingChange] = [("wind", WindChange(WindEpoch(step, field_now)), text)]
+        changes += [("wind", WindChange(later), "") for later in schedule.epochs[index + 1:]
                     if later.from_step > step]
         return changes
 
@@ -266,10 +260,8 @@ class Airspace:
         if cell in self.obstacles_reported or not self.world.in_bounds(cell) or not self.world.is_open(cell, step):
             return None
         self.obstacles_reported.add(cell)
-        if not self.enabled:
-            return cell
         closure = Closure(step, None, frozenset({cell}), "obstacle")
-        self._pending.append(("obstacle", _replan().ClosureChange(closure), f"obstacle reported at {tuple(cell)}"))
+        self._pending.append(("obstacle", ClosureChange(closure), f"obstacle reported at {tuple(cell)}"))
         return cell
 
     def report_traffic(self, icao: int, ident: str, cell: Cell, step: int, velocity: Wind | None) -> Traffic | None:
@@ -293,27 +285,22 @@ class Airspace:
             return None
         track.velocity = velocity
         track.predicted = Traffic(track.ident, icao, cell, velocity, step, step + self.traffic_horizon_steps)
-        if not self.enabled:
-            return track.predicted
-        self._pending.append(("traffic", _replan().TrafficChange(track.predicted),
+        self._pending.append(("traffic", TrafficChange(track.predicted),
                               f"traffic {track.ident} at {tuple(cell)} moving {tuple(velocity)}"))
         return track.predicted
 
     # --- changes out -----------------------------------------------------------------------------------
 
-    def take_changes(self) -> list[tuple[str, Change, str]]:
+    def take_changes(self) -> list[PendingChange]:
         """The queued (reason, change, description) triples, oldest first; the queue is emptied."""
         pending, self._pending = self._wind_changes() + self._pending, []
         return pending
 
-    def take_obstacles(self) -> list[tuple[str, Change, str]]:
+    def take_obstacles(self) -> list[PendingChange]:
         """The queued obstacle reports only (taken off the queue); the rest waits for the step's take_changes."""
         taken = [p for p in self._pending if p[0] == "obstacle"]
         self._pending = [p for p in self._pending if p[0] != "obstacle"]
         return taken
-
-    def has_pending(self) -> bool:
-        return bool(self._pending) or self._wind_step is not None
 
     # --- view ------------------------------------------------------------------------------------------
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from groundctl import commands
 from groundctl import fleet_links as links
-from groundctl.airspace import Airspace, _replan
+from groundctl.airspace import Airspace, PendingChange
 from groundctl.deviation import DeviationPolicy, GridDeviation
 from groundctl.drone_life import Phase
 from groundctl.errors import GroundctlError
@@ -33,6 +33,7 @@ from groundctl.replanning import ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
 from groundctl.vehicle_runtime import DroneRuntime
+from planner.coordination import DroneTask
 from planner.grid import Closure, World
 from planner.mission_model import Mission
 from planner.route import Route
@@ -79,7 +80,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self._snapshot_listeners: list[Callable[[FleetSnapshot], None]] = []
         self._event_listeners: list[Callable[[EventRecord], None]] = []
         self.replanner: ReplannerProcess | None = None
-        self._changes: list[tuple[str, object, str]] = []
+        self._changes: list[PendingChange] = []
         self._replan_wakeup = asyncio.Event()
         self._stop = asyncio.Event()
         self._land_all = False
@@ -100,7 +101,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self._started_s = clock()
         self._tasks: set[asyncio.Task[object]] = set()
         self._message = ""
-        self._deferred: list[tuple[str, object, str]] = []
+        self._deferred: list[PendingChange] = []
         """Changes kept back for drones whose link is down (goal changes), handed over when they rejoin."""
         self.replan_running = False
         self.replan_started_s = 0.0
@@ -155,35 +156,19 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         await links.open_links(self)
 
     async def _plan(self) -> None:
-        from planner.coordination import DroneTask, plan_fleet
-
         options = self.mission.options
         # A vehicle that did not come up stays on the ground: it takes no airspace.
         tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in self.mission.drones
                  if not self.drones[d.id].ended]
         began = self._clock()
+        # Planned in the replanner's own process, which keeps the search tables warm for the replans.
+        self.replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
         try:
-            _replan()
-        except ImportError as exc:
-            self._emit("error", None, f"planner.replan cannot be imported ({exc}): flying the initial plan "
-                       "without replans")
-            self.airspace.enabled = False
-            try:
-                plan = await asyncio.to_thread(plan_fleet, self.world, tasks, horizon=options.horizon,
-                                               objective=options.objective)
-            except Exception as exc:  # whatever the planner raised: no plan, no flight
-                self._not_launched()
-                text = str(exc).splitlines()[0][:200] if str(exc) else ""
-                raise PlannerFailed(f"the initial plan failed ({type(exc).__name__}: {text})") from None
-        else:
-            # Planned in the replanner's own process, which keeps the search tables warm for the replans.
-            self.replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
-            try:
-                plan = await self.replanner.plan(tasks)
-            except PlannerFailed:
-                self.replanner = None
-                self._not_launched()
-                raise
+            plan = await self.replanner.plan(tasks)
+        except PlannerFailed:
+            self.replanner = None
+            self._not_launched()
+            raise
         self.initial_planning_ms = (self._clock() - began) * 1000.0
         for drone in self.drones.values():
             if drone.ended:

@@ -20,7 +20,7 @@ from collections.abc import Awaitable, Callable
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from groundctl.airspace import Airspace
+    from groundctl.airspace import Airspace, PendingChange
     from groundctl.deviation import DeviationPolicy
     from groundctl.eventlog import EventLog
     from groundctl.fleet_state import EventRecord, FleetSnapshot
@@ -71,9 +71,9 @@ class ControllerHost:
 
     # --- replanning and uploads (groundctl.replanning) ----------------------------------------------------
     replanner: ReplannerProcess | None
-    _changes: list[tuple[str, object, str]]
+    _changes: list[PendingChange]
     """(kind, planner.replan change, why) waiting for the next replan job."""
-    _deferred: list[tuple[str, object, str]]
+    _deferred: list[PendingChange]
     _replan_wakeup: asyncio.Event
     _replan_failures: int
     _diverge: dict[int, int | None]
@@ -136,7 +136,7 @@ class ControllerHost:
     async def _upload(self, drone: DroneRuntime, route: Route, initial: bool = False) -> None: ...
 
     @abstractmethod
-    def note_closures(self, changes: list[tuple[str, object, str]]) -> None: ...
+    def note_closures(self, changes: list[PendingChange]) -> None: ...
 
     @abstractmethod
     def guard_world(self) -> World: ...

@@ -18,7 +18,7 @@ import math
 from typing import cast
 
 from groundctl import fleet_links as links
-from groundctl.airspace import _replan
+from groundctl.airspace import PendingChange
 from groundctl.controller_host import ControllerMixin
 from groundctl.drone_life import Phase
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
@@ -28,6 +28,7 @@ from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_clos
 from groundctl.vehicle_runtime import DroneRuntime, current_item
 from planner.grid import Closure, World
 from planner.mission_model import Traffic
+from planner.replan_changes import ClosureChange
 from planner.route import Route, RouteStep
 from planner.types import Cell
 
@@ -45,16 +46,15 @@ class GuardMixin(ControllerMixin):
 
     # --- the world the guard judges by ------------------------------------------------------------------
 
-    def note_closures(self, changes: list[tuple[str, object, str]]) -> None:
+    def note_closures(self, changes: list[PendingChange]) -> None:
         """Remember every closure learnt (the guard sees it at once, before any replan has applied it).
 
         Not the obstacles a vehicle reports: its autopilot already holds short of them, and the deviation check
         replans it from where it holds. A LOITER on top of that only made its flight lag its new route (in 1 of
         4 runs of the dynamic scenario a neighbour then met it: a collision).
         """
-        replan = _replan()
         for kind, change, _ in changes:
-            if kind != "obstacle" and isinstance(change, replan.ClosureChange):
+            if kind != "obstacle" and isinstance(change, ClosureChange):
                 self.known_closures.append(change.closure)
 
     def guard_world(self) -> World:
@@ -252,8 +252,7 @@ class GuardMixin(ControllerMixin):
         missing = self.unapplied_closures()
         if missing:
             # Changes dropped after failed replans (a dead planner process): hand them over again.
-            replan = _replan()
-            self._changes.extend(("closure", replan.ClosureChange(c), "closure learnt, not yet applied")
+            self._changes.extend(("closure", ClosureChange(c), "closure learnt, not yet applied")
                                  for c in missing)
         else:
             assert drone.flying is not None  # guard_step asks only for drones with a confirmed route

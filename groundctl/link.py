@@ -10,7 +10,6 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-import groundctl  # noqa: F401  (sets MAVLINK20 before pymavlink is imported)
 from groundctl.errors import LinkClosed, LinkError, LinkTimeout
 from groundctl.tlog import TlogWriter
 from groundctl.transport import Transport, make_transport

@@ -2,7 +2,7 @@
 
 A mixin of groundctl.controller.FleetController. When a drone that is off its plan (deviating, or held by the
 safety rules) has less fuel than it needs to reach the nearest pad (``pad_reserve``) and still no new route,
-it is held (LOITER) and a planner.replan.FleetReplanner built from the replanner's last plan (every other
+it is held (LOITER) and a planner.FleetReplanner built from the replanner's last plan (every other
 drone's route reserved) is asked, in a worker thread, to replan it from the hold: the replanner's own pad
 parking sends it to the nearest pad it can reach and stay on (or to its goal if that is still within reach).
 Only when no pad is reachable does it land where it is (and, with the tank nearly dry, always:
@@ -22,17 +22,18 @@ import math
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
 
-from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
 from groundctl.planner_process import _child_init, stop_pool
 from groundctl.report import percentile
 from groundctl.vehicle_runtime import EMERGENCY_RESERVE_FUEL, DroneRuntime, merge_route
 from planner.autopilot import hold_burn
+from planner.fleet_plan import FleetPlan
 from planner.grid import World
+from planner.replan import FleetReplanner
+from planner.replan_changes import Change, ReplanResult, StateChange
 from planner.route import RouteStep
-from planner.types import WAIT, Cell
+from planner.types import WAIT, Cell, Objective
 
 PAD_FUEL_PER_CELL = 1.5
 """Fuel assumed per cell of (Chebyshev) distance to the nearest pad when judging whether it is still in reach."""
@@ -62,20 +63,21 @@ def pad_reserve(world: World, cell: Cell) -> float:
     return EMERGENCY_RESERVE_FUEL + PAD_FUEL_PER_CELL * max(1, distance)
 
 
-def park_search(world: World, plan: Any, changes: list[Any], now_step: int, horizon: int, objective: str) -> Any:
+def park_search(world: World, plan: FleetPlan, changes: list[Change], now_step: int, horizon: int,
+                objective: Objective) -> ReplanResult:
     """FleetReplanner.apply of the held drones' StateChanges against ``plan`` (runs in the rescue process)."""
-    replanner = _replan().FleetReplanner(world, plan, horizon=horizon, objective=objective,
+    replanner = FleetReplanner(world, plan, horizon=horizon, objective=objective,
                                          validation="incremental")
     return replanner.apply(changes, now_step, 0)
 
 
-def _warm(world: World | None, start: Cell | None, goal: Cell | None, horizon: int, objective: str) -> None:
+def _warm(world: World | None, start: Cell | None, goal: Cell | None, horizon: int, objective: Objective) -> None:
     """Imports, numba's cache and the world's search tables: paid at launch, not in an emergency."""
     from planner.astar import plan_route
     from planner.coordination import DroneTask, task_query
 
     if world is not None and start is not None and goal is not None:
-        plan_route(world, task_query(DroneTask("warm-up", start, goal, 0), horizon, objective))  # type: ignore[arg-type]
+        plan_route(world, task_query(DroneTask("warm-up", start, goal, 0), horizon, objective))
 
 
 class RescuePlanner:
@@ -85,14 +87,14 @@ class RescuePlanner:
         self._pool: ProcessPoolExecutor | None = None
 
     def start(self, world: World | None = None, start: Cell | None = None, goal: Cell | None = None,
-              horizon: int = 60, objective: str = "fuel") -> None:
+              horizon: int = 60, objective: Objective = "fuel") -> None:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
                                              initializer=_child_init)
             self._pool.submit(_warm, world, start, goal, horizon, objective)
 
-    async def park(self, world: World, plan: Any, changes: list[Any], now_step: int, horizon: int, objective: str,
-                   timeout_s: float) -> Any:
+    async def park(self, world: World, plan: FleetPlan, changes: list[Change], now_step: int, horizon: int,
+                   objective: Objective, timeout_s: float) -> ReplanResult:
         """park_search in the rescue process; a search past ``timeout_s`` is abandoned with its process."""
         self.start()
         loop = asyncio.get_running_loop()
@@ -156,7 +158,7 @@ class LowFuelMixin(ControllerMixin):
         world = self.guard_world()
         now = max(self.clock.step(), 0)
         prefixes: dict[str, list[RouteStep]] = {}
-        changes = []
+        changes: list[Change] = []
         for drone in drones:
             cell = Cell(*drone.hold_cell)  # type: ignore[misc]
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
@@ -167,12 +169,12 @@ class LowFuelMixin(ControllerMixin):
                 prefix.append(RouteStep(last.step + 1, cell, max(0.0, round(last.fuel - burn, 9)), WAIT, (0, 0, 0),
                                         burn))
             prefixes[drone.id] = prefix
-            changes.append(_replan().StateChange(drone.id, cell, prefix[-1].fuel, prefix[-1].step))
+            changes.append(StateChange(drone.id, cell, prefix[-1].fuel, prefix[-1].step))
         process = self.replanner
         assert process is not None  # low_fuel asks only when there is one (it is never dropped in flight)
         plan = process.last_plan
+        assert plan is not None  # low_fuel asks only once there is one (a plan is never dropped)
         if self.rescued:  # the pad routes given so far are reserved too
-            assert plan is not None  # low_fuel asks only once there is one (a plan is never dropped)
             plan = dataclasses.replace(plan, routes={**plan.routes, **self.rescued},
                                        parked={**plan.parked, **{d: r.end.cell for d, r in self.rescued.items()}})
         began = self._clock()
@@ -187,11 +189,12 @@ class LowFuelMixin(ControllerMixin):
         for drone in drones:
             self._take_rescue(drone, result, prefixes[drone.id], took_ms)
 
-    def _take_rescue(self, drone: DroneRuntime, result: Any, prefix: list[RouteStep], took_ms: float) -> None:
+    def _take_rescue(self, drone: DroneRuntime, result: ReplanResult | None, prefix: list[RouteStep],
+                     took_ms: float) -> None:
         if drone.ended or drone.state != "holding":
             return
         route = result.plan.routes.get(drone.id) if result is not None else None
-        if route is None or drone.id in result.failed:
+        if result is None or route is None or drone.id in result.failed:
             self.land_now(drone.id, "safety", "low on fuel and no pad within reach: landing where it is")
             return
         merged = merge_route(drone.route, prefix, route)

@@ -9,10 +9,10 @@ from collections.abc import Callable
 
 from groundctl import commands
 from groundctl import fleet_links as links
-from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
 from groundctl.drone_life import Phase
 from groundctl.fleet_state import EventRecord, FleetSnapshot
+from planner.replan_changes import GoalChange, ReplanAll
 from planner.types import Cell
 
 
@@ -50,7 +50,7 @@ class OperatorMixin(ControllerMixin):
         if self.replanner is None:
             self._emit("error", None, "replan all: no replanner in this flight")
             return
-        self._changes.append(("operator", _replan().ReplanAll(), "operator asked to replan all"))
+        self._changes.append(("operator", ReplanAll(), "operator asked to replan all"))
         self.wake_replanner()
 
     def reassign_goal(self, drone_id: str, goal: Cell) -> str | None:
@@ -64,8 +64,8 @@ class OperatorMixin(ControllerMixin):
         if drone.ended:
             return f"{drone_id} has already {drone.state}"
         if self.replanner is None:
-            return "no replanner in this flight (planner.replan is missing)"
-        self._changes.append(("goal", _replan().GoalChange(drone_id, Cell(*goal)), f"operator: goal {tuple(goal)}"))
+            return "no replanner in this flight"
+        self._changes.append(("goal", GoalChange(drone_id, Cell(*goal)), f"operator: goal {tuple(goal)}"))
         self.wake_replanner()
         return None
 
@@ -85,7 +85,6 @@ class OperatorMixin(ControllerMixin):
         self._land_all = land_all
         self._message = "shut down by the operator" + (" (landing every drone)" if land_all else "")
         self._stop.set()
-
 
 
 async def _noop() -> None:

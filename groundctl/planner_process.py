@@ -14,7 +14,7 @@ import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from groundctl.errors import GroundctlError
 
@@ -22,7 +22,9 @@ if TYPE_CHECKING:
     from planner.coordination import DroneTask
     from planner.fleet_plan import FleetPlan
     from planner.grid import World
-    from planner.replan_changes import ReplanResult
+    from planner.replan import FleetReplanner
+    from planner.replan_changes import Change, ReplanResult
+    from planner.types import Objective
 
 PLANNER_NICENESS = 5
 """The planner process runs at a lower priority than the ground station's loop (measured: at equal priority
@@ -31,7 +33,7 @@ on 2 cores, a long search plus the emulator starved the loop of 100 links for se
 ORPHAN_CHECK_S = 1.0
 """How often a planner process checks that the ground station that started it is still there."""
 
-_child_replanner: Any = None
+_child_replanner: FleetReplanner | None = None
 """The FleetReplanner living in the planner process (one per process)."""
 
 
@@ -56,25 +58,26 @@ def _exit_with_parent(parent: int) -> None:
             os._exit(0)
 
 
-def _make_child_replanner(world: Any, plan: Any, horizon: int, objective: str) -> None:
+def _make_child_replanner(world: World, plan: FleetPlan, horizon: int, objective: Objective) -> None:
     global _child_replanner
     from planner.replan import FleetReplanner
 
     # Incremental validation checks each replanned route against everybody else's reservations:
     # equivalent to the full check when unaffected routes are unchanged, and far faster.
-    _child_replanner = FleetReplanner(world, plan, horizon=horizon, objective=objective,  # type: ignore[arg-type]
+    _child_replanner = FleetReplanner(world, plan, horizon=horizon, objective=objective,
                                       validation="incremental")
 
 
-def _child_plan(world: Any, tasks: list[Any], horizon: int, objective: str) -> Any:
+def _child_plan(world: World, tasks: list[DroneTask], horizon: int, objective: Objective) -> FleetPlan:
     from planner.coordination import plan_fleet
 
-    plan = plan_fleet(world, tasks, horizon=horizon, objective=objective)  # type: ignore[arg-type]
+    plan = plan_fleet(world, tasks, horizon=horizon, objective=objective)
     _make_child_replanner(world, plan, horizon, objective)
     return plan
 
 
-def _child_apply(changes: list[Any], now_step: int, lead_steps: int, pinned: frozenset[str] = frozenset()) -> Any:
+def _child_apply(changes: list[Change], now_step: int, lead_steps: int,
+                 pinned: frozenset[str] = frozenset()) -> ReplanResult:
     """FleetReplanner.apply, with the ``pinned`` drones' routes left exactly as they are.
 
     A pinned drone (its link is down: nothing can be uploaded to it, it flies its last mission) is taken out
@@ -83,6 +86,8 @@ def _child_apply(changes: list[Any], now_step: int, lead_steps: int, pinned: fro
     put back into the result's plan (and the replanner's) afterwards.
     """
     replanner = _child_replanner
+    if replanner is None:
+        raise RuntimeError("this planner process holds no replanner (the initial plan did not run here)")
     plan = replanner.plan
     held = {d: plan.routes[d] for d in pinned if d in plan.routes}
     if not held:
@@ -109,7 +114,7 @@ class ReplannerProcess:
     result it returned.
     """
 
-    def __init__(self, world: World, *, horizon: int, objective: str) -> None:
+    def __init__(self, world: World, *, horizon: int, objective: Objective) -> None:
         self._world = world
         self._plan: FleetPlan | None = None
         self._horizon = horizon
@@ -130,15 +135,11 @@ class ReplannerProcess:
         return self._plan
 
     @property
-    def last_world(self) -> World:
-        return self._world
-
-    @property
     def horizon(self) -> int:
         return self._horizon
 
     @property
-    def objective(self) -> str:
+    def objective(self) -> Objective:
         return self._objective
 
     @property
@@ -175,11 +176,13 @@ class ReplannerProcess:
         """After a crash the new process has no replanner: rebuild it from the last known state."""
         if self._child_has_replanner:
             return
+        if self._plan is None:
+            raise PlannerFailed("no plan to rebuild the replanner from (the initial plan has not returned)")
         await asyncio.get_running_loop().run_in_executor(self._start(), _make_child_replanner, self._world,
                                                          self._plan, self._horizon, self._objective)
         self._child_has_replanner = True
 
-    async def apply(self, changes: list[Any], now_step: int, lead_steps: int,
+    async def apply(self, changes: list[Change], now_step: int, lead_steps: int,
                     pinned: frozenset[str] = frozenset()) -> ReplanResult:
         """FleetReplanner.apply in the planner process (raises what it raises), ``pinned`` drones untouched.
 

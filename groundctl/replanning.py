@@ -12,13 +12,14 @@ from typing import TYPE_CHECKING, cast
 
 from groundctl import fleet_links as links
 from groundctl import mission as mission_client
-from groundctl.airspace import _replan
+from groundctl.airspace import PendingChange
 from groundctl.controller_host import ControllerMixin
 from groundctl.drone_life import Phase
 from groundctl.errors import LinkError, MissionRejected
 from groundctl.planner_process import PlannerFailed, ReplannerProcess  # noqa: F401  (re-exported)
 from groundctl.report import percentile
 from groundctl.vehicle_runtime import DroneRuntime, divergence_step, merge_route, seq_for_step
+from planner.replan_changes import GoalChange, ReplanAll
 from planner.route import Route, RouteStep
 from planner.types import Cell
 
@@ -98,18 +99,18 @@ class ReplanningMixin(ControllerMixin):
             self._changes.extend(reported)
             batch, self._changes = self._changes, []
             pinned = self.pinned_drones()  # again: links may have changed during the breath
-            replan = _replan()
             # A goal for a drone that cannot be told waits until its link is back (it rejoins then).
-            self._deferred += [b for b in batch if isinstance(b[1], replan.GoalChange) and b[1].drone in pinned]
-            batch = [b for b in batch if not (isinstance(b[1], replan.GoalChange) and b[1].drone in pinned)]
+            self._deferred += [b for b in batch if isinstance(b[1], GoalChange) and b[1].drone in pinned]
+            batch = [b for b in batch if not (isinstance(b[1], GoalChange) and b[1].drone in pinned)]
             changes = [c for _, c, _ in batch]
             # Deviating drones are predicted in the world as this job will leave it (a closure just
             # reported is where the vehicle holds).
             preview = self.airspace.preview(changes)
             # A pinned drone's deviation waits (nothing could be uploaded to it; the rescued ones ask the rescue).
-            changes += [d.state_change(self, now, preview) for d in self.drones.values()
-                        if d.deviation is not None and d.id not in pinned and not d.ended
-                        and d.state in ("flying", "holding")]  # a drone landing meanwhile needs no route
+            states = [d.state_change(self, now, preview) for d in self.drones.values()
+                      if d.deviation is not None and d.id not in pinned and not d.ended
+                      and d.state in ("flying", "holding")]  # a drone landing meanwhile needs no route
+            changes += [c for c in states if c is not None]
             changes = [c for c in changes if c is not None]
             began = self._clock()
             self.replan_running = True
@@ -155,7 +156,7 @@ class ReplanningMixin(ControllerMixin):
         return frozenset(d.id for d in self.drones.values()
                          if not d.ended and (not d.link.is_up or d.id in self.rescued))
 
-    def _replan_failed(self, batch: list[tuple[str, object, str]], exc: Exception) -> None:
+    def _replan_failed(self, batch: list[PendingChange], exc: Exception) -> None:
         """Keep what was learnt for the next attempt (a step later, deviations re-predicted); give up after 3."""
         self._replan_failures += 1
         text = str(exc)[:200]
@@ -172,7 +173,7 @@ class ReplanningMixin(ControllerMixin):
             self._emit("error", None, f"replan failed ({type(exc).__name__}: {text}); retrying")
             self._changes = batch + self._changes
             if self._replan_failures == REPLAN_ATTEMPTS:  # last try: replan everybody from where they are
-                self._changes.append(("replan", _replan().ReplanAll(), "retry after a failed replan"))
+                self._changes.append(("replan", ReplanAll(), "retry after a failed replan"))
             self._after(self._wall_step_s(), self.wake_replanner)
         else:
             self._replan_failures = 0
@@ -182,7 +183,7 @@ class ReplanningMixin(ControllerMixin):
             # Drones still waiting for a route (held, deviating) ask again later: never left waiting for good.
             self._after(PLANNER_RETRY_S, self.wake_replanner)
 
-    def _apply_result(self, result: ReplanResult, batch: list[tuple[str, object, str]], now: int) -> None:
+    def _apply_result(self, result: ReplanResult, batch: list[PendingChange], now: int) -> None:
         self.airspace.adopt(result.world)
         why = "; ".join(text for _, _, text in batch if text)[:160]
         if not result.replanned and why:

@@ -277,9 +277,3 @@ class VehicleTelemetry:
 
         return cells(v[0], cell_m), cells(v[1], cell_m), cells(v[2], cell_up_m)
 
-    def last_text(self, min_severity: int = mavlink2.MAV_SEVERITY_DEBUG) -> str:
-        """The latest STATUSTEXT at least as severe (numerically at most) as ``min_severity``."""
-        for st in reversed(self.statustexts):
-            if st.severity <= min_severity:
-                return st.text
-        return ""

@@ -10,11 +10,10 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl.airspace import _replan
 from groundctl.deviation import Observation
 from groundctl.drone_life import DroneLife, Phase
 from groundctl.fleet_state import DroneView, FleetSnapshot
@@ -31,6 +30,7 @@ from groundctl.tracking import (
 from planner.autopilot import HOVER_BURN, hold_burn
 from planner.grid import World
 from planner.mission_model import DroneSpec
+from planner.replan_changes import StateChange
 from planner.route import Route, RouteStep
 from planner.types import WAIT, Cell
 
@@ -355,7 +355,7 @@ class DroneRuntime:
         if fuel >= landing_reserve(ctl):
             ctl.low_fuel(self, fuel)
 
-    def state_change(self, ctl: ControllerHost, now: int, world: World | None = None) -> Any:
+    def state_change(self, ctl: ControllerHost, now: int, world: World | None = None) -> StateChange | None:
         """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""
         if self.deviation is None or self.deviation_sent or self.flying is None:
             return None
@@ -396,7 +396,7 @@ class DroneRuntime:
         ctl._emit("info", self.id, f"replanning from {tuple(end.cell)} with fuel {end.fuel:.2f} at step {end.step}"
                   f" (seen at {tuple(observed.cell)} at step {observed.step})")
         # Its flight until then is held for it: the replanner moves whoever it would meet.
-        return _replan().StateChange(self.id, end.cell, end.fuel, end.step, flown=tuple(prefix))
+        return StateChange(self.id, end.cell, end.fuel, end.step, flown=tuple(prefix))
 
     def take_prefix(self, new_start_step: int) -> list[RouteStep] | None:
         prefix, self.prefix = self.prefix, None

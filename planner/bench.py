@@ -15,8 +15,9 @@ from typing import Any, TypeVar
 import numpy as np
 
 from planner.astar import plan_route, warm
+from planner.goal_table import clear_goal_caches
 from planner.grid import FuelParams, World
-from planner.heuristic import clear_goal_tables, goal_table, relaxed_graph
+from planner.heuristic import goal_table, relaxed_graph
 from planner.route import RouteQuery
 from planner.types import MOVES, Cell
 from planner.wind import seeded_schedule
@@ -150,7 +151,7 @@ def single(queries: int = 100, seed: int = 7, full_queries: int = 100, full_budg
           f"{graph_ms:.0f} ms; per-goal Dijkstra median {statistics.median(goal_ms):.1f} ms "
           f"(p95 {_percentile(goal_ms, 0.95):.1f}; calm world {statistics.median(calm_goal_ms):.1f} ms vs a calm "
           f"query's {statistics.median(ours_ms):.2f} ms)")
-    clear_goal_tables()  # the queries below pay for their own tables (included in their times)
+    clear_goal_caches()  # the queries below pay for their own tables (included in their times)
     full_ms: list[float] = []
     full_exp: list[int] = []
     verdicts: dict[str, int] = {}

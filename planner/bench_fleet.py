@@ -194,24 +194,6 @@ def replan_trials(
     return figures
 
 
-def replan_closures(
-    world: World, plan: FleetPlan, horizon: int, trials: int, now: int, rng: np.random.Generator, validation: str
-) -> tuple[list[float], list[int]]:
-    """Close one cell ahead of a random flying drone (3-4 steps after ``now``) and time the replan."""
-    figures = replan_trials(world, plan, horizon, trials, now, rng, validation, closure_ahead)
-    return figures.elapsed_ms, figures.replanned
-
-
-def replan_winds(
-    world: World, plan: FleetPlan, horizon: int, trials: int, now: int, rng: np.random.Generator, validation: str
-) -> tuple[list[float], list[int]]:
-    """Change the wind in one cell a random drone steers into 3+ steps ahead, and time the replan."""
-    if not world.wind.epochs:
-        return [], []
-    figures = replan_trials(world, plan, horizon, trials, now, rng, validation, gust_ahead)
-    return figures.elapsed_ms, figures.replanned
-
-
 def bench_replans(name: str, world: World, plan: FleetPlan, horizon: int, trials: int, seed: int) -> float:
     """Print replan latency (p50/p95) after closures and wind changes in both validation modes.
 

@@ -53,9 +53,6 @@ class FleetPlan:
     coordinated: bool = True
     """False for independent per-drone plans (``coordinate=False``): collisions are then possible."""
 
-    def is_parked(self, drone: str) -> bool:
-        return drone in self.parked
-
 
 def route_cost(route: Route, objective: Objective) -> tuple[float, int]:
     """The objective as a comparable pair: (burn, steps) for "fuel", (steps, burn) for "steps"."""

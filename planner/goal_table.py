@@ -17,7 +17,7 @@ import numpy as np
 
 from planner.goal_search import GoalState, new_state, new_via_state
 from planner.grid import World
-from planner.heuristic import RelaxedGraph, relaxed_graph, relaxed_key
+from planner.heuristic import RelaxedGraph, clear_goal_tables, relaxed_graph, relaxed_key
 from planner.types import Cell
 
 KernelGraph = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -103,3 +103,10 @@ def clear_goal_states() -> None:
     """Forget every paused goal and station state (benchmarks)."""
     _STATES.clear()
     _VIA_STATES.clear()
+
+
+def clear_goal_caches() -> None:
+    """Forget every cached goal table and station array, full or paused (benchmarks; the relaxed graphs are
+    kept)."""
+    clear_goal_tables()
+    clear_goal_states()

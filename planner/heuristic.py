@@ -44,7 +44,7 @@ import numpy as np
 
 from planner.cost import batch_outcomes_by_action, burn, geometry
 from planner.grid import World
-from planner.types import MOVES, Cell, Move, Wind
+from planner.types import MOVES, Cell, Wind
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,12 +189,6 @@ _WINDS: OrderedDict[bytes, frozenset[Wind]] = OrderedDict()
 """_winds_of per wind field digest."""
 _TYPE_BOUNDS: OrderedDict[tuple[frozenset[Wind], float], Bounds] = OrderedDict()
 """bounds_for(step_types(winds, alpha_min)) per (winds, alpha_min): pure functions of them."""
-
-
-def calm_fuel_to_go(move_costs_alpha: float, delta: Move) -> float:
-    """The exact free-space fuel to go in calm air: alpha * (2|dz| + max(0, max(|dx|, |dy|) - |dz|))."""
-    dx, dy, dz = (abs(v) for v in delta)
-    return move_costs_alpha * (2 * dz + max(0, max(dx, dy) - dz))
 
 
 # --- per-goal table: backward Dijkstra over a relaxed graph -----------------------------------------------
@@ -522,10 +516,7 @@ def via_array(world: World, goal: Cell, from_step: int) -> array[float]:
 
 
 def clear_goal_tables() -> None:
-    """Forget every cached goal table and station array, full or paused (benchmarks; the relaxed graphs are
-    kept)."""
-    from planner.goal_table import clear_goal_states
-
+    """Forget every cached full goal table and station array (the paused ones are
+    `planner.goal_table.clear_goal_caches`'s; the relaxed graphs are kept)."""
     _GOALS.clear()
     _VIAS.clear()
-    clear_goal_states()

@@ -34,10 +34,6 @@ class Reservations:
         held = self.cells.get(step)
         return held is None or cell not in held
 
-    def move_allowed(self, step: int, origin: Cell, landing: Cell) -> bool:
-        """May a drone at ``origin`` at ``step`` be at ``landing`` at ``step + 1``?"""
-        return self.is_free(landing, step + 1) and (step, landing, origin) not in self.swaps
-
     def hold(self, cell: Cell, step: int) -> None:
         self.cells[step].add(cell)
 

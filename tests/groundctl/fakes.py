@@ -10,7 +10,6 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-import groundctl  # noqa: F401  (MAVLINK20)
 from groundctl.link import VehicleLink
 from groundctl.transport import MemoryPeer, MemoryTransport
 

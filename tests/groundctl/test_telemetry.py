@@ -111,7 +111,6 @@ def test_statustext_obstacles_and_adsb() -> None:
                                  1000, -100, b"TFC1", M.ADSB_EMITTER_TYPE_LIGHT, 1, 0x1F, 0))
     assert [s.text for s in tel.statustexts] == ["Obstacle at 4,5,1: holding", "chatter"]
     assert tel.obstacles == [Cell(4, 5, 1)]
-    assert tel.last_text(M.MAV_SEVERITY_WARNING) == "Obstacle at 4,5,1: holding"
     report = tel.adsb[0xABCDEF]
     assert report.callsign == "TFC1" and report.alt_m == 430.0 and report.heading_deg == 90.0
     assert (report.hor_velocity_m_s, report.ver_velocity_m_s) == (10.0, -1.0)

@@ -6,7 +6,6 @@ from collections.abc import Iterator
 
 import pytest
 
-import sitl_sim  # noqa: F401  (sets MAVLINK20 before anything imports pymavlink.mavutil)
 from tests.sitl_sim.helpers import OPEN_CLIENTS
 
 

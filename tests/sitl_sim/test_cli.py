@@ -131,6 +131,7 @@ def test_mavproxy_lists_parameters_and_downloads_the_mission(tmp_path):
                 "--default-modules=param,wp,mode,cmdlong",
             ],
             cwd=workdir,
+            env={**os.environ, "MAVLINK20": "1"},  # mavutil speaks MAVLink 2 only when told (FIELD-NOTES)
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
