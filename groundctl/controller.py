@@ -21,13 +21,13 @@ from groundctl.airspace import Airspace, PendingChange
 from groundctl.deviation import DeviationPolicy, GridDeviation
 from groundctl.drone_life import Phase
 from groundctl.errors import GroundctlError
-from groundctl.eventlog import EventLog
+from groundctl.event_recorder import EventRecorder
 from groundctl.fleet_state import EventRecord, FleetSnapshot
 from groundctl.guard import GuardMixin
 from groundctl.launch import LAUNCH_ATTEMPTS, LaunchMixin  # noqa: F401  (re-exported)
 from groundctl.low_fuel import LowFuelMixin, RescuePlanner
 from groundctl.missionclock import MissionClock, MissionClockError, TelemetryClock, WallClock
-from groundctl.operator import OperatorMixin
+from groundctl.operator_commands import OperatorMixin
 from groundctl.planner_process import PlannerFailed, ReplannerProcess
 from groundctl.replanning import ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
@@ -76,7 +76,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.deviation_policy: DeviationPolicy = deviation or GridDeviation()
         self.airspace = Airspace(mission)
         self.drones: dict[str, DroneRuntime] = {}
-        self.events = EventLog(None, clock)
+        self.events = EventRecorder(None, clock)
         self._snapshot_listeners: list[Callable[[FleetSnapshot], None]] = []
         self._event_listeners: list[Callable[[EventRecord], None]] = []
         self.replanner: ReplannerProcess | None = None
@@ -126,7 +126,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
     async def run(self) -> FlightReport:
         """The whole flight; returns the report when every drone is done, at shutdown or at the timeout."""
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.events = EventLog(self.out_dir / "events.jsonl", self._clock)
+        self.events = EventRecorder(self.out_dir / "events.jsonl", self._clock)
         for listener in self._event_listeners:
             self.events.add_listener(listener)
         self._tlog = TlogWriter(self.out_dir / "flight.tlog")

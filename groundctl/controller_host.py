@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from groundctl.airspace import Airspace, PendingChange
     from groundctl.deviation import DeviationPolicy
-    from groundctl.eventlog import EventLog
+    from groundctl.event_recorder import EventRecorder
     from groundctl.fleet_state import EventRecord, FleetSnapshot
     from groundctl.low_fuel import RescuePlanner
     from groundctl.missionclock import MissionClock
@@ -58,7 +58,7 @@ class ControllerHost:
     _clock: Callable[[], float]
     airspace: Airspace
     drones: dict[str, DroneRuntime]
-    events: EventLog
+    events: EventRecorder
     step: int
     paused: bool
     finished: bool

@@ -1,4 +1,4 @@
-"""Safety rules of the flight loop: no drone flies into a closure because its replan is late (issue 5).
+"""Safety rules of the flight loop: no drone flies into a closure because its replan is late.
 
 A mixin of groundctl.controller.FleetController (which owns the state). Every step, for every drone in the
 air with a link, the route on the vehicle (the last confirmed upload) is checked against every closure the
@@ -81,9 +81,8 @@ class GuardMixin(ControllerMixin):
 
         A hold must take effect before the tick that carries the drone past its hold cell, i.e. by the start of
         step ``hold_step + 1``. Checked at each step ``s``, it is sent when waiting one more step would leave
-        less than this: ``s + 1 + need > hold_step + 1``. Measured: sending it a step earlier than that (the
-        rule first used here) held a drone of the dynamic scenario whose avoiding route was still uploading
-        under 20% loss, and landed a step later.
+        less than this: ``s + 1 + need > hold_step + 1``. Not a step earlier: that holds drones whose avoiding
+        route is still uploading under 20% loss (in the dynamic scenario, one that then lands a step later).
         """
         commands_ms = self.command_latency_ms[-50:]
         need_s = (percentile(commands_ms, 90) / 1000.0 if commands_ms else DEFAULT_COMMAND_S)
@@ -286,7 +285,12 @@ class GuardMixin(ControllerMixin):
             self._emit("error", drone.id, f"hold (LOITER) not confirmed: {exc}")
             drone.guard_busy = False  # the next step tries again (or lands it when it is too late)
             return
-        self.command_latency_ms.append((self._clock() - began) * 1000.0)
+        self.on_hold_confirmed(drone, threat, awaiting, (self._clock() - began) * 1000.0)
+
+    def on_hold_confirmed(self, drone: DroneRuntime, threat: ClosureThreat | None, awaiting: Route | None,
+                          took_ms: float) -> None:
+        """Its LOITER is confirmed (after ``took_ms``): where it holds, and the replan from there."""
+        self.command_latency_ms.append(took_ms)
         if drone.ended or drone.state not in ("flying", "holding"):
             drone.guard_busy = False  # landing meanwhile (low fuel, the operator): that stands
             return
@@ -372,7 +376,11 @@ class GuardMixin(ControllerMixin):
             return
         finally:
             drone.guard_busy = False
-        self.command_latency_ms.append((self._clock() - began) * 1000.0)
+        self.on_resume_confirmed(drone, (self._clock() - began) * 1000.0)
+
+    def on_resume_confirmed(self, drone: DroneRuntime, took_ms: float) -> None:
+        """Its AUTO is confirmed (after ``took_ms``): it flies its route from the hold."""
+        self.command_latency_ms.append(took_ms)
         if drone.life.phase is Phase.HOLDING:  # not if it was told to land meanwhile
             drone.life.to(Phase.FLYING)
         drone.hold_cell = drone.hold_plan = None

@@ -9,8 +9,8 @@ Only when no pad is reachable does it land where it is (and, with the tank nearl
 groundctl.vehicle_runtime.EMERGENCY_RESERVE_FUEL).
 
 Why not the planner process: it runs one job at a time, and the job in it is the late one. Why not a thread:
-a search holds the interpreter lock the event loop needs (measured on fleet100: eight pad searches in threads
-starved the loop of 100 links until held drones landed with empty tanks). So the rescue searches run in a
+a search holds the interpreter lock the event loop needs (on fleet100, eight pad searches in threads starve
+the loop of 100 links until held drones land with empty tanks). So the rescue searches run in a
 process of their own (RescuePlanner), one at a time, started at launch.
 """
 

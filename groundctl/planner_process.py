@@ -105,11 +105,11 @@ def _child_apply(changes: list[Change], now_step: int, lead_steps: int,
 
 class ReplannerProcess:
     """The fleet planner in a process of its own, so that a long search never holds the interpreter lock
-    the event loop needs (measured: a 1 s search in a thread stalled the loop of 100 links for a second).
+    the event loop needs (a 1 s search in a thread stalls the loop of 100 links for a second).
 
     The initial fleet plan is made in that process too: the search's outcome and heuristic tables it builds
-    stay warm there for the replans (measured on fleet100: a replanner that started cold spent the first
-    seconds of the flight rebuilding them, and an announced storm arrived before any replan finished).
+    stay warm there for the replans (on fleet100 a replanner that starts cold spends the first seconds of the
+    flight rebuilding them, and an announced storm arrives before any replan finishes).
     It keeps the FleetReplanner's state between calls; after a crash it is started again from the last
     result it returned.
     """

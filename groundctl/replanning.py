@@ -67,8 +67,8 @@ class ReplanningMixin(ControllerMixin):
         A held drone's state is known exactly (it stays put), so a long prediction does not drift; a route from
         the hold that comes after its hold is over cannot be flown (it is asked again, with the latency
         measured meanwhile), so the typical (median) replan is counted, not the p90: every step of hold burns
-        fuel. Measured on fleet100's storm: with the p90 (one 1.3 s storm job among 0.1 s ones) the routes
-        from the holds started 18 steps ahead, after more holding than the tanks held.
+        fuel. On fleet100's storm the p90 (one 1.3 s storm job among 0.1 s ones) starts the routes from the
+        holds 18 steps ahead, after more holding than the tanks hold.
         """
         recent = self.replan_latency_ms[-20:]
         uploads = self.upload_latency_ms[-20:]

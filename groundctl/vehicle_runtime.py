@@ -1,6 +1,6 @@
 """Per-drone runtime of the flight controller: telemetry in, deviations out, the drone's view for snapshots.
 
-Split from groundctl.controller (the loop), groundctl.replanning (replans, uploads) and groundctl.fleet_links.
+The loop is groundctl.controller's, replans and uploads groundctl.replanning's, links groundctl.fleet_links'.
 """
 
 from __future__ import annotations
@@ -51,8 +51,8 @@ def landing_reserve(ctl: object) -> float:
     """Fuel below which a drone off its plan with no route lands: EMERGENCY_RESERVE_FUEL, or more when the LAND
     needs longer to arrive (the command latency and the loop lag in steps, each hovering step burning 1.0).
 
-    Measured on fleet100's storm with another process taking a core: the loop lagged a step behind and drones
-    landing at 2.0 ran dry before the LAND arrived.
+    With a loop a step behind (fleet100's storm, another process taking a core) drones landing at 2.0 run dry
+    before the LAND arrives.
     """
     need: Callable[[], float] | None = getattr(ctl, "guard_need_steps", None)
     if need is None:
@@ -337,9 +337,9 @@ class DroneRuntime:
         Before that, below the fuel the nearest pad needs, the low-fuel rule (``_park_before_fuel_out``,
         groundctl.low_fuel) has tried to route it to the nearest pad it can reach.
 
-        Measured on fleet100 with a storm announced 1 s ahead: replans took ~4 s and the drones they were for
-        held at the storm's edge, burning a unit a step, until they fell out of the sky. Landing away from the
-        goal is a failed delivery, not a crash.
+        A storm announced 1 s ahead on fleet100 makes replans take seconds while the drones they are for hold
+        at the storm's edge, burning a unit a step: without this they fall out of the sky. Landing away from
+        the goal is a failed delivery, not a crash.
         """
         fuel = self.track.last_fuel
         if self.ended or self.state not in ("flying", "holding") or self.deviation is None or fuel is None:

@@ -24,7 +24,7 @@ from planner.mission_model import DroneSpec, Mission, RunOptions
 from planner.types import Cell
 from planner.wind import seeded_schedule
 from sitl_sim.engine import SimOptions, Simulation
-from sitl_sim.items import MissionItem
+from sitl_sim.items import StoredItem
 from sitl_sim.mav import AUTO, GUIDED, mavlink
 from sitl_sim.udp import UdpServer
 
@@ -87,15 +87,15 @@ def launch_all(sim: Simulation, now: float) -> None:
     for link in sim.links:
         v = link.v
         items = [
-            MissionItem(0, 0, mavlink.MAV_CMD_NAV_WAYPOINT),
-            MissionItem(1, 3, mavlink.MAV_CMD_NAV_TAKEOFF, z=(v.cell[2] + 0.5) * frame.cell_up_m),
+            StoredItem(0, 0, mavlink.MAV_CMD_NAV_WAYPOINT),
+            StoredItem(1, 3, mavlink.MAV_CMD_NAV_TAKEOFF, z=(v.cell[2] + 0.5) * frame.cell_up_m),
         ]
         for k in range(200):
             # up and down its own column: columns are 3 cells apart, so only the wind brings two together
             cell = Cell(v.cell[0], v.cell[1], v.cell[2] + (4 if k % 2 == 0 else 0))
             lat, lon, alt = frame.cell_to_geo(cell)
             items.append(
-                MissionItem(
+                StoredItem(
                     len(items),
                     3,
                     mavlink.MAV_CMD_NAV_WAYPOINT,

@@ -10,7 +10,7 @@ from typing import Any, TextIO
 from planner.mission_model import Mission
 from planner.types import Cell
 from sitl_sim.mav import mavlink
-from sitl_sim.protocol import VehicleLink
+from sitl_sim.protocol import VehicleEndpoint
 from sitl_sim.referee import Airborne, Incident, Referee, VehicleRecord
 from sitl_sim.vehicle import Notice, Vehicle
 from sitl_sim.world_truth import TrueWorld, event_summary
@@ -54,7 +54,7 @@ class Simulation:
         self.referee = Referee(mission.name, log=options.log)
         world = self.truth.world
         self.vehicles: list[Vehicle] = []
-        self.links: list[VehicleLink] = []
+        self.links: list[VehicleEndpoint] = []
         for index, drone in enumerate(mission.drones):
             start = Cell(*drone.start)
             v = Vehicle(
@@ -68,7 +68,7 @@ class Simulation:
             )
             self.vehicles.append(v)
             self.links.append(
-                VehicleLink(
+                VehicleEndpoint(
                     self, v, signing_key=options.signing_key, stream_defaults=options.stream_defaults, now=now
                 )
             )

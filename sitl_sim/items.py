@@ -23,7 +23,7 @@ READ_BACK_FRAME = {
 
 
 @dataclass(frozen=True, slots=True)
-class MissionItem:
+class StoredItem:
     """One stored item: the MISSION_ITEM_INT fields (x, y are degrees * 1e7, z is metres)."""
 
     seq: int
@@ -40,7 +40,7 @@ class MissionItem:
     mission_type: int = 0
 
     @classmethod
-    def from_message(cls, msg: Any) -> MissionItem:
+    def from_message(cls, msg: Any) -> StoredItem:
         """From a MISSION_ITEM_INT or (legacy, float degrees) MISSION_ITEM message."""
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM":
@@ -61,14 +61,14 @@ class MissionItem:
             int(getattr(msg, "mission_type", 0)),
         )
 
-    def with_seq(self, seq: int) -> MissionItem:
+    def with_seq(self, seq: int) -> StoredItem:
         return replace(self, seq=seq)
 
 
-def home_item(frame: Frame, home_cell: Cell) -> MissionItem:
+def home_item(frame: Frame, home_cell: Cell) -> StoredItem:
     """Item 0: home, frame GLOBAL with altitude AMSL (what ArduPilot returns)."""
     lat, lon, _alt = frame.cell_to_geo(home_cell)
-    return MissionItem(
+    return StoredItem(
         0,
         mavlink.MAV_FRAME_GLOBAL,
         mavlink.MAV_CMD_NAV_WAYPOINT,
@@ -78,7 +78,7 @@ def home_item(frame: Frame, home_cell: Cell) -> MissionItem:
     )
 
 
-def item_cell(item: MissionItem, frame: Frame, home_alt_m: float, here: Cell) -> Cell:
+def item_cell(item: StoredItem, frame: Frame, home_alt_m: float, here: Cell) -> Cell:
     """The cell an item's position falls in (a waypoint snaps to the cell containing it).
 
     Latitude and longitude 0, 0 mean "here" (as in ArduPilot); altitude is above home for the relative

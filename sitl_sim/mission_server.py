@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from sitl_sim.items import SUPPORTED_FRAMES, MissionItem
+from sitl_sim.items import SUPPORTED_FRAMES, StoredItem
 from sitl_sim.mav import NAV_COMMANDS, mavlink
 
 MISSION_TYPES = (
@@ -29,7 +29,7 @@ class _Upload:
     count: int
     partner: tuple[int, int]
     expected: int = 0
-    items: list[MissionItem] = field(default_factory=list)
+    items: list[StoredItem] = field(default_factory=list)
     requested_at: float = 0.0
     retries: int = 0
 
@@ -41,15 +41,15 @@ class MissionServer:
     ``handle`` and ``poll`` return the messages to send (pymavlink message objects, not yet packed).
     """
 
-    home: Callable[[], MissionItem]
+    home: Callable[[], StoredItem]
     """Item 0 of the mission list (ArduPilot keeps home there and overwrites whatever is uploaded)."""
-    on_commit: Callable[[int, list[MissionItem]], None]
+    on_commit: Callable[[int, list[StoredItem]], None]
     """Called with (mission_type, items) when an upload completes or a list is cleared."""
     on_set_current: Callable[[int], None]
     first_timeout_s: float = 1.5
     item_timeout_s: float = 0.25
     retries: int = 5
-    lists: dict[int, list[MissionItem]] = field(default_factory=dict)
+    lists: dict[int, list[StoredItem]] = field(default_factory=dict)
     upload: _Upload | None = None
     last_completed: tuple[int, int, tuple[int, int]] | None = None
     """(mission_type, count, partner) of the last finished upload, to re-ACK a repeated last item."""
@@ -60,7 +60,7 @@ class MissionServer:
         self.lists.setdefault(mavlink.MAV_MISSION_TYPE_FENCE, [])
         self.lists.setdefault(mavlink.MAV_MISSION_TYPE_RALLY, [])
 
-    def items(self, mission_type: int = 0) -> list[MissionItem]:
+    def items(self, mission_type: int = 0) -> list[StoredItem]:
         return self.lists.get(mission_type, [])
 
     # --- input -----------------------------------------------------------------------------------------
@@ -137,7 +137,7 @@ class MissionServer:
             return []
         if seq != up.expected:
             return [self._request(up, now)]  # out of sequence (a duplicate or a skip): ask again
-        item = MissionItem.from_message(msg)
+        item = StoredItem.from_message(msg)
         if (
             item.command in NAV_COMMANDS
             and item.frame not in SUPPORTED_FRAMES
@@ -155,7 +155,7 @@ class MissionServer:
         self._commit(mission_type, up.items)
         return [self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)]
 
-    def _commit(self, mission_type: int, items: list[MissionItem]) -> None:
+    def _commit(self, mission_type: int, items: list[StoredItem]) -> None:
         if mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
             items = [self.home(), *(i.with_seq(k + 1) for k, i in enumerate(items[1:]))]
         self.lists[mission_type] = list(items)

@@ -51,7 +51,7 @@ class _Sink:
         self.out.append(bytes(data))
 
 
-class VehicleLink:
+class VehicleEndpoint:
     """The MAVLink side of one vehicle (sysid = index + 1, compid 1)."""
 
     def __init__(

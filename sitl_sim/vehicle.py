@@ -10,7 +10,7 @@ from planner.cost import fuel_after, transition
 from planner.grid import World
 from planner.mission_model import DroneSpec
 from planner.types import WAIT, Cell
-from sitl_sim.items import MissionItem, item_cell
+from sitl_sim.items import StoredItem, item_cell
 from sitl_sim.mav import AUTO, GUIDED, LAND, NAV_COMMANDS, RTL, STABILIZE, mavlink
 from sitl_sim.world_truth import TrueWorld
 
@@ -56,7 +56,7 @@ class Vehicle:
     crash_kind: str = ""
     landed: bool = False
     """Touched down after a flight (arrived or elsewhere)."""
-    items: list[MissionItem] = field(default_factory=list)
+    items: list[StoredItem] = field(default_factory=list)
     current: int = 0
     """Current mission item (MISSION_CURRENT)."""
     reached: bool = False
@@ -93,7 +93,7 @@ class Vehicle:
         self.last_move = (0, 0, 0)
         return Notice("takeoff", cell=self.cell)
 
-    def set_items(self, items: list[MissionItem]) -> None:
+    def set_items(self, items: list[StoredItem]) -> None:
         """Install a fully accepted mission; the current item stays where it was (clamped)."""
         self.items = items
         if self.current >= len(items):
@@ -206,7 +206,7 @@ class Vehicle:
             notes.append(Notice("reached", seq=self.current))
             notes.append(Notice("text", text=f"Reached command #{self.current}"))
 
-    def _mark_reached(self, item: MissionItem, world: World, notes: list[Notice]) -> None:
+    def _mark_reached(self, item: StoredItem, world: World, notes: list[Notice]) -> None:
         self.reached = True
         step_s = self.step_s
         hold_s = (

@@ -121,7 +121,7 @@ def test_cycles_finds_a_cycle() -> None:
 
 KNOWN_CYCLES = [
     sorted(["groundctl.controller", "groundctl.controller_host", "groundctl.fleet_links", "groundctl.guard",
-            "groundctl.launch", "groundctl.low_fuel", "groundctl.operator", "groundctl.replanning",
+            "groundctl.launch", "groundctl.low_fuel", "groundctl.operator_commands", "groundctl.replanning",
             "groundctl.report", "groundctl.vehicle_runtime"]),
 ]
 """The one cycle left: FleetController's mixins and the modules that take the controller as an argument (type
@@ -167,3 +167,20 @@ def test_importing_the_packages_changes_no_environment() -> None:
     result = subprocess.run([sys.executable, "-c", IMPORT_ALL], cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "ok"
+
+
+def test_one_class_per_name() -> None:
+    """A class name means one thing across the three packages (two ``VehicleLink`` were two different things)."""
+    seen: dict[str, list[str]] = {}
+    for package in PACKAGES:
+        for path in (ROOT / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.ClassDef):
+                    seen.setdefault(node.name, []).append(str(path.relative_to(ROOT)))
+    assert {name: where for name, where in seen.items() if len(where) > 1} == {}
+
+
+@pytest.mark.parametrize("package", ["groundctl", "sitl_sim"])
+def test_no_module_named_like_the_standard_library(package: str) -> None:
+    shadowing = sorted(p.stem for p in (ROOT / package).rglob("*.py") if p.stem in sys.stdlib_module_names)
+    assert shadowing == []

@@ -19,7 +19,7 @@ from click.testing import CliRunner
 
 from groundctl.cli import groundctl
 from groundctl.controller import FleetController
-from groundctl.eventlog import read_events
+from groundctl.event_recorder import read_events
 from planner.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]

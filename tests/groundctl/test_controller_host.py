@@ -11,9 +11,9 @@ import ast
 import inspect
 from pathlib import Path
 
-from groundctl import controller, controller_host, guard, launch, low_fuel, operator, replanning
+from groundctl import controller, controller_host, guard, launch, low_fuel, operator_commands, replanning
 
-MIXINS = (guard.GuardMixin, launch.LaunchMixin, low_fuel.LowFuelMixin, operator.OperatorMixin,
+MIXINS = (guard.GuardMixin, launch.LaunchMixin, low_fuel.LowFuelMixin, operator_commands.OperatorMixin,
           replanning.ReplanningMixin)
 
 

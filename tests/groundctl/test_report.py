@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from groundctl.eventlog import EventLog, read_events
+from groundctl.event_recorder import EventRecorder, read_events
 from groundctl.report import (
     DroneOutcome,
     FlightReport,
@@ -101,7 +101,7 @@ def test_report_json_is_written_atomically(tmp_path: Path) -> None:
 
 def test_event_log_writes_jsonl_and_fans_out(tmp_path: Path) -> None:
     seen = []
-    log = EventLog(tmp_path / "events.jsonl")
+    log = EventRecorder(tmp_path / "events.jsonl")
     log.add_listener(seen.append)
     log.add_listener(lambda record: 1 / 0)  # a broken listener does not stop the others or the log
     log.emit(3, "replan", "d1", "wind at (1, 2, 3)", reason="wind", cell=Cell(1, 2, 3))

@@ -107,6 +107,37 @@ def test_a_held_drone_resumes_once_its_route_from_the_hold_is_on_board() -> None
     assert f.effects == ["resume a"]
 
 
+@pytest.mark.parametrize(("seen_at", "now", "holds_at"), [
+    ((5, (5, 0, 1)), 5, (5, 0, 1)),  # seen at this step: there
+    ((4, (4, 0, 1)), 5, (5, 0, 1)),  # on its route a step ago: where its route has it now
+    ((4, (4, 1, 1)), 5, (4, 1, 1)),  # off its route a step ago (its autopilot held short): where it was seen
+])
+def test_a_confirmed_hold_is_replanned_from_where_it_holds(seen_at, now, holds_at) -> None:
+    f = flight({"a": straight(0, EAST)}, world(closures=(STORM_AT_6,)))
+    seen(f, "a", seen_at[0], seen_at[1], 35.0)
+    f.clock.at = now
+    f.ctl.on_hold_confirmed(f.drone("a"), None, None, 120.0)
+    drone = f.drone("a")
+    assert drone.life.phase is Phase.HOLDING and drone.hold_cell == Cell(*holds_at)
+    assert f.replan_asked("a") == RouteStep(now, Cell(*holds_at), 35.0)
+    assert f.ctl.command_latency_ms[-1] == 120.0  # it counts in the next hold's timing
+
+
+def test_a_hold_seen_elsewhere_is_replanned_from_there() -> None:
+    f = flight({"a": straight(0, EAST)}, world(closures=(STORM_AT_6,)))
+    f.ctl.on_hold_confirmed(f.drone("a"), None, None, 100.0)  # assumed at its start cell
+    f.drone("a").deviation = None  # that replan went out
+    f.ctl.held_seen(f.drone("a"), 1, Cell(1, 0, 1))
+    assert f.drone("a").hold_cell == Cell(1, 0, 1) and f.replan_asked("a").cell == Cell(1, 0, 1)
+
+
+def test_a_hold_confirmed_after_a_landing_was_ordered_leaves_it_landing() -> None:
+    f = flight({"a": straight(0, EAST)})
+    f.ctl.land("a")
+    f.ctl.on_hold_confirmed(f.drone("a"), None, None, 100.0)
+    assert f.drone("a").life.phase is Phase.LANDING and f.replan_asked("a") is None
+
+
 # --- meetings sooner than an upload ------------------------------------------------------------------------
 
 B_ACROSS = straight(1, [(3, 3, 1), (3, 2, 1), (3, 1, 1), (3, 0, 1), (4, 1, 1), (5, 2, 1)])
@@ -215,3 +246,17 @@ def test_drone_life_transitions(path, legal) -> None:
         with pytest.raises(IllegalTransition):
             for phase in path:
                 life.to(phase)
+
+
+def test_the_documented_table_is_the_code_s() -> None:
+    from pathlib import Path
+
+    from groundctl.drone_life import TRANSITIONS
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "architecture.md").read_text()
+    rows = {}
+    for line in doc.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if line.startswith("| ") and len(cells) == 2 and cells[0] in {p.value for p in Phase}:
+            rows[Phase(cells[0])] = {Phase(v.strip()) for v in cells[1].split(",")}
+    assert rows == {phase: set(to) for phase, to in TRANSITIONS.items() if to}

@@ -7,7 +7,7 @@ from pathlib import Path
 from planner.mission_model import Mission
 from planner.types import Cell
 from sitl_sim.engine import SimOptions, Simulation
-from sitl_sim.items import MissionItem
+from sitl_sim.items import StoredItem
 from sitl_sim.mav import AUTO, GUIDED, mavlink
 from tests.sitl_sim.helpers import route_items
 
@@ -31,7 +31,7 @@ def load_route(sim: Simulation, index: int, cells: list[Cell], waits: set[int] |
         waits=waits,
         step_s=sim.step_s,
     )
-    sim.links[index].missions._commit(0, [MissionItem.from_message(m) for m in msgs])
+    sim.links[index].missions._commit(0, [StoredItem.from_message(m) for m in msgs])
 
 
 def launch(sim: Simulation, index: int) -> None:

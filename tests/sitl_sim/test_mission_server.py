@@ -4,17 +4,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from sitl_sim.items import MissionItem
+from sitl_sim.items import StoredItem
 from sitl_sim.mav import mavlink
 from sitl_sim.mission_server import MissionServer
 
 GCS = (255, 190)
-HOME = MissionItem(0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT, x=473977000, y=85456000, z=0.0)
+HOME = StoredItem(0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT, x=473977000, y=85456000, z=0.0)
 
 
 class Recorder:
     def __init__(self) -> None:
-        self.commits: list[tuple[int, list[MissionItem]]] = []
+        self.commits: list[tuple[int, list[StoredItem]]] = []
         self.current = 0
 
     def server(self) -> MissionServer:

@@ -19,7 +19,7 @@ from groundctl.tui.screens.goal_dialog import GoalDialog, GoalResult
 from groundctl.tui.widgets.airspace_map import AirspaceMap
 from groundctl.tui.widgets.drone_detail import DroneDetail
 from groundctl.tui.widgets.event_log import EventLog
-from groundctl.tui.widgets.fleet_table import FleetTable
+from groundctl.tui.widgets.fleet_table import FleetStatusTable
 from groundctl.tui.widgets.header_bar import HeaderBar
 from groundctl.tui.widgets.map_raster import VIEWS
 from planner.types import Cell
@@ -58,7 +58,7 @@ class MainScreen(Screen[None]):
         with Horizontal(id="top"):
             yield AirspaceMap(id="map")
             with Vertical(id="side"):
-                yield FleetTable(id="fleet")
+                yield FleetStatusTable(id="fleet")
                 yield DroneDetail(id="detail")
         yield EventLog(id="events")
         yield Footer()
@@ -208,8 +208,8 @@ class MainScreen(Screen[None]):
         return self.query_one(AirspaceMap)
 
     @property
-    def fleet_table(self) -> FleetTable:
-        return self.query_one(FleetTable)
+    def fleet_table(self) -> FleetStatusTable:
+        return self.query_one(FleetStatusTable)
 
     @property
     def detail(self) -> DroneDetail:

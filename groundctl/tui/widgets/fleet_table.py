@@ -1,4 +1,4 @@
-"""FleetTable: one row per drone; a row is re-rendered only when one of its cells changed.
+"""FleetStatusTable: one row per drone; a row is re-rendered only when one of its cells changed.
 
 Textual's DataTable drops its whole render cache on every ``update_cell``, so with 100 drones changing
 every step it re-rendered every visible row each frame (measured: 61 ms a frame, up to 270 ms, on the
@@ -69,11 +69,11 @@ def header_parts() -> RowParts:
     return tuple(((label, STYLE_HEADER),) for _, label, _ in COLUMNS)
 
 
-class FleetTable(ScrollView, can_focus=True):
+class FleetStatusTable(ScrollView, can_focus=True):
     """The fleet at a glance. Up/Down/PgUp/PgDn/Home/End or a click move the cursor, which selects a drone."""
 
     DEFAULT_CSS = """
-    FleetTable {
+    FleetStatusTable {
         scrollbar-size: 1 1;
     }
     """
@@ -146,7 +146,7 @@ class FleetTable(ScrollView, can_focus=True):
         """Move the cursor to a drone's row (no DroneSelected is posted: the caller already knows)."""
         row = self._index.get(drone_id)
         if row is not None and row != self.cursor_row:
-            self.set_reactive(FleetTable.cursor_row, row)
+            self.set_reactive(FleetStatusTable.cursor_row, row)
             self._cursor_moved()
 
     # --- cursor --------------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from groundctl.tui.screens.goal_dialog import GoalDialog
 from groundctl.tui.screens.main_screen import MainScreen
 from groundctl.tui.screens.quit_dialog import QuitDialog
 from groundctl.tui.widgets.airspace_map import AirspaceMap
-from groundctl.tui.widgets.fleet_table import FleetTable
+from groundctl.tui.widgets.fleet_table import FleetStatusTable
 from groundctl.tui.widgets.header_bar import HeaderBar
 from planner.types import Cell
 from tests.groundctl.tui.fake_controller import FakeController, FakeReport
@@ -20,7 +20,7 @@ from tests.groundctl.tui.pilot_helpers import run, wait_until
 SIZE = (160, 50)
 
 
-def cell_text(table: FleetTable, drone_id: str, column: str) -> str:
+def cell_text(table: FleetStatusTable, drone_id: str, column: str) -> str:
     return table.cell_text(drone_id, column).strip()
 
 
@@ -57,7 +57,7 @@ def test_clicking_a_row_or_a_drone_on_the_map_selects_it() -> None:
             await wait_until(pilot, lambda: screen.fleet_table.row_count == 5, what="rows")
             assert screen.selected == "d1"
             # Row 0 of the body is the table's second line (after the header), inside the border.
-            await pilot.click(FleetTable, offset=(4, 1 + 1 + 2))
+            await pilot.click(FleetStatusTable, offset=(4, 1 + 1 + 2))
             await wait_until(pilot, lambda: screen.selected == "d3", what="d3 selected by a click")
             assert screen.airspace_map.selected == "d3"
             assert "d3" in screen.detail.body.render().plain  # type: ignore[union-attr]

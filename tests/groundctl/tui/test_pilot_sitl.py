@@ -18,7 +18,7 @@ from groundctl.controller import FleetController
 from groundctl.tui.app import GroundctlApp
 from groundctl.tui.screens.goal_dialog import GoalDialog
 from groundctl.tui.screens.main_screen import MainScreen
-from groundctl.tui.widgets.fleet_table import FleetTable
+from groundctl.tui.widgets.fleet_table import FleetStatusTable
 from groundctl.tui.widgets.header_bar import HeaderBar
 from planner.mission import load_mission
 from planner.mission_model import Mission
@@ -82,7 +82,7 @@ def test_fleet5_flown_and_steered_through_the_ui(tmp_path: Path) -> None:
                              f"{target}'s new goal {shown} in the table")
 
             # Selection by a click on the third row.
-            await pilot.click(FleetTable, offset=(4, 1 + 1 + 2))
+            await pilot.click(FleetStatusTable, offset=(4, 1 + 1 + 2))
             await wait_until(pilot, lambda: screen.selected == "d3", 5, "d3 selected by a click")
 
             # Altitude keys move the slice.

@@ -38,7 +38,7 @@ def record_to_json(record: EventRecord, wall_s: float | None = None) -> str:
     return json.dumps(body, separators=(",", ":"))
 
 
-class EventLog:
+class EventRecorder:
     """Collects the flight's events, writes each as one JSON line and hands it to every listener.
 
     A listener that raises is logged and kept: a broken front end must not stop the flight.
