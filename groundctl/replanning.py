@@ -278,7 +278,12 @@ class ReplanningMixin(ControllerMixin):
             if initial:
                 drone.life.to(Phase.FAILED)
             return
-        took_ms = (self._clock() - began) * 1000.0
+        self.on_upload_confirmed(drone, route, previous, initial, len(items), (self._clock() - began) * 1000.0)
+
+    def on_upload_confirmed(self, drone: DroneRuntime, route: Route, previous: Route | None, initial: bool,
+                            n_items: int, took_ms: float) -> None:
+        """``route`` is on the vehicle (its current item set, after ``took_ms``): it is the route judged now;
+        a held drone whose route from the hold it is goes back to AUTO, unless that route came too late."""
         # The initial uploads count too: they measure the link (loss, latency) before the first replan.
         self.upload_latency_ms.append(took_ms)
         drone.flying = route
@@ -287,7 +292,8 @@ class ReplanningMixin(ControllerMixin):
         if drone.state != "holding":
             drone.deviation = None
         elif route is drone.hold_plan and drone.hold_until is None:
-            await self.resume_auto(drone)  # the avoiding route it was held for: flown late, judged as it goes
+            self._spawn(self.resume_auto(drone), f"resume {drone.id}")  # the avoiding route it was held for:
+            # flown late, judged as it goes
         elif route is drone.hold_plan:
             hold_until = drone.hold_until
             if hold_until is not None and self.clock.step() > hold_until:
@@ -304,7 +310,7 @@ class ReplanningMixin(ControllerMixin):
             else:
                 if drone.id in self.rescued:
                     drone.pad_asked = False  # a deviation on the rescue route asks the rescue planner again
-                await self.resume_auto(drone)  # planned from the hold, current item set: fly it
+                self._spawn(self.resume_auto(drone), f"resume {drone.id}")  # planned from the hold: fly it
         late = 0
         if previous is not None and not initial:
             landed_at = self.clock.step()
@@ -312,5 +318,5 @@ class ReplanningMixin(ControllerMixin):
             if diverge is not None and landed_at >= diverge:
                 late = landed_at - diverge + 1
                 self.stale_steps += late
-        self._emit("upload", drone.id, f"{len(items)} items in {took_ms:.0f} ms"
-                   + (f", {late} step(s) late" if late else ""), items=len(items), late_steps=late, ms=round(took_ms))
+        self._emit("upload", drone.id, f"{n_items} items in {took_ms:.0f} ms"
+                   + (f", {late} step(s) late" if late else ""), items=n_items, late_steps=late, ms=round(took_ms))
