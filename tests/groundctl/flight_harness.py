@@ -1,7 +1,8 @@
 """A FleetController with no sockets and no loop: a fake clock, fake links, and every effect recorded.
 
 The rules are driven by feeding state and calling the step (or the telemetry handler); what comes out is
-the list of effects the shell would carry out (``hold d1``, ``land d1``, ``resume d1``), the replans asked
+the list of effects the shell would carry out (``hold d1``, ``land d1``, ``resume d1``, ``upload d1``), the
+replans asked
 (a drone's ``deviation``) and the event-log lines. Nothing waits: a test runs in milliseconds.
 """
 
@@ -133,6 +134,12 @@ def flight(routes: dict[str, Route], the_world: World | None = None, *, tmp: Pat
 
     ctl._spawn = spawn  # type: ignore[method-assign]
     ctl._after = lambda delay_s, callback: result.effects.append(f"wake in {delay_s:g} s")  # type: ignore[method-assign]
+
+    def start_upload(drone: DroneRuntime, route: Route, fresh: bool = False) -> None:
+        drone.route = route
+        result.effects.append(f"upload {drone.id}")
+
+    ctl._start_upload = start_upload  # type: ignore[method-assign]
     for drone_id, route in routes.items():
         spec = next(s for s in specs if s.id == drone_id)
         link = FakeLink(f"fake:{drone_id}")

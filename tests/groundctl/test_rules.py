@@ -209,6 +209,24 @@ def test_low_fuel(fuel, planner_state, effects, rescued) -> None:
     assert (f.ctl._rescue_queue == [f.drone("a")]) == rescued
 
 
+@pytest.mark.parametrize(("found", "effects", "said"), [
+    (None, ["land a"], "safety"),  # the pad search failed (timeout, dead process): it lands where it is
+    ("pad", ["upload a"], "parked"),  # a pad in reach: its route there is uploaded, it is pinned to it
+])
+def test_the_rescue_search_result(found, effects, said) -> None:
+    f = flight({"a": straight(0, EAST)}, world(stations=frozenset({PAD})))
+    drone = f.drone("a")
+    drone.life.to(Phase.HOLDING)
+    drone.hold_cell = Cell(2, 1, 1)
+    prefix = [RouteStep(2, Cell(2, 1, 1), 10.0), RouteStep(3, Cell(2, 1, 1), 9.0, (0, 0, 0))]
+    to_pad = straight(3, [(2, 1, 1), (3, 2, 1), (4, 3, 1)], 9.0)
+    result = None if found is None else SimpleNamespace(
+        plan=SimpleNamespace(routes={"a": to_pad}, parked={"a": to_pad.end.cell}), failed=set())
+    f.ctl._take_rescue(drone, result, prefix, 800.0)
+    assert f.effects == effects and said in f.kinds("a")
+    assert ("a" in f.ctl.rescued) == (found is not None)
+
+
 # --- link loss ---------------------------------------------------------------------------------------------
 
 
