@@ -291,11 +291,8 @@ class ReplanningMixin(ControllerMixin):
         drone.guard_asked = False
         if drone.state != "holding":
             drone.deviation = None
-        elif route is drone.hold_plan and drone.hold_until is None:
-            self._spawn(self.resume_auto(drone), f"resume {drone.id}")  # the avoiding route it was held for:
-            # flown late, judged as it goes
         elif route is drone.hold_plan:
-            hold_until = drone.hold_until
+            hold_until = drone.hold_until  # None: the avoiding route it was held for, flown late on purpose
             if hold_until is not None and self.clock.step() > hold_until:
                 # It should have left the hold already: flying it now would chase waypoints in a straight line
                 # (across the closure, for an autopilot that does not know it). It holds on; asked again.
