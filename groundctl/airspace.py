@@ -134,7 +134,7 @@ class LazyWindMap(dict[Cell, Wind]):
 
 
 @dataclass
-class TrafficTrack:
+class AircraftSightings:
     """One ADS-B aircraft as seen: its reports by step and the prediction last issued."""
 
     icao: int
@@ -162,7 +162,7 @@ class Airspace:
         self._wind_news: list[tuple[Cell, Wind, Wind]] = []
         self._wind_step: int | None = None
         self.obstacles_reported: set[Cell] = set()
-        self.tracks: dict[int, TrafficTrack] = {}
+        self.tracks: dict[int, AircraftSightings] = {}
         self._static = (frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.blocked)),
                         frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.alpha > 1.0)))  # type: ignore[operator]
         self._wind_view: tuple[int, int, LazyWindMap] | None = None
@@ -268,7 +268,7 @@ class Airspace:
         """An ADS-B report of aircraft ``icao`` in ``cell`` at ``step``; returns a new prediction if issued."""
         track = self.tracks.get(icao)
         if track is None:
-            track = self.tracks[icao] = TrafficTrack(icao, ident or f"{icao:06X}")
+            track = self.tracks[icao] = AircraftSightings(icao, ident or f"{icao:06X}")
         if step in track.reports:
             return None  # the same broadcast heard on another vehicle's link
         track.reports[step] = cell
