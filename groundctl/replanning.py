@@ -278,12 +278,19 @@ class ReplanningMixin(ControllerMixin):
             if initial:
                 drone.life.to(Phase.FAILED)
             return
-        self.on_upload_confirmed(drone, route, previous, initial, len(items), (self._clock() - began) * 1000.0)
+        if self.on_upload_confirmed(drone, route, previous, initial, len(items), (self._clock() - began) * 1000.0):
+            # AUTO within the upload's task: until it is confirmed the route counts as still on its way.
+            await self.resume_auto(drone)
 
     def on_upload_confirmed(self, drone: DroneRuntime, route: Route, previous: Route | None, initial: bool,
-                            n_items: int, took_ms: float) -> None:
-        """``route`` is on the vehicle (its current item set, after ``took_ms``): it is the route judged now;
-        a held drone whose route from the hold it is goes back to AUTO, unless that route came too late."""
+                            n_items: int, took_ms: float) -> bool:
+        """``route`` is on the vehicle (its current item set, after ``took_ms``): it is the route judged now.
+
+        Returns:
+            True when the drone goes back to AUTO now: it is held and this is its route from the hold (unless
+            that route came too late to be flown).
+        """
+        resume = False
         # The initial uploads count too: they measure the link (loss, latency) before the first replan.
         self.upload_latency_ms.append(took_ms)
         drone.flying = route
@@ -307,7 +314,7 @@ class ReplanningMixin(ControllerMixin):
             else:
                 if drone.id in self.rescued:
                     drone.pad_asked = False  # a deviation on the rescue route asks the rescue planner again
-                self._spawn(self.resume_auto(drone), f"resume {drone.id}")  # planned from the hold: fly it
+                resume = True  # planned from the hold, current item set: fly it
         late = 0
         if previous is not None and not initial:
             landed_at = self.clock.step()
@@ -317,3 +324,4 @@ class ReplanningMixin(ControllerMixin):
                 self.stale_steps += late
         self._emit("upload", drone.id, f"{n_items} items in {took_ms:.0f} ms"
                    + (f", {late} step(s) late" if late else ""), items=n_items, late_steps=late, ms=round(took_ms))
+        return resume

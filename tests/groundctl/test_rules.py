@@ -138,12 +138,12 @@ def test_a_hold_confirmed_after_a_landing_was_ordered_leaves_it_landing() -> Non
     assert f.drone("a").life.phase is Phase.LANDING and f.replan_asked("a") is None
 
 
-@pytest.mark.parametrize(("hold_until", "now", "effects", "replan"), [
-    (8, 6, ["resume a"], False),  # the route from the hold is on board in time: AUTO again
-    (None, 9, ["resume a"], False),  # the avoiding route it was held for: flown late on purpose
-    (8, 9, [], True),  # it should have left the hold already: it holds on and is replanned
+@pytest.mark.parametrize(("hold_until", "now", "resume", "replan"), [
+    (8, 6, True, False),  # the route from the hold is on board in time: AUTO again
+    (None, 9, True, False),  # the avoiding route it was held for: flown late on purpose
+    (8, 9, False, True),  # it should have left the hold already: it holds on and is replanned
 ])
-def test_a_route_from_the_hold_on_board(hold_until, now, effects, replan) -> None:
+def test_a_route_from_the_hold_on_board(hold_until, now, resume, replan) -> None:
     f = flight({"a": straight(0, EAST)}, world(closures=(STORM_AT_6,)))
     drone = f.drone("a")
     f.clock.at = now
@@ -151,9 +151,8 @@ def test_a_route_from_the_hold_on_board(hold_until, now, effects, replan) -> Non
     drone.hold_cell, drone.hold_since = Cell(5, 0, 1), 5
     from_hold = straight(0, EAST[:6] + [(5, 0, 1), (5, 1, 1), (6, 1, 1)])
     drone.hold_plan, drone.hold_until = from_hold, hold_until
-    f.ctl.on_upload_confirmed(drone, from_hold, drone.flying, False, 12, 300.0)
+    assert f.ctl.on_upload_confirmed(drone, from_hold, drone.flying, False, 12, 300.0) == resume
     assert drone.flying is from_hold and f.ctl.upload_latency_ms[-1] == 300.0
-    assert f.effects == effects
     assert (f.replan_asked("a") is not None) == replan
 
 
@@ -162,7 +161,7 @@ def test_a_new_route_on_board_ends_the_deviation() -> None:
     drone = f.drone("a")
     drone.replan_from(RouteStep(3, Cell(3, 1, 1), 37.0))
     new = straight(0, EAST[:3] + [(3, 1, 1), (4, 0, 1)])
-    f.ctl.on_upload_confirmed(drone, new, drone.flying, False, 8, 200.0)
+    assert not f.ctl.on_upload_confirmed(drone, new, drone.flying, False, 8, 200.0)
     assert drone.deviation is None and drone.flying is new and f.kinds("a") == ["upload"]
 
 
