@@ -46,6 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("out_dir", nargs="?", type=Path, help="a recorded fleet100 flight (default: fly one)")
     parser.add_argument("--runs", type=int, default=3)
     args = parser.parse_args(argv)
+    # The peer reads the tlog through mavutil, which speaks MAVLink 2 only when told before its first import.
+    os.environ.setdefault("MAVLINK20", "1")
 
     from groundctl.pictures import DRAWERS, FORMATS
     from groundctl.records import MISSION_COPY, load_flight

@@ -80,7 +80,7 @@ def test_qgc_plan_files_parse_as_json_with_every_step(exported: tuple[Path, dict
 
 def test_waypoint_files_load_in_pymavlink_as_mavproxy_reads_them(
         exported: tuple[Path, dict[str, list[Cell]]]) -> None:
-    # Imported here, after groundctl has set MAVLINK20 (mavutil picks its dialect on first import).
+    # mavwp reads the text format; mavutil's wire version (MAVLINK20) does not matter to it.
     from pymavlink import mavwp
 
     folder, routes = exported
