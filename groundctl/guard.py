@@ -1,4 +1,4 @@
-"""Safety rules of the flight loop: no drone flies into a closure because its replan is late (issue 5).
+"""Safety rules of the flight loop: no drone flies into a closure because its replan is late.
 
 A mixin of groundctl.controller.FleetController (which owns the state). Every step, for every drone in the
 air with a link, the route on the vehicle (the last confirmed upload) is checked against every closure the
@@ -15,12 +15,12 @@ ground station knows of, applied by the replanner or not yet (groundctl.safety.c
 from __future__ import annotations
 
 import math
-import time
 from typing import cast
 
 from groundctl import fleet_links as links
-from groundctl.airspace import _replan
+from groundctl.airspace import PendingChange
 from groundctl.controller_host import ControllerMixin
+from groundctl.drone_life import Phase
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.meeting import Meeting, expected_flight, hold_is_clear, meetings
 from groundctl.report import percentile
@@ -28,6 +28,7 @@ from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_clos
 from groundctl.vehicle_runtime import DroneRuntime, current_item
 from planner.grid import Closure, World
 from planner.mission_model import Traffic
+from planner.replan_changes import ClosureChange
 from planner.route import Route, RouteStep
 from planner.types import Cell
 
@@ -45,16 +46,15 @@ class GuardMixin(ControllerMixin):
 
     # --- the world the guard judges by ------------------------------------------------------------------
 
-    def note_closures(self, changes: list[tuple[str, object, str]]) -> None:
+    def note_closures(self, changes: list[PendingChange]) -> None:
         """Remember every closure learnt (the guard sees it at once, before any replan has applied it).
 
         Not the obstacles a vehicle reports: its autopilot already holds short of them, and the deviation check
         replans it from where it holds. A LOITER on top of that only made its flight lag its new route (in 1 of
         4 runs of the dynamic scenario a neighbour then met it: a collision).
         """
-        replan = _replan()
         for kind, change, _ in changes:
-            if kind != "obstacle" and isinstance(change, replan.ClosureChange):
+            if kind != "obstacle" and isinstance(change, ClosureChange):
                 self.known_closures.append(change.closure)
 
     def guard_world(self) -> World:
@@ -81,9 +81,8 @@ class GuardMixin(ControllerMixin):
 
         A hold must take effect before the tick that carries the drone past its hold cell, i.e. by the start of
         step ``hold_step + 1``. Checked at each step ``s``, it is sent when waiting one more step would leave
-        less than this: ``s + 1 + need > hold_step + 1``. Measured: sending it a step earlier than that (the
-        rule first used here) held a drone of the dynamic scenario whose avoiding route was still uploading
-        under 20% loss, and landed a step later.
+        less than this: ``s + 1 + need > hold_step + 1``. Not a step earlier: that holds drones whose avoiding
+        route is still uploading under 20% loss (in the dynamic scenario, one that then lands a step later).
         """
         commands_ms = self.command_latency_ms[-50:]
         need_s = (percentile(commands_ms, 90) / 1000.0 if commands_ms else DEFAULT_COMMAND_S)
@@ -252,8 +251,7 @@ class GuardMixin(ControllerMixin):
         missing = self.unapplied_closures()
         if missing:
             # Changes dropped after failed replans (a dead planner process): hand them over again.
-            replan = _replan()
-            self._changes.extend(("closure", replan.ClosureChange(c), "closure learnt, not yet applied")
+            self._changes.extend(("closure", ClosureChange(c), "closure learnt, not yet applied")
                                  for c in missing)
         else:
             assert drone.flying is not None  # guard_step asks only for drones with a confirmed route
@@ -261,12 +259,10 @@ class GuardMixin(ControllerMixin):
             cell = cast(Cell, drone.track.cells.get(step) or drone.flying.cell_at(step))
             planned = drone.flying.steps[max(0, min(len(drone.flying.steps) - 1, step - drone.flying.start.step))]
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else planned.fuel
-            drone.deviation = RouteStep(step, cell, fuel)
-            drone.deviation_sent = False
-            drone.deviation_seq = current_item(drone.telemetry)
+            drone.replan_from(RouteStep(step, cell, fuel), current_item(drone.telemetry))
         drone.guard_asked = True
         self._emit("safety", drone.id, f"{threat.describe()} and no avoiding route: replan asked")
-        self._replan_wakeup.set()
+        self.wake_replanner()
 
     def _start_hold(self, drone: DroneRuntime, step: int, threat: ClosureThreat, avoiding: bool) -> None:
         drone.guard_busy = True
@@ -282,14 +278,19 @@ class GuardMixin(ControllerMixin):
         would take seconds more): the drone holds until it lands, then flies it, a step or two late, and the
         deviation check has it replanned from where it is.
         """
-        began = time.perf_counter()
+        began = self._clock()
         try:
             await links.set_mode(drone, "LOITER")
         except (LinkError, CommandFailed, GroundctlError) as exc:
             self._emit("error", drone.id, f"hold (LOITER) not confirmed: {exc}")
             drone.guard_busy = False  # the next step tries again (or lands it when it is too late)
             return
-        self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
+        self.on_hold_confirmed(drone, threat, awaiting, (self._clock() - began) * 1000.0)
+
+    def on_hold_confirmed(self, drone: DroneRuntime, threat: ClosureThreat | None, awaiting: Route | None,
+                          took_ms: float) -> None:
+        """Its LOITER is confirmed (after ``took_ms``): where it holds, and the replan from there."""
+        self.command_latency_ms.append(took_ms)
         if drone.ended or drone.state not in ("flying", "holding"):
             drone.guard_busy = False  # landing meanwhile (low fuel, the operator): that stands
             return
@@ -317,7 +318,7 @@ class GuardMixin(ControllerMixin):
             return
         entry = route.steps[max(0, min(len(route.steps) - 1, at - route.start.step))] if route is not None else None
         fuel = drone.track.last_fuel if drone.track.last_fuel is not None else (entry.fuel if entry else 0.0)
-        drone.state = "holding"
+        drone.life.to(Phase.HOLDING)
         drone.hold_cell = cell
         drone.hold_since = at
         drone.hold_plan = None
@@ -325,13 +326,10 @@ class GuardMixin(ControllerMixin):
         if awaiting is not None and drone.upload is not None and not drone.upload.done() \
                 and drone.route is awaiting:
             drone.hold_plan = awaiting
-            drone.hold_until = 1 << 30  # flown late on purpose (see above)
+            drone.hold_until = None  # flown late on purpose (see above)
             return
         # The replan starts from the hold: the route uploaded holds there first, then avoids the closure.
-        drone.deviation = RouteStep(at, cell, fuel)
-        drone.deviation_sent = False
-        drone.deviation_seq = None
-        self._replan_wakeup.set()
+        self.replan_from(drone, RouteStep(at, cell, fuel))
 
     def held_seen(self, drone: DroneRuntime, step: int, cell: Cell) -> None:
         """A position report of a held drone: if it holds elsewhere than assumed, it is replanned from there."""
@@ -343,9 +341,7 @@ class GuardMixin(ControllerMixin):
         drone.hold_since = step
         drone.hold_plan = None  # planned from the wrong cell
         fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
-        drone.deviation = RouteStep(step, Cell(*cell), fuel)
-        drone.deviation_sent = False
-        self._replan_wakeup.set()
+        self.replan_from(drone, RouteStep(step, Cell(*cell), fuel))
 
     def _keep_holding(self, drone: DroneRuntime, step: int, world: World, need: float) -> None:
         """A held drone whose replan was lost (failed, superseded) asks again; resumes when its route is on.
@@ -365,16 +361,14 @@ class GuardMixin(ControllerMixin):
         awaiting = drone.hold_plan is not None and drone.upload is not None and not drone.upload.done()
         if drone.deviation is None and drone.hold_cell is not None and not self.replan_running and not awaiting:
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
-            drone.deviation = RouteStep(step, drone.hold_cell, fuel)
-            drone.deviation_sent = False
-            self._replan_wakeup.set()
+            self.replan_from(drone, RouteStep(step, drone.hold_cell, fuel))
 
     async def resume_auto(self, drone: DroneRuntime) -> None:
         """The route from the hold is on the vehicle (current item set): back to AUTO."""
         if drone.guard_busy or drone.state != "holding":
             return
         drone.guard_busy = True
-        began = time.perf_counter()
+        began = self._clock()
         try:
             await links.set_mode(drone, "AUTO")
         except (LinkError, CommandFailed, GroundctlError) as exc:
@@ -382,8 +376,13 @@ class GuardMixin(ControllerMixin):
             return
         finally:
             drone.guard_busy = False
-        self.command_latency_ms.append((time.perf_counter() - began) * 1000.0)
-        drone.state = "flying"
+        self.on_resume_confirmed(drone, (self._clock() - began) * 1000.0)
+
+    def on_resume_confirmed(self, drone: DroneRuntime, took_ms: float) -> None:
+        """Its AUTO is confirmed (after ``took_ms``): it flies its route from the hold."""
+        self.command_latency_ms.append(took_ms)
+        if drone.life.phase is Phase.HOLDING:  # not if it was told to land meanwhile
+            drone.life.to(Phase.FLYING)
         drone.hold_cell = drone.hold_plan = None
         drone.deviation = None
         drone.guard_asked = False

@@ -2,15 +2,15 @@
 
 A mixin of groundctl.controller.FleetController. When a drone that is off its plan (deviating, or held by the
 safety rules) has less fuel than it needs to reach the nearest pad (``pad_reserve``) and still no new route,
-it is held (LOITER) and a planner.replan.FleetReplanner built from the replanner's last plan (every other
+it is held (LOITER) and a planner.FleetReplanner built from the replanner's last plan (every other
 drone's route reserved) is asked, in a worker thread, to replan it from the hold: the replanner's own pad
 parking sends it to the nearest pad it can reach and stay on (or to its goal if that is still within reach).
 Only when no pad is reachable does it land where it is (and, with the tank nearly dry, always:
 groundctl.vehicle_runtime.EMERGENCY_RESERVE_FUEL).
 
 Why not the planner process: it runs one job at a time, and the job in it is the late one. Why not a thread:
-a search holds the interpreter lock the event loop needs (measured on fleet100: eight pad searches in threads
-starved the loop of 100 links until held drones landed with empty tanks). So the rescue searches run in a
+a search holds the interpreter lock the event loop needs (on fleet100, eight pad searches in threads starve
+the loop of 100 links until held drones land with empty tanks). So the rescue searches run in a
 process of their own (RescuePlanner), one at a time, started at launch.
 """
 
@@ -20,19 +20,20 @@ import asyncio
 import dataclasses
 import math
 import multiprocessing
-import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
 
-from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
 from groundctl.planner_process import _child_init, stop_pool
 from groundctl.report import percentile
-from groundctl.vehicle_runtime import EMERGENCY_RESERVE_FUEL, HOVER_BURN, DroneRuntime, merge_route
+from groundctl.vehicle_runtime import EMERGENCY_RESERVE_FUEL, DroneRuntime, merge_route
+from planner.autopilot import hold_burn
+from planner.fleet_plan import FleetPlan
 from planner.grid import World
+from planner.replan import FleetReplanner
+from planner.replan_changes import Change, ReplanResult, StateChange
 from planner.route import RouteStep
-from planner.types import WAIT, Cell
+from planner.types import WAIT, Cell, Objective
 
 PAD_FUEL_PER_CELL = 1.5
 """Fuel assumed per cell of (Chebyshev) distance to the nearest pad when judging whether it is still in reach."""
@@ -62,20 +63,21 @@ def pad_reserve(world: World, cell: Cell) -> float:
     return EMERGENCY_RESERVE_FUEL + PAD_FUEL_PER_CELL * max(1, distance)
 
 
-def park_search(world: World, plan: Any, changes: list[Any], now_step: int, horizon: int, objective: str) -> Any:
+def park_search(world: World, plan: FleetPlan, changes: list[Change], now_step: int, horizon: int,
+                objective: Objective) -> ReplanResult:
     """FleetReplanner.apply of the held drones' StateChanges against ``plan`` (runs in the rescue process)."""
-    replanner = _replan().FleetReplanner(world, plan, horizon=horizon, objective=objective,
+    replanner = FleetReplanner(world, plan, horizon=horizon, objective=objective,
                                          validation="incremental")
     return replanner.apply(changes, now_step, 0)
 
 
-def _warm(world: World | None, start: Cell | None, goal: Cell | None, horizon: int, objective: str) -> None:
+def _warm(world: World | None, start: Cell | None, goal: Cell | None, horizon: int, objective: Objective) -> None:
     """Imports, numba's cache and the world's search tables: paid at launch, not in an emergency."""
     from planner.astar import plan_route
     from planner.coordination import DroneTask, task_query
 
     if world is not None and start is not None and goal is not None:
-        plan_route(world, task_query(DroneTask("warm-up", start, goal, 0), horizon, objective))  # type: ignore[arg-type]
+        plan_route(world, task_query(DroneTask("warm-up", start, goal, 0), horizon, objective))
 
 
 class RescuePlanner:
@@ -85,14 +87,14 @@ class RescuePlanner:
         self._pool: ProcessPoolExecutor | None = None
 
     def start(self, world: World | None = None, start: Cell | None = None, goal: Cell | None = None,
-              horizon: int = 60, objective: str = "fuel") -> None:
+              horizon: int = 60, objective: Objective = "fuel") -> None:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
                                              initializer=_child_init)
             self._pool.submit(_warm, world, start, goal, horizon, objective)
 
-    async def park(self, world: World, plan: Any, changes: list[Any], now_step: int, horizon: int, objective: str,
-                   timeout_s: float) -> Any:
+    async def park(self, world: World, plan: FleetPlan, changes: list[Change], now_step: int, horizon: int,
+                   objective: Objective, timeout_s: float) -> ReplanResult:
         """park_search in the rescue process; a search past ``timeout_s`` is abandoned with its process."""
         self.start()
         loop = asyncio.get_running_loop()
@@ -119,7 +121,7 @@ class LowFuelMixin(ControllerMixin):
             return
         if drone.upload is not None and not drone.upload.done():
             return  # a new route is on its way (under packet loss an upload takes seconds): not late yet
-        busy_s = time.monotonic() - self.replan_started_s if self.replan_running else 0.0
+        busy_s = self._clock() - self.replan_started_s if self.replan_running else 0.0
         if self.planner_state == "ok" and busy_s < RESCUE_AFTER_S:
             # The replanner will answer soon: a second search now would only slow it down (2 cores; measured
             # on fleet100's storm: with the rescue searching too, the storm replan did not finish in the flight,
@@ -156,42 +158,43 @@ class LowFuelMixin(ControllerMixin):
         world = self.guard_world()
         now = max(self.clock.step(), 0)
         prefixes: dict[str, list[RouteStep]] = {}
-        changes = []
+        changes: list[Change] = []
         for drone in drones:
             cell = Cell(*drone.hold_cell)  # type: ignore[misc]
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
             prefix = [RouteStep(now, cell, fuel)]
             for _ in range(self._park_lead()):  # it holds while the route is planned and uploaded
                 last = prefix[-1]
-                burn = 0.0 if world.is_pad(cell) else HOVER_BURN * world.alpha_at(cell)
+                burn = hold_burn(world, cell)
                 prefix.append(RouteStep(last.step + 1, cell, max(0.0, round(last.fuel - burn, 9)), WAIT, (0, 0, 0),
                                         burn))
             prefixes[drone.id] = prefix
-            changes.append(_replan().StateChange(drone.id, cell, prefix[-1].fuel, prefix[-1].step))
+            changes.append(StateChange(drone.id, cell, prefix[-1].fuel, prefix[-1].step))
         process = self.replanner
         assert process is not None  # low_fuel asks only when there is one (it is never dropped in flight)
         plan = process.last_plan
+        assert plan is not None  # low_fuel asks only once there is one (a plan is never dropped)
         if self.rescued:  # the pad routes given so far are reserved too
-            assert plan is not None  # low_fuel asks only once there is one (a plan is never dropped)
             plan = dataclasses.replace(plan, routes={**plan.routes, **self.rescued},
                                        parked={**plan.parked, **{d: r.end.cell for d, r in self.rescued.items()}})
-        began = time.perf_counter()
+        began = self._clock()
         try:
             result = await self.rescue.park(world, plan, changes, now, process.horizon, process.objective,
                                             PARK_TIMEOUT_S)
         except Exception as exc:  # a timeout, a dead process, a planner error: they must come down somewhere
             self._emit("error", None, f"pad search failed ({type(exc).__name__}: {str(exc)[:120]})")
             result = None
-        took_ms = (time.perf_counter() - began) * 1000.0
+        took_ms = (self._clock() - began) * 1000.0
         self.rescue_latency_ms.append(took_ms)
         for drone in drones:
             self._take_rescue(drone, result, prefixes[drone.id], took_ms)
 
-    def _take_rescue(self, drone: DroneRuntime, result: Any, prefix: list[RouteStep], took_ms: float) -> None:
+    def _take_rescue(self, drone: DroneRuntime, result: ReplanResult | None, prefix: list[RouteStep],
+                     took_ms: float) -> None:
         if drone.ended or drone.state != "holding":
             return
         route = result.plan.routes.get(drone.id) if result is not None else None
-        if route is None or drone.id in result.failed:
+        if result is None or route is None or drone.id in result.failed:
             self.land_now(drone.id, "safety", "low on fuel and no pad within reach: landing where it is")
             return
         merged = merge_route(drone.route, prefix, route)

@@ -1,6 +1,6 @@
 """Per-drone runtime of the flight controller: telemetry in, deviations out, the drone's view for snapshots.
 
-Split from groundctl.controller (the loop), groundctl.replanning (replans, uploads) and groundctl.fleet_links.
+The loop is groundctl.controller's, replans and uploads groundctl.replanning's, links groundctl.fleet_links'.
 """
 
 from __future__ import annotations
@@ -10,26 +10,27 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl.airspace import _replan
+from groundctl.deviation import Observation
+from groundctl.drone_life import DroneLife, Phase
 from groundctl.fleet_state import DroneView, FleetSnapshot
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import TelemetryClock
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import (
-    Deviation,
     DroneTrack,
-    compare,
     predict_flight,
     remaining_waypoints,
     route_step_at,
     snap_position,
 )
+from planner.autopilot import HOVER_BURN, hold_burn
 from planner.grid import World
 from planner.mission_model import DroneSpec
+from planner.replan_changes import StateChange
 from planner.route import Route, RouteStep
 from planner.types import WAIT, Cell
 
@@ -37,8 +38,6 @@ if TYPE_CHECKING:
     from groundctl.controller import FleetController
     from groundctl.controller_host import ControllerHost
 
-HOVER_BURN = 1.0
-"""A vehicle holding off a pad burns this much per step times alpha (the emulator's documented rule)."""
 ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
 TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
 
@@ -52,8 +51,8 @@ def landing_reserve(ctl: object) -> float:
     """Fuel below which a drone off its plan with no route lands: EMERGENCY_RESERVE_FUEL, or more when the LAND
     needs longer to arrive (the command latency and the loop lag in steps, each hovering step burning 1.0).
 
-    Measured on fleet100's storm with another process taking a core: the loop lagged a step behind and drones
-    landing at 2.0 ran dry before the LAND arrived.
+    With a loop a step behind (fleet100's storm, another process taking a core) drones landing at 2.0 run dry
+    before the LAND arrives.
     """
     need: Callable[[], float] | None = getattr(ctl, "guard_need_steps", None)
     if need is None:
@@ -122,10 +121,10 @@ class DroneRuntime:
     upload: asyncio.Task[None] | None = None
     queued: Route | None = None
     """A newer plan waiting for the upload in flight to finish."""
-    state: str = "connecting"
+    life: DroneLife = field(default_factory=DroneLife)
+    """Its phase (groundctl.drone_life): every change is checked against the transition table."""
     replans: int = 0
     parked: bool = False
-    ended: bool = False
     deviation: RouteStep | None = None
     """The observed state of a deviation waiting for its replan (checks pause meanwhile)."""
     deviation_sent: bool = False
@@ -136,7 +135,6 @@ class DroneRuntime:
     was_airborne: bool = False
     link_was_up: bool = True
     landed_step: int | None = None
-    status: str = ""
     fuel_history: deque[float] = field(default_factory=lambda: deque(maxlen=120))
     hold_cell: Cell | None = None
     """Where the safety rules hold it (LOITER; state ``holding``); None when not held."""
@@ -144,8 +142,9 @@ class DroneRuntime:
     """The step from which it holds at ``hold_cell`` (reports of later steps elsewhere correct it)."""
     hold_plan: Route | None = None
     """The route planned from its hold: once it is on the vehicle, it goes back to AUTO."""
-    hold_until: int = 0
-    """The last step of the hold in ``hold_plan`` (a hold plan confirmed later than that is not flown)."""
+    hold_until: int | None = 0
+    """The last step of the hold in ``hold_plan`` (a hold plan confirmed later than that is not flown); None:
+    ``hold_plan`` is an avoiding route that was uploading when the hold began, flown whenever it lands."""
     prefix_hold: bool = False
     """The pending prefix is a hold in place (not a prediction of its mission)."""
     guard_busy: bool = False
@@ -159,6 +158,28 @@ class DroneRuntime:
     def id(self) -> str:
         return self.spec.id
 
+    def replan_from(self, state: RouteStep, seq: int | None = None) -> None:
+        """Mark it for a replan from ``state`` (where it is, or holds); its checks pause until the new route is
+        on board. ``seq``: the item it flies to, for the prediction of its mission meanwhile (None: it holds)."""
+        self.deviation = state
+        self.deviation_sent = False
+        self.deviation_seq = seq
+
+    @property
+    def state(self) -> str:
+        """Its phase as the front ends show it."""
+        return self.life.shown
+
+    @property
+    def ended(self) -> bool:
+        """Landed, failed or lost: nothing more happens to it."""
+        return self.life.ended
+
+    @property
+    def status(self) -> str:
+        """How its flight ended for the report (``flying`` while it has not)."""
+        return self.life.outcome
+
     @property
     def fast(self) -> bool:
         """Flown on the bundled emulator over loopback (shorter protocol timeouts)."""
@@ -169,8 +190,8 @@ class DroneRuntime:
     def on_message(self, ctl: FleetController, msg: Message) -> None:
         kind = msg.get_type()
         clock = ctl.clock
-        if kind in TIME_STAMPED and isinstance(clock, TelemetryClock):
-            clock.observe(msg.time_boot_ms)
+        if kind in TIME_STAMPED:
+            clock.observe(msg.time_boot_ms)  # a clock that does not use the stamps ignores it
         if not clock.known() or (isinstance(clock, TelemetryClock) and clock.t0_step is None):
             return
         if kind == "GLOBAL_POSITION_INT":
@@ -192,11 +213,12 @@ class DroneRuntime:
         self.was_airborne = self.was_airborne or airborne
         if not airborne:
             return
-        snap = snap_position(ctl.world.frame, t.lat_deg, t.lon_deg, t.alt_m)
+        frame = ctl.world.frame
+        snap = snap_position(frame, t.lat_deg, t.lon_deg, t.alt_m)
         self.track.record(step, snap.cell, None)
         if self.state == "holding" and snap.cell is not None:
             ctl.held_seen(self, step, snap.cell)
-        self._check(ctl, step, snap.cell, None)
+        self._check(ctl, step, snap.cell, None, frame.geo_to_local_m(t.lat_deg, t.lon_deg, t.alt_m))
 
     def _on_battery(self, ctl: FleetController, now_step: int) -> None:
         fuel = self.telemetry.fuel(ctl.world.fuel.capacity)
@@ -213,31 +235,22 @@ class DroneRuntime:
         if refuelled and self.state == "flying":
             ctl._emit("refuel", self.id, f"fuel up to {fuel:.1f} at {tuple(self.track.last_cell or ())}")
 
-    def _check(self, ctl: FleetController, step: int, cell: Cell | None, fuel: float | None) -> None:
+    def _check(self, ctl: FleetController, step: int, cell: Cell | None, fuel: float | None,
+               local_m: tuple[float, float, float] | None = None) -> None:
         route = self.flying
         if route is None or self.state != "flying" or self.deviation is not None or ctl.paused:
             return
         t = self.telemetry
-        end = route.end
-        if (step >= end.step or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING
-                or (t.mission_seq is not None and t.mission_seq >= len(route.steps) + 1)):
-            # Landing: it leaves the airspace at its last route step and its position drops to the ground.
-            # Not over its landing spot when the plan says it is there: it is late (e.g. a late upload).
-            if cell is None or (cell[0], cell[1]) == (end.cell[0], end.cell[1]) \
-                    or t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING:
-                return
-            deviation: Deviation | None = Deviation(self.id, step, "position", Cell(*cell), end.cell, fuel, end.fuel)
-        else:
-            deviation = compare(self.id, route, step, cell, fuel)
+        seen = Observation(step, cell, fuel, t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING, t.mission_seq,
+                           local_m)
+        deviation = ctl.deviation_policy.judge(self.id, route, seen)
         if deviation is None:
             return
-        self.deviation = RouteStep(step, deviation.observed_cell, deviation.observed_fuel
-                                   if deviation.observed_fuel is not None else deviation.planned_fuel)
-        self.deviation_sent = False
-        self.deviation_seq = current_item(self.telemetry)
         ctl._emit("deviation", self.id, deviation.describe(), what=deviation.kind,
                   observed=deviation.observed_cell, planned=deviation.planned_cell)
-        ctl._replan_wakeup.set()
+        ctl.replan_from(self, RouteStep(step, deviation.observed_cell, deviation.observed_fuel
+                                        if deviation.observed_fuel is not None else deviation.planned_fuel),
+                        current_item(self.telemetry))
 
     def _on_wind(self, ctl: FleetController, step: int) -> None:
         cell = self.track.cells.get(step)
@@ -275,7 +288,7 @@ class DroneRuntime:
         if cell is not None:
             ctl._emit("airspace", self.id, f"obstacle reported at {tuple(cell)}", cell=cell)
         elif text.startswith("Crash") and not self.ended:
-            self.state, self.ended, self.status = "failed", True, "failed"
+            self.life.to(Phase.FAILED)
             ctl._emit("failed", self.id, text)
 
     # --- per step --------------------------------------------------------------------------------------
@@ -298,7 +311,6 @@ class DroneRuntime:
         if self.ended or not self.was_airborne or t.landed_state != mavlink2.MAV_LANDED_STATE_ON_GROUND:
             return
         self.landed_step = max(self.track.cells) if self.track.cells else step  # its last step airborne
-        self.ended = True
         cell = self.track.last_cell
         if t.lat_deg is not None and t.lon_deg is not None and t.alt_m is not None:
             cell = ctl.world.frame.geo_to_cell(t.lat_deg, t.lon_deg, t.alt_m)  # where it touched down
@@ -310,13 +322,13 @@ class DroneRuntime:
         at_end = route is not None and ((cell is not None and (cell[0], cell[1]) == tuple(route.end.cell[:2]))
                                         or by_item)
         if at_end and route is not None and tuple(route.end.cell) == tuple(self.goal) and not self.parked:
-            self.state, self.status = "landed", "arrived"
+            self.life.to(Phase.ARRIVED)
             ctl._emit("arrival", self.id, f"landed at its goal {tuple(self.goal)}")
         elif at_end and self.parked:
-            self.state, self.status = "parked", "parked"
+            self.life.to(Phase.PARKED)
             ctl._emit("parked", self.id, f"landed on pad {tuple(route.end.cell)}")  # type: ignore[union-attr]
         else:
-            self.state, self.status = "landed", "landed"
+            self.life.to(Phase.LANDED)
             ctl._emit("arrival", self.id, f"landed away from its goal, at {tuple(cell or ())}")
 
     def _land_before_fuel_out(self, ctl: FleetController) -> None:
@@ -325,9 +337,9 @@ class DroneRuntime:
         Before that, below the fuel the nearest pad needs, the low-fuel rule (``_park_before_fuel_out``,
         groundctl.low_fuel) has tried to route it to the nearest pad it can reach.
 
-        Measured on fleet100 with a storm announced 1 s ahead: replans took ~4 s and the drones they were for
-        held at the storm's edge, burning a unit a step, until they fell out of the sky. Landing away from the
-        goal is a failed delivery, not a crash.
+        A storm announced 1 s ahead on fleet100 makes replans take seconds while the drones they are for hold
+        at the storm's edge, burning a unit a step: without this they fall out of the sky. Landing away from
+        the goal is a failed delivery, not a crash.
         """
         fuel = self.track.last_fuel
         if self.ended or self.state not in ("flying", "holding") or self.deviation is None or fuel is None:
@@ -343,7 +355,7 @@ class DroneRuntime:
         if fuel >= landing_reserve(ctl):
             ctl.low_fuel(self, fuel)
 
-    def state_change(self, ctl: ControllerHost, now: int, world: World | None = None) -> Any:
+    def state_change(self, ctl: ControllerHost, now: int, world: World | None = None) -> StateChange | None:
         """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""
         if self.deviation is None or self.deviation_sent or self.flying is None:
             return None
@@ -359,7 +371,7 @@ class DroneRuntime:
         if self.prefix_hold:
             assert self.hold_cell is not None  # prefix_hold says so (set just above)
             lead = ctl.hold_lead()
-            burn = 0.0 if world.is_pad(self.hold_cell) else HOVER_BURN * world.alpha_at(self.hold_cell)
+            burn = hold_burn(world, self.hold_cell)
             if burn > 0:
                 # A route that starts after the tank is half spent on holding cannot go far: ask for an earlier
                 # start (if it comes late, it is asked again with the latency measured meanwhile).
@@ -376,7 +388,7 @@ class DroneRuntime:
             # Marked as waits so that the upload makes it hold (param1 = step_s) rather than skip ahead:
             # the emulator's hold off a pad burns HOVER_BURN * alpha (docs/emulator.md).
             last = prefix[-1]
-            burn = 0.0 if world.is_pad(last.cell) else HOVER_BURN * world.alpha_at(last.cell)
+            burn = hold_burn(world, last.cell)
             prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9)), WAIT,
                                     (0, 0, 0), burn))
         self.prefix = prefix
@@ -384,7 +396,7 @@ class DroneRuntime:
         ctl._emit("info", self.id, f"replanning from {tuple(end.cell)} with fuel {end.fuel:.2f} at step {end.step}"
                   f" (seen at {tuple(observed.cell)} at step {observed.step})")
         # Its flight until then is held for it: the replanner moves whoever it would meet.
-        return _replan().StateChange(self.id, end.cell, end.fuel, end.step, flown=tuple(prefix))
+        return StateChange(self.id, end.cell, end.fuel, end.step, flown=tuple(prefix))
 
     def take_prefix(self, new_start_step: int) -> list[RouteStep] | None:
         prefix, self.prefix = self.prefix, None
