@@ -33,8 +33,8 @@ WATCH_PERIOD_S = 0.1
 
 
 @dataclass
-class Outcome:
-    """What ended the flight from outside the controller (empty when it ended by itself)."""
+class FlightInterruption:
+    """What ended the flight from outside the controller: a failure or a signal (empty when it ended by itself)."""
 
     failure: str = ""
     signal_name: str = ""
@@ -74,7 +74,7 @@ async def supervise(ctl: FleetController, *, safe_mode: str = "land", handle_sig
     if safe_mode not in SAFE_MODES:
         raise ValueError(f"safe_mode must be one of {SAFE_MODES}, not {safe_mode!r}")
     loop = asyncio.get_running_loop()
-    outcome = Outcome()
+    outcome = FlightInterruption()
     flight = loop.create_task(ctl.run())
     stopping: list[asyncio.Task[None]] = []
 

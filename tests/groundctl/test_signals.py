@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from groundctl.eventlog import read_events
+from groundctl.event_recorder import read_events
 
 from groundctl.controller import FleetController
 from groundctl.supervisor import supervise
