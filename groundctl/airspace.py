@@ -21,25 +21,32 @@ from __future__ import annotations
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from groundctl.fleet_state import AirspaceView
 from planner.grid import Closure, World
 from planner.mission_model import Event, Mission, Traffic
+from planner.replan_changes import Change, ClosureChange, GoalChange, TrafficChange, WindChange
 from planner.types import Cell, Wind
 from planner.wind import WindEpoch, WindSchedule
 
+if TYPE_CHECKING:
+    from _collections_abc import dict_items, dict_keys, dict_values
+
+PendingChange = tuple[str, Change, str]
+"""A change waiting for the next replan job: (kind, the planner.replan change, why, for the event log)."""
+
 OBSTACLE_TEXT = re.compile(r"^Obstacle at (\d{1,4}),(\d{1,4}),(\d{1,4}): holding$")
-"""The emulator's whole report, nothing else: a text that merely contains it is not an obstacle report."""
+"""The emulator's STATUSTEXT when a vehicle refuses a move into a blocked cell and holds (docs/emulator.md),
+its whole text: a text that merely contains it is not an obstacle report."""
 OBSTACLES_PER_STEP_PER_DRONE = 1
 """A drone refuses at most one move a step, so it reports at most one obstacle a step: more new obstacle cells
 in one step than drones are not believed (a flood of spoofed STATUSTEXTs cannot close the airspace)."""
 TRAFFIC_MARGIN_CELLS = 10
 """ADS-B traffic farther than this outside the grid is ignored (garbage or far away: it cannot reach the
 fleet within the traffic horizon it is predicted over before newer reports come)."""
-"""The emulator's STATUSTEXT when a vehicle refuses a move into a blocked cell and holds (docs/emulator.md)."""
 
 WIND_INFER_RADIUS = 0
 """A WIND report that contradicts the belief may be assumed to hold this far around (Chebyshev, horizontally).
@@ -48,30 +55,20 @@ drones deviate more, not less; the deviation check is the better teacher (docs/f
 WIND_INFER_RADIUS_UP = 0
 """... and this far up and down (wind varies with altitude band)."""
 
-Change = Any
-"""A planner.replan change (WindChange, ClosureChange, TrafficChange, GoalChange, StateChange, ReplanAll)."""
-
-
-def _replan() -> Any:
-    # Imported late so this module (and the pure tests of reports) load while the replanner is being written.
-    import planner.replan as replan
-    return replan
-
 
 def event_change(event: Event) -> Change | None:
     """The replanning change an announced mission event stands for (None for a malformed one)."""
-    replan = _replan()
     if event.kind == "wind" and event.wind is not None:
         epoch = event.wind if event.wind.from_step == event.step else WindEpoch(event.step, event.wind.field)
-        return replan.WindChange(epoch)
+        return WindChange(epoch)
     if event.kind == "storm":
-        return replan.ClosureChange(Closure(event.step, event.to_step, event.cells, "storm"))
+        return ClosureChange(Closure(event.step, event.to_step, event.cells, "storm"))
     if event.kind == "obstacle":
-        return replan.ClosureChange(Closure(event.step, None, event.cells, "obstacle"))
+        return ClosureChange(Closure(event.step, None, event.cells, "obstacle"))
     if event.kind == "traffic" and event.traffic is not None:
-        return replan.TrafficChange(event.traffic)
+        return TrafficChange(event.traffic)
     if event.kind == "goal" and event.drone is not None and event.goal is not None:
-        return replan.GoalChange(event.drone, event.goal)
+        return GoalChange(event.drone, event.goal)
     return None
 
 
@@ -122,19 +119,19 @@ class LazyWindMap(dict[Cell, Wind]):
         self._fill()
         return super().__repr__()
 
-    def get(self, key: Cell, default: Any = None) -> Any:
+    def get(self, key: Cell, default: Wind | None = None) -> Wind | None:  # type: ignore[override]
         self._fill()
         return super().get(key, default)
 
-    def keys(self) -> Any:
+    def keys(self) -> dict_keys[Cell, Wind]:
         self._fill()
         return super().keys()
 
-    def values(self) -> Any:
+    def values(self) -> dict_values[Cell, Wind]:
         self._fill()
         return super().values()
 
-    def items(self) -> Any:
+    def items(self) -> dict_items[Cell, Wind]:
         self._fill()
         return super().items()
 
@@ -144,7 +141,7 @@ class LazyWindMap(dict[Cell, Wind]):
 
 
 @dataclass
-class TrafficTrack:
+class AircraftSightings:
     """One ADS-B aircraft as seen: its reports by step and the prediction last issued."""
 
     icao: int
@@ -164,7 +161,7 @@ class Airspace:
         self.traffic_horizon_steps = traffic_horizon_steps
         self._announced = sorted((e for e in mission.events if e.announced), key=lambda e: (e.known_step, e.line))
         self._next_event = 0
-        self._pending: list[tuple[str, Change, str]] = []
+        self._pending: list[PendingChange] = []
         self._learned_wind: dict[int, dict[Cell, Wind]] = {}
         """Epoch start step (-1 before the first) -> cells learned from WIND reports for that epoch."""
         self._inferred_wind: dict[int, dict[Cell, Wind]] = {}
@@ -176,22 +173,20 @@ class Airspace:
         """Step -> new obstacle cells believed at that step (capped by OBSTACLES_PER_STEP_PER_DRONE)."""
         self.reports_refused = 0
         """Obstacle and traffic reports not believed (malformed, out of range, over the per-step cap)."""
-        self.tracks: dict[int, TrafficTrack] = {}
+        self.tracks: dict[int, AircraftSightings] = {}
         self._static = (frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.blocked)),
                         frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.alpha > 1.0)))  # type: ignore[operator]
         self._wind_view: tuple[int, int, LazyWindMap] | None = None
-        self.enabled = True
         """False when there is no replanner to take changes (planner.replan missing): reports are still
         recorded, no change is queued."""
 
     def preview(self, changes: list[Change]) -> World:
         """The believed world with the wind and closure changes of ``changes`` applied (not adopted)."""
-        replan = _replan()
         world = self.world
         for change in changes:
-            if isinstance(change, replan.WindChange):
+            if isinstance(change, WindChange):
                 world = world.with_wind(world.wind.with_epoch(change.epoch))
-            elif isinstance(change, replan.ClosureChange):
+            elif isinstance(change, ClosureChange):
                 world = world.with_closure(change.closure)
         return world
 
@@ -207,7 +202,7 @@ class Airspace:
         while self._next_event < len(self._announced) and self._announced[self._next_event].known_step <= step:
             event = self._announced[self._next_event]
             self._next_event += 1
-            change = event_change(event) if self.enabled else None
+            change = event_change(event)
             if change is not None:
                 reason = "goal" if event.kind == "goal" else event.kind
                 self._pending.append((reason, change, f"announced {event.kind} at step {event.step}"))
@@ -241,17 +236,16 @@ class Airspace:
         self._wind_step = step if self._wind_step is None else min(self._wind_step, step)
         return True
 
-    def _wind_changes(self) -> list[tuple[str, Change, str]]:
+    def _wind_changes(self) -> list[PendingChange]:
         """The learned cells as one new epoch from the earliest report, plus the believed later epochs.
 
         ``WindSchedule.with_epoch`` drops every later epoch, so they are handed back unchanged after it.
         """
-        if self._wind_step is None or not self.enabled:
+        if self._wind_step is None:
             self._wind_step = None
             return []
         step, self._wind_step = self._wind_step, None
         news, self._wind_news = self._wind_news, []
-        replan = _replan()
         schedule = self.world.wind
         index = schedule.epoch_index(step)
         epoch_start = schedule.epochs[index].from_step if index >= 0 else -1
@@ -263,8 +257,8 @@ class Airspace:
         text = "; ".join(f"wind {w} at {tuple(c)}, believed {b}" for c, w, b in news[:3])
         if len(news) > 3:
             text += f" (+{len(news) - 3} more)"
-        changes = [("wind", replan.WindChange(WindEpoch(step, field_now)), text)]
-        changes += [("wind", replan.WindChange(later), "") for later in schedule.epochs[index + 1:]
+        changes: list[PendingChange] = [("wind", WindChange(WindEpoch(step, field_now)), text)]
+        changes += [("wind", WindChange(later), "") for later in schedule.epochs[index + 1:]
                     if later.from_step > step]
         return changes
 
@@ -281,10 +275,8 @@ class Airspace:
             return None
         self._obstacles_at[step] = self._obstacles_at.get(step, 0) + 1
         self.obstacles_reported.add(cell)
-        if not self.enabled:
-            return cell
         closure = Closure(step, None, frozenset({cell}), "obstacle")
-        self._pending.append(("obstacle", _replan().ClosureChange(closure), f"obstacle reported at {tuple(cell)}"))
+        self._pending.append(("obstacle", ClosureChange(closure), f"obstacle reported at {tuple(cell)}"))
         return cell
 
     def report_traffic(self, icao: int, ident: str, cell: Cell, step: int, velocity: Wind | None) -> Traffic | None:
@@ -296,7 +288,7 @@ class Airspace:
             return None
         track = self.tracks.get(icao)
         if track is None:
-            track = self.tracks[icao] = TrafficTrack(icao, ident or f"{icao:06X}")
+            track = self.tracks[icao] = AircraftSightings(icao, ident or f"{icao:06X}")
         if step in track.reports:
             return None  # the same broadcast heard on another vehicle's link
         track.reports[step] = cell
@@ -313,27 +305,22 @@ class Airspace:
             return None
         track.velocity = velocity
         track.predicted = Traffic(track.ident, icao, cell, velocity, step, step + self.traffic_horizon_steps)
-        if not self.enabled:
-            return track.predicted
-        self._pending.append(("traffic", _replan().TrafficChange(track.predicted),
+        self._pending.append(("traffic", TrafficChange(track.predicted),
                               f"traffic {track.ident} at {tuple(cell)} moving {tuple(velocity)}"))
         return track.predicted
 
     # --- changes out -----------------------------------------------------------------------------------
 
-    def take_changes(self) -> list[tuple[str, Change, str]]:
+    def take_changes(self) -> list[PendingChange]:
         """The queued (reason, change, description) triples, oldest first; the queue is emptied."""
         pending, self._pending = self._wind_changes() + self._pending, []
         return pending
 
-    def take_obstacles(self) -> list[tuple[str, Change, str]]:
+    def take_obstacles(self) -> list[PendingChange]:
         """The queued obstacle reports only (taken off the queue); the rest waits for the step's take_changes."""
         taken = [p for p in self._pending if p[0] == "obstacle"]
         self._pending = [p for p in self._pending if p[0] != "obstacle"]
         return taken
-
-    def has_pending(self) -> bool:
-        return bool(self._pending) or self._wind_step is not None
 
     # --- view ------------------------------------------------------------------------------------------
 

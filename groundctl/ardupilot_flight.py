@@ -28,6 +28,7 @@ from typing import Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import bringup, commands, conformance
+from groundctl.drone_life import DroneLife, Phase
 from groundctl.errors import GroundctlError, LinkError
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import MissionClock, VehicleClock
@@ -75,12 +76,16 @@ class FlownDrone(Protocol):
     deviation_sent: bool
     deviation_seq: int | None
     was_airborne: bool
-    state: str
-    ended: bool
-    status: str
+    life: DroneLife
 
     @property
     def id(self) -> str: ...
+
+    @property
+    def state(self) -> str: ...
+
+    @property
+    def ended(self) -> bool: ...
 
 STEER_PERIOD_S = 0.25
 """Vehicle seconds between two position targets (ArduCopter advances a target by its velocity meanwhile)."""
@@ -268,7 +273,7 @@ class ArdupilotFleet:
         ready = []
         for drone, result in zip(drones, results, strict=True):
             if isinstance(result, BaseException):
-                drone.state, drone.ended, drone.status = "failed", True, "failed"
+                drone.life.to(Phase.FAILED)
                 ctl._emit("failed", drone.id, f"launch failed: {result}")
             else:
                 ready.append(drone)
@@ -282,7 +287,7 @@ class ArdupilotFleet:
         t0 = clock.emulator_step() + T0_MARGIN_STEPS
         clock.set_t0(t0)
         for drone in ready:
-            drone.state = "flying"
+            drone.life.to(Phase.FLYING)
             task = asyncio.get_running_loop().create_task(self._steer(ctl, drone))
             self._tasks.append(task)
 
@@ -291,7 +296,7 @@ class ArdupilotFleet:
         assert route is not None
         frame = ctl.world.frame
         east, north, up = frame.cell_to_local_m(route.start.cell)
-        drone.state = "takeoff"
+        drone.life.to(Phase.TAKEOFF)
         await bringup.launch(drone.link, drone.telemetry, up - self._home_up_m(ctl, drone))
         clock = ctl.clock
         assert isinstance(clock, VehicleClock)
@@ -314,7 +319,6 @@ class ArdupilotFleet:
             took_s = (t.time_boot_ms - climb_from[0]) / 1000.0
             ctl._emit("launch", drone.id, f"at its start cell {tuple(route.start.cell)} after a {took_s:.1f} s climb "
                       "(vehicle time)")
-        drone.state = "holding-start"
 
     @staticmethod
     def _home_up_m(ctl: FlightHost, drone: FlownDrone) -> float:
@@ -374,7 +378,7 @@ class ArdupilotFleet:
                         # Landing at its goal: it needs no route any more, and the safety rules' predictions
                         # leave it alone (the emulator's copter leaves the airspace at this step; a real one
                         # descends for some seconds in its goal column).
-                        drone.state = "landing"
+                        drone.life.to(Phase.LANDING)
                         ctl._emit("info", drone.id, f"landing at {tuple(drone.flying.end.cell)}"  # type: ignore[union-attr]
                                   f" at step {clock.step()}")
                     except (LinkError, GroundctlError) as exc:

@@ -17,21 +17,24 @@ from pathlib import Path
 
 from groundctl import commands
 from groundctl import fleet_links as links
-from groundctl.airspace import Airspace, _replan
+from groundctl.airspace import Airspace, PendingChange
 from groundctl.ardupilot_flight import ArdupilotFleet, sitl_options
+from groundctl.deviation import DeviationPolicy, GridDeviation
+from groundctl.drone_life import Phase
 from groundctl.errors import GroundctlError
-from groundctl.eventlog import EventLog
+from groundctl.event_recorder import EventRecorder
 from groundctl.fleet_state import EventRecord, FleetSnapshot
 from groundctl.guard import GuardMixin
 from groundctl.launch import LAUNCH_ATTEMPTS, LaunchMixin  # noqa: F401  (re-exported)
 from groundctl.low_fuel import LowFuelMixin, RescuePlanner
-from groundctl.missionclock import MissionClockError, TelemetryClock, VehicleClock, WallClock
-from groundctl.operator import OperatorMixin
+from groundctl.missionclock import MissionClock, MissionClockError, TelemetryClock, VehicleClock, WallClock
+from groundctl.operator_commands import OperatorMixin
 from groundctl.planner_process import PlannerFailed, ReplannerProcess
 from groundctl.replanning import ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
 from groundctl.vehicle_runtime import DroneRuntime
+from planner.coordination import DroneTask
 from planner.grid import Closure, World
 from planner.mission_model import Mission
 from planner.route import Route
@@ -53,8 +56,16 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
                  lead_steps: int | None = None, loss: float = 0.0, clock: Callable[[], float] = time.monotonic,
                  timeout_s: float | None = None, emulator_args: Sequence[str] = (), boot_s: float | None = None,
+                 deviation: DeviationPolicy | None = None, mission_clock: MissionClock | None = None,
                  signing_keys: Mapping[str, bytes] | None = None, sitl_binary: str | None = None,
                  sitl_speedup: float | None = None) -> None:
+        """Args (besides the mission and the command line's options):
+            clock: the ground station's monotonic clock (seconds); tests pass a fake one.
+            deviation: the deviation judgement (default `GridDeviation`, the emulator's cell-per-step world).
+            mission_clock: the mission-time source (default: the emulator's time_boot_ms when the mission names
+                no endpoints, else the vehicles' own clocks, groundctl.missionclock.VehicleClock).
+            sitl_binary, sitl_speedup: start ArduCopter SITL instances (``fly --ardupilot``, ``--speedup``).
+        """
         self.out_dir = Path(out_dir)
         sitl = sitl_options(mission, sitl_binary, sitl_speedup)
         self.ardupilot: ArdupilotFleet | None = None
@@ -75,16 +86,17 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.step_s = mission.options.step_s
         self.world = mission.world
         self.use_emulator = any(d.endpoint is None for d in mission.drones)
-        self.clock: TelemetryClock | WallClock = (
+        self.clock: MissionClock = mission_clock or (
             TelemetryClock(self.step_s, self.rate, clock) if self.use_emulator
             else VehicleClock(self.step_s, self.ardupilot.given_speedup() if self.ardupilot else None, clock))
+        self.deviation_policy: DeviationPolicy = deviation or GridDeviation()
         self.airspace = Airspace(mission)
         self.drones: dict[str, DroneRuntime] = {}
-        self.events = EventLog(None, clock)
+        self.events = EventRecorder(None, clock)
         self._snapshot_listeners: list[Callable[[FleetSnapshot], None]] = []
         self._event_listeners: list[Callable[[EventRecord], None]] = []
         self.replanner: ReplannerProcess | None = None
-        self._changes: list[tuple[str, object, str]] = []
+        self._changes: list[PendingChange] = []
         self._replan_wakeup = asyncio.Event()
         self._stop = asyncio.Event()
         self._land_all = False
@@ -105,7 +117,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self._started_s = clock()
         self._tasks: set[asyncio.Task[object]] = set()
         self._message = ""
-        self._deferred: list[tuple[str, object, str]] = []
+        self._deferred: list[PendingChange] = []
         """Changes kept back for drones whose link is down (goal changes), handed over when they rejoin."""
         self.replan_running = False
         self.replan_started_s = 0.0
@@ -130,7 +142,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
     async def run(self) -> FlightReport:
         """The whole flight; returns the report when every drone is done, at shutdown or at the timeout."""
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.events = EventLog(self.out_dir / "events.jsonl", self._clock)
+        self.events = EventRecorder(self.out_dir / "events.jsonl", self._clock)
         for listener in self._event_listeners:
             self.events.add_listener(listener)
         self._tlog = TlogWriter(self.out_dir / "flight.tlog")
@@ -160,36 +172,20 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         await links.open_links(self)
 
     async def _plan(self) -> None:
-        from planner.coordination import DroneTask, plan_fleet
-
         options = self.mission.options
         # A vehicle that did not come up stays on the ground: it takes no airspace.
         tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in self.mission.drones
                  if not self.drones[d.id].ended]
-        began = time.perf_counter()
+        began = self._clock()
+        # Planned in the replanner's own process, which keeps the search tables warm for the replans.
+        self.replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
         try:
-            _replan()
-        except ImportError as exc:
-            self._emit("error", None, f"planner.replan cannot be imported ({exc}): flying the initial plan "
-                       "without replans")
-            self.airspace.enabled = False
-            try:
-                plan = await asyncio.to_thread(plan_fleet, self.world, tasks, horizon=options.horizon,
-                                               objective=options.objective)
-            except Exception as exc:  # whatever the planner raised: no plan, no flight
-                self._not_launched()
-                text = str(exc).splitlines()[0][:200] if str(exc) else ""
-                raise PlannerFailed(f"the initial plan failed ({type(exc).__name__}: {text})") from None
-        else:
-            # Planned in the replanner's own process, which keeps the search tables warm for the replans.
-            self.replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
-            try:
-                plan = await self.replanner.plan(tasks)
-            except PlannerFailed:
-                self.replanner = None
-                self._not_launched()
-                raise
-        self.initial_planning_ms = (time.perf_counter() - began) * 1000.0
+            plan = await self.replanner.plan(tasks)
+        except PlannerFailed:
+            self.replanner = None
+            self._not_launched()
+            raise
+        self.initial_planning_ms = (self._clock() - began) * 1000.0
         for drone in self.drones.values():
             if drone.ended:
                 continue
@@ -199,8 +195,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
             drone.planning_ms = plan.planning_ms.get(drone.id, 0.0)
             if route is None:
                 reason = plan.infeasible.get(drone.id)
-                drone.state = "failed"
-                drone.ended = True
+                drone.life.to(Phase.FAILED)
                 self._emit("failed", drone.id, f"no route: {reason.reason if reason else 'unknown'}")
                 continue
             drone.route = route
@@ -215,7 +210,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         """No plan: every vehicle stays on the ground, disarmed (nothing was uploaded or armed)."""
         for drone in self.drones.values():
             if not drone.ended:
-                drone.state, drone.ended, drone.status = "not launched", True, "failed"
+                drone.life.to(Phase.NOT_LAUNCHED)
 
     async def _launch(self) -> None:
         """Upload every route, fix T0, then fly: the step loop runs while the vehicles take off."""
@@ -240,7 +235,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
             t0 = self.clock.emulator_step() + max(3, math.ceil(margin_s * self.rate / self.step_s))
             await self._set_t0(t0)
             self.clock.set_t0(t0)
-        else:
+        elif isinstance(self.clock, WallClock):
             self.clock.start_at(self._clock() + margin_s + 2.0)
         self._emit("launch", None, f"mission step 0 in {-self.clock.step()} steps")
         loop = asyncio.get_running_loop()
@@ -304,7 +299,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self._changes.extend(taken)
         self.guard_step(step)
         if self._changes and not self.paused:
-            self._replan_wakeup.set()
+            self.wake_replanner()
         snap = self.snapshot()
         for listener in self._snapshot_listeners:
             listener(snap)
@@ -313,8 +308,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         pending = [d for d in self.drones.values() if not d.ended]
         for drone in pending:
             if not drone.link.is_up and drone.route is not None and step > drone.route.end.step + FINISH_GRACE_STEPS:
-                drone.state = "lost"
-                drone.ended = True
+                drone.life.to(Phase.LOST)
                 self._emit("link-lost", drone.id, "given up: silent past its planned landing")
         return all(d.ended for d in self.drones.values())
 
@@ -333,6 +327,10 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         task = asyncio.get_running_loop().create_task(guarded())
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
+
+    def _after(self, delay_s: float, callback: Callable[[], None]) -> None:
+        """Call ``callback`` on the event loop ``delay_s`` seconds from now (a timer the rules ask for)."""
+        asyncio.get_running_loop().call_later(delay_s, callback)
 
     async def _all(self, action: Callable[[DroneRuntime], Awaitable[object]]) -> None:
         results = await asyncio.gather(*(action(d) for d in self.drones.values() if not d.ended),

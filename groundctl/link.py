@@ -12,7 +12,6 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-import groundctl  # noqa: F401  (sets MAVLINK20 before pymavlink is imported)
 from groundctl.errors import LinkClosed, LinkError, LinkTimeout
 from groundctl.signing import install_safe_check
 from groundctl.tlog import TlogWriter

@@ -12,7 +12,7 @@ from planner.mission_model import Mission
 from planner.types import Cell
 from sitl_sim.continuous import continuous_flight
 from sitl_sim.mav import mavlink
-from sitl_sim.protocol import VehicleLink
+from sitl_sim.protocol import VehicleEndpoint
 from sitl_sim.referee import Airborne, Incident, Referee, VehicleRecord
 from sitl_sim.vehicle import Notice, Vehicle
 from sitl_sim.world_truth import TrueWorld, event_summary
@@ -63,7 +63,7 @@ class Simulation:
         self.referee = Referee(mission.name, log=options.log)
         world = self.truth.world
         self.vehicles: list[Vehicle] = []
-        self.links: list[VehicleLink] = []
+        self.links: list[VehicleEndpoint] = []
         replay_tables: dict[bytes, dict[tuple[int, int, int], int]] = {}
         """One replay table per key: vehicles that share a key refuse each other's captured frames."""
         for index, drone in enumerate(mission.drones):
@@ -81,7 +81,7 @@ class Simulation:
             self.vehicles.append(v)
             key = options.signing_keys.get(drone.id, options.signing_keys.get("*", options.signing_key))
             self.links.append(
-                VehicleLink(
+                VehicleEndpoint(
                     self,
                     v,
                     signing_key=key,

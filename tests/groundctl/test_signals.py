@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from groundctl.controller import FleetController
-from groundctl.eventlog import read_events
+from groundctl.event_recorder import read_events
 from groundctl.supervisor import supervise
 from planner.mission import load_mission
 

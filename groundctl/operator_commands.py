@@ -9,9 +9,10 @@ from collections.abc import Callable
 
 from groundctl import commands
 from groundctl import fleet_links as links
-from groundctl.airspace import _replan
 from groundctl.controller_host import ControllerMixin
+from groundctl.drone_life import Phase
 from groundctl.fleet_state import EventRecord, FleetSnapshot
+from planner.replan_changes import GoalChange, ReplanAll
 from planner.types import Cell
 
 
@@ -43,14 +44,14 @@ class OperatorMixin(ControllerMixin):
         # A drone the safety rules hold before a closure stays held: its own route from the hold resumes it.
         self._spawn(self._all(lambda d: links.set_mode(d, "AUTO") if d.state != "holding" else _noop()), "resume")
         self._emit("operator", None, "resume: AUTO again; drones are replanned from where they are")
-        self._replan_wakeup.set()
+        self.wake_replanner()
 
     def replan_all(self) -> None:
         if self.replanner is None:
             self._emit("error", None, "replan all: no replanner in this flight")
             return
-        self._changes.append(("operator", _replan().ReplanAll(), "operator asked to replan all"))
-        self._replan_wakeup.set()
+        self._changes.append(("operator", ReplanAll(), "operator asked to replan all"))
+        self.wake_replanner()
 
     def reassign_goal(self, drone_id: str, goal: Cell) -> str | None:
         drone = self.drones.get(drone_id)
@@ -63,9 +64,9 @@ class OperatorMixin(ControllerMixin):
         if drone.ended:
             return f"{drone_id} has already {drone.state}"
         if self.replanner is None:
-            return "no replanner in this flight (planner.replan is missing)"
-        self._changes.append(("goal", _replan().GoalChange(drone_id, Cell(*goal)), f"operator: goal {tuple(goal)}"))
-        self._replan_wakeup.set()
+            return "no replanner in this flight"
+        self._changes.append(("goal", GoalChange(drone_id, Cell(*goal)), f"operator: goal {tuple(goal)}"))
+        self.wake_replanner()
         return None
 
     def land(self, drone_id: str) -> None:
@@ -76,14 +77,14 @@ class OperatorMixin(ControllerMixin):
         drone = self.drones.get(drone_id)
         if drone is not None:
             self._spawn(commands.land(drone.link), f"land {drone_id}")
-            drone.state = "landing"
+            if drone.life.airborne:
+                drone.life.to(Phase.LANDING)
             self._emit(kind, drone_id, why)
 
     def shutdown(self, land_all: bool) -> None:
         self._land_all = land_all
         self._message = "shut down by the operator" + (" (landing every drone)" if land_all else "")
         self._stop.set()
-
 
 
 async def _noop() -> None:
