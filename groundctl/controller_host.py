@@ -20,17 +20,18 @@ from collections.abc import Awaitable, Callable
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from groundctl.airspace import Airspace
-    from groundctl.eventlog import EventLog
+    from groundctl.airspace import Airspace, PendingChange
+    from groundctl.deviation import DeviationPolicy
+    from groundctl.event_recorder import EventRecorder
     from groundctl.fleet_state import EventRecord, FleetSnapshot
     from groundctl.low_fuel import RescuePlanner
-    from groundctl.missionclock import TelemetryClock, WallClock
+    from groundctl.missionclock import MissionClock
     from groundctl.planner_process import ReplannerProcess
     from groundctl.safety import ClosureThreat
     from groundctl.vehicle_runtime import DroneRuntime
     from planner.grid import Closure, World
     from planner.mission_model import Mission
-    from planner.route import Route
+    from planner.route import Route, RouteStep
 
 
 class ControllerHost:
@@ -52,11 +53,12 @@ class ControllerHost:
     use_emulator: bool
 
     # --- the flight ---------------------------------------------------------------------------------------
-    clock: TelemetryClock | WallClock
+    clock: MissionClock
+    deviation_policy: DeviationPolicy
     _clock: Callable[[], float]
     airspace: Airspace
     drones: dict[str, DroneRuntime]
-    events: EventLog
+    events: EventRecorder
     step: int
     paused: bool
     finished: bool
@@ -69,9 +71,9 @@ class ControllerHost:
 
     # --- replanning and uploads (groundctl.replanning) ----------------------------------------------------
     replanner: ReplannerProcess | None
-    _changes: list[tuple[str, object, str]]
+    _changes: list[PendingChange]
     """(kind, planner.replan change, why) waiting for the next replan job."""
-    _deferred: list[tuple[str, object, str]]
+    _deferred: list[PendingChange]
     _replan_wakeup: asyncio.Event
     _replan_failures: int
     _diverge: dict[int, int | None]
@@ -103,12 +105,21 @@ class ControllerHost:
     def _spawn(self, coro: Awaitable[object], what: str) -> None: ...
 
     @abstractmethod
+    def _after(self, delay_s: float, callback: Callable[[], None]) -> None: ...
+
+    @abstractmethod
     async def _all(self, action: Callable[[DroneRuntime], Awaitable[object]]) -> None: ...
 
     @abstractmethod
     def _wall_step_s(self) -> float: ...
 
     # --- methods of one mixin that another one calls --------------------------------------------------------
+    @abstractmethod
+    def wake_replanner(self) -> None: ...
+
+    @abstractmethod
+    def replan_from(self, drone: DroneRuntime, state: RouteStep, seq: int | None = None) -> None: ...
+
     @abstractmethod
     def effective_lead(self) -> int: ...
 
@@ -125,7 +136,7 @@ class ControllerHost:
     async def _upload(self, drone: DroneRuntime, route: Route, initial: bool = False) -> None: ...
 
     @abstractmethod
-    def note_closures(self, changes: list[tuple[str, object, str]]) -> None: ...
+    def note_closures(self, changes: list[PendingChange]) -> None: ...
 
     @abstractmethod
     def guard_world(self) -> World: ...
