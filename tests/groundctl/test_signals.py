@@ -13,9 +13,9 @@ import time
 from pathlib import Path
 
 import pytest
-from groundctl.event_recorder import read_events
 
 from groundctl.controller import FleetController
+from groundctl.event_recorder import read_events
 from groundctl.supervisor import supervise
 from planner.mission import load_mission
 
