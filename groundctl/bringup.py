@@ -61,9 +61,7 @@ async def request_streams(link: VehicleLink, rate_hz: float = 4.0,
     timing = STREAM_COMMAND_TIMING[link.transport.loopback]
     for msg_id, hz in wanted:
         try:
-            interval_us = 1e6 / hz if hz > 0 else -1
-            await commands.command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
-                                        **timing)  # type: ignore[arg-type]
+            await commands.set_message_interval(link, msg_id, hz, **timing)  # type: ignore[arg-type]
             accepted[msg_id] = True
         except CommandFailed as exc:
             if exc.result == mavlink2.MAV_RESULT_UNSUPPORTED and not any(accepted.values()):

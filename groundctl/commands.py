@@ -128,10 +128,12 @@ async def change_speed(link: VehicleLink, speed_m_s: float) -> None:
     await command_long(link, mavlink2.MAV_CMD_DO_CHANGE_SPEED, (1, speed_m_s, -1))
 
 
-async def set_message_interval(link: VehicleLink, msg_id: int, rate_hz: float) -> None:
+async def set_message_interval(link: VehicleLink, msg_id: int, rate_hz: float, *, retries: int = 3,
+                               timeout_s: float = 1.0) -> None:
     """MAV_CMD_SET_MESSAGE_INTERVAL: stream ``msg_id`` at ``rate_hz`` (0 or less stops it)."""
     interval_us = 1e6 / rate_hz if rate_hz > 0 else -1
-    await command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us))
+    await command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us), retries=retries,
+                       timeout_s=timeout_s)
 
 
 async def request_message(link: VehicleLink, msg_id: int, timeout_s: float = 1.5) -> Message:
