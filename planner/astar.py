@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from planner import cost_to_go as ctg
 from planner import search_kernel as kernel
 from planner import search_primitives as prim
 from planner.cost import BATCH_ACTIONS, FUEL_DIGITS, burn
@@ -23,8 +24,8 @@ from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
 from planner.search_tables import _index, _pair, _row, _Tables, _tables, reachable, warm
 from planner.types import WAIT, Action, Cell
 
-__all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "lazy_tables", "plan_route", "reachable",
-           "search_budget", "warm"]
+__all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO", "lazy_tables", "plan_route",
+           "prepare_heuristic", "reachable", "search_budget", "warm"]
 # _pair, _row and _tables are re-exported for tests/planner/test_replan_speed.py, which inspects the cache.
 _REEXPORTED = (_pair, _row)
 
@@ -34,6 +35,10 @@ TABLE_EPOCHS = 2
 """Goal tables follow the wind epochs for this many epoch starts after the start step, then jump to the final
 one (each later table is tighter but costs a Dijkstra: on the bench every epoch halves the worst query's
 expansions, on fleet100 1 is fastest in total; 2 is the compromise, see docs/search.md)."""
+
+USE_COST_TO_GO = True
+"""Windy grids of TABLE_MIN_CELLS or more use the time-dependent cost-to-go (planner.cost_to_go) instead of the
+relaxed goal tables and the station bound (False: the old heuristic, for the differential tests and benchmarks)."""
 
 CHECK_REACH_AFTER = 20_000
 """Expansions after which a failing-looking search first checks reachability (so "unreachable" is fast)."""
@@ -163,6 +168,7 @@ def _resolve_pair(world: World, tables: _Tables, kw: _KernelWorld, t: int) -> No
 
 _NO_SET = np.full(16, -1, dtype=np.int64)
 _NO_FOREVER = np.zeros(1, dtype=np.int64)
+_NO_HSTAR = np.zeros((0, 1))
 _PLACEHOLDERS: list[Any] = []
 """A one-cell goal state and an empty graph: slot 0 of the per-query lists (made on first use: numba)."""
 
@@ -252,6 +258,18 @@ class _Steps:
         self.vslot[self._table_epoch == self._table_epoch[c]] = prim.append_state(self.vias, via)
 
 
+def prepare_heuristic(world: World, queries: list[RouteQuery]) -> None:
+    """Build the cost-to-go tables of many queries at once (planner.cost_to_go.prepare): a fleet plan's drones.
+
+    Only the queries that plan_route would use such a table for; the others build nothing. Optional: a search
+    builds its own table on first use, for its box only.
+    """
+    wanted = [(q.start, q.start_step, q.goal, q.objective) for q in queries
+              if USE_COST_TO_GO and use_goal_table(world, q.start_step) and _tables(world).dyadic]
+    if wanted:
+        ctg.prepare(world, wanted)  # type: ignore[arg-type]
+
+
 def _search(world: World, query: RouteQuery, reservations: Reservations | None, start_fuel: float,
             capacity: float, limit_step: int | None) -> _Found:
     """The one A* (planner.search_kernel.run), fed from here; returns the goal node id or None.
@@ -270,9 +288,15 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     flat = reservations.flat(world.size) if reservations is not None else None
     fold = max(last_change, flat.last_step) if flat is not None else last_change
     tabled = use_goal_table(world, start_step)
-    steps = _Steps(world, query, tabled)
     refuel = world.fuel.refuel
     exact = tables.dyadic and all(_dyadic(v) for v in (start_fuel, refuel, capacity))
+    # The cost-to-go sums burns in another order than the search's g: only with exact arithmetic (or unit
+    # costs) are the two sides of f = g + h exact, so that a tight h cannot tip a tie the wrong way.
+    hstar = None
+    if tabled and USE_COST_TO_GO and (exact or query.objective == "steps"):
+        hstar = ctg.cost_to_go(world, start, start_step, query.goal, query.objective)
+        tabled = False
+    steps = _Steps(world, query, tabled)
     # Fuel-aware bound (planner.heuristic.via_array): its "must refuel" test needs exact fuel arithmetic.
     fuel_aware = tabled and query.objective == "fuel" and exact and math.isfinite(start_fuel) and bool(
         world.stations)
@@ -286,6 +310,10 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     ip[kernel.P_CHECK_REACH], ip[kernel.P_BASE] = CHECK_REACH_AFTER, steps.base
     ip[kernel.P_HAS_RES], ip[kernel.P_NCELLS] = flat is not None, len(tables.cells)
     ip[kernel.P_UNWEIGHTED] = query.objective == "steps"
+    if hstar is not None:
+        ip[kernel.P_HSTAR] = 1
+        ip[kernel.P_HX0:kernel.P_HBZ + 1] = hstar[0].box
+        ip[kernel.P_HOFF] = hstar[1]
     fp = np.asarray([refuel, capacity], dtype=np.float64)
     held, swaps, forever = (flat.held, flat.swaps, flat.forever) if flat is not None else (
         _NO_SET, _NO_SET, _NO_FOREVER)
@@ -294,7 +322,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         status, arg, state = kernel.run(state, ip, fp, kw.lands, kw.burns, kw.overs, kw.patch_lands,
                                         kw.patch_burns, kw.pair_slot, tables.static.station_flags, kw.coords,
                                         steps.bounds, steps.ready, steps.tslot, steps.goals, steps.gptrs,
-                                        steps.gidxs, steps.gdatas, steps.vslot, steps.vias, forever, held, swaps)
+                                        steps.gidxs, steps.gdatas, steps.vslot, steps.vias, forever, held, swaps,
+                                        _NO_HSTAR if hstar is None else hstar[0].values)
         expansions = int(state.ints[5])
         if status == kernel.FOUND:
             return _Found(int(arg), expansions, state=state)

@@ -11,7 +11,7 @@ import random
 import time
 from collections.abc import Callable, Sequence
 
-from planner.astar import plan_route
+from planner.astar import plan_route, prepare_heuristic
 from planner.collector import collector_paused
 from planner.errors import InfeasiblePlan
 from planner.fleet_plan import (
@@ -206,6 +206,7 @@ def _plan_alone(
     """Every drone's independent optimum (alone in the world, no traffic), or why it has none."""
     independent: dict[str, Route] = {}
     infeasible: dict[str, Infeasible] = {}
+    prepare_heuristic(world, [task_query(task, horizon, objective) for task in by_id.values()])
     for drone, task in by_id.items():
         start = time.perf_counter()
         result = plan_route(world, task_query(task, horizon, objective))

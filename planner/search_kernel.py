@@ -31,8 +31,9 @@ _POOL, _HEAP, _CLOSED, _LABELS, _BEST, _EXPANSIONS, _PENDING, _PENDING_COL = ran
 
 # ip (integer parameters) of run()
 (P_GOAL, P_GX, P_GY, P_GZ, P_START_STEP, P_LAST_CHANGE, P_FOLD, P_LIMIT, P_TIMED, P_BY_FUEL, P_EXACT,
- P_FUEL_AWARE, P_BUDGET, P_CHECK_REACH, P_BASE, P_HAS_RES, P_NCELLS, P_UNWEIGHTED) = range(18)
-P_COUNT = 18
+ P_FUEL_AWARE, P_BUDGET, P_CHECK_REACH, P_BASE, P_HAS_RES, P_NCELLS, P_UNWEIGHTED, P_HSTAR, P_HX0, P_HY0, P_HZ0,
+ P_HBX, P_HBY, P_HBZ, P_HOFF) = range(26)
+P_COUNT = 26
 
 class KState(NamedTuple):
     """A search in progress: node pool, heap, closed labels and best costs (all grown inside the kernel).
@@ -165,7 +166,7 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
         pair_slot: np.ndarray, station: np.ndarray, coords: np.ndarray,
         bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, goals: List,
         gptrs: List, gidxs: List, gdatas: List, vslot: np.ndarray, vias: List,
-        forever: np.ndarray, held: np.ndarray, swaps: np.ndarray
+        forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray
         ) -> tuple[int, int, KState]:
     """Run (or resume) the search; returns (status, argument, state).
 
@@ -183,6 +184,9 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
             vslot[c]: index into ``vias`` (the station states, on the same graph), -1 until built (NEED_VIA).
         forever: per cell the step it is held from for good (NO_STEP: never); held: set of step * ncells +
             cell; swaps: set of (t * ncells + a) * ncells + b for a drone moving a -> b at t.
+        hstar: with ip[P_HSTAR], the cost-to-go table (planner.cost_to_go): row c + ip[P_HOFF] for step
+            index c (the index of ``bounds``), column the cell's index in the box (P_HX0.. origin, P_HBX..
+            extents); outside the box and past its last row the closed-form bound alone.
 
     Returns:
         FOUND (argument: goal node id), EMPTY, EXHAUSTED, or NEED_* with its argument.
@@ -194,6 +198,9 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
     budget, check_reach, base, has_res, ncells = (ip[P_BUDGET], ip[P_CHECK_REACH], ip[P_BASE], ip[P_HAS_RES] != 0,
                                                   ip[P_NCELLS])
     unweighted = ip[P_UNWEIGHTED] != 0
+    hstar_on = ip[P_HSTAR] != 0
+    hx0, hy0, hz0, hbx, hby, hbz = ip[P_HX0], ip[P_HY0], ip[P_HZ0], ip[P_HBX], ip[P_HBY], ip[P_HBZ]
+    hrows, hoff = hstar.shape[0], ip[P_HOFF]
     refuel, capacity = fp[0], fp[1]
     ny, nz = coords[0], coords[1]
     inf = np.inf
@@ -309,6 +316,8 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
             cur_vslot = vs
         nfold = nstep if nstep < fold else fold
         depth = nstep - start_step
+        hrow = hstar_on and c + hoff < hrows
+        hr = c + hoff
         for col in range(col0, 27):
             lidx = patch_land[row, col] if patched else land_all[row, col]
             if lidx < 0:
@@ -319,6 +328,13 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
                 ht = goal_dist[lidx] if goal_done[lidx] else settle(goal_state, gptr, gidx, gdata, unweighted, lidx)
                 if ht == inf:  # no relaxed path to the goal, so no real one
                     continue
+            elif hrow:
+                hrest = lidx // nz
+                hx, hy, hz = hrest // ny - hx0, hrest - (hrest // ny) * ny - hy0, lidx - hrest * nz - hz0
+                if 0 <= hx < hbx and 0 <= hy < hby and 0 <= hz < hbz:
+                    ht = hstar[hr, (hx * hby + hy) * hbz + hz]
+                    if ht == inf:  # no legal actions lead to the goal from there (planner.cost_to_go)
+                        continue
             if has_res:
                 if nstep >= forever[lidx]:
                     continue
@@ -413,7 +429,7 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
             if not plain:
                 hf = max(hf, wc * c3, wxy * hxy, wz * adz)
             hs = c3 * inv_reach
-            if tabled:  # max of consistent bounds is consistent (planner.heuristic)
+            if tabled or hrow:  # max of consistent bounds is consistent (planner.heuristic)
                 if by_fuel:
                     if ht > hf:
                         hf = ht

@@ -123,9 +123,11 @@ def test_search_budget_is_reported_and_the_fleet_parks(monkeypatch: pytest.Monke
     assert plan.parked == {"d": start} and "d" not in plan.infeasible
 
 
-def test_lazy_tables_skip_only_the_changed_suffixes() -> None:
+def test_lazy_tables_skip_only_the_changed_suffixes(monkeypatch: pytest.MonkeyPatch) -> None:
     """Inside lazy_tables a replan after a wind change builds no relaxed graph for the changed suffixes (the
-    later ones are reused); outside it, and on a first query, they are built; both give the same cost."""
+    later ones are reused); outside it, and on a first query, they are built; both give the same cost.
+    (The relaxed goal tables guide the search where the cost-to-go does not: inexact fuel arithmetic.)"""
+    monkeypatch.setattr(astar, "USE_COST_TO_GO", False)
     size = (16, 16, 16)
     rng = np.random.default_rng(5)
     fields = [rng.integers(-1, 2, size=(*size, 3)).astype(np.int8) for _ in range(3)]

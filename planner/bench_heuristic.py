@@ -1,0 +1,90 @@
+"""Heuristic benchmark: ``python -m planner.bench heuristic`` (expansions and time per guide, threads speed-up).
+
+The fleet100 drones' independent queries (full model: wind, fuel 20, refuel 10, 3 stations) searched three
+ways in one process, each with cold tables: the relaxed goal tables and station bound (the old heuristic),
+the time-dependent cost-to-go as plan_fleet uses it (planner.cost_to_go, windows and all goals prepared at
+once), and the exact cost-to-go (whole grid, every step to the last change, sweeps to convergence: the
+issue's peer for "at most 2x the expansions"). Then the cost-to-go build on one core against all of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numba
+
+from planner import astar
+from planner import cost_to_go as ctg
+from planner.fleet_plan import DroneTask, task_query
+from planner.goal_table import clear_goal_states
+from planner.heuristic import clear_goal_tables
+from planner.mission import load_mission
+from planner.route import RouteQuery
+from planner.search_tables import warm
+
+
+def _run(world: object, queries: list[RouteQuery], guide: str) -> tuple[float, float, int, list[object]]:
+    """(table build s, search s, expansions, answers) for one guide, its caches cleared first."""
+    astar.USE_COST_TO_GO = guide != "old"
+    ctg.EXACT = guide == "exact"
+    ctg.clear()
+    clear_goal_tables()
+    clear_goal_states()
+    began = time.perf_counter()
+    if guide != "old":
+        astar.prepare_heuristic(world, queries)  # type: ignore[arg-type]
+    built = time.perf_counter() - began
+    began = time.perf_counter()
+    expansions = 0
+    answers: list[object] = []
+    for query in queries:
+        result = astar.plan_route(world, query)  # type: ignore[arg-type]
+        expansions += result.expansions
+        route = result.route
+        answers.append(None if route is None else (round(route.fuel_burned, 6), route.length))
+    return built, time.perf_counter() - began, expansions, answers
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the figures; exit 1 if any guide's optimal costs differ from the old heuristic's."""
+    parser = argparse.ArgumentParser(prog="python -m planner.bench heuristic", description=__doc__)
+    parser.add_argument("--mission", default=str(Path(__file__).resolve().parent.parent / "missions" / "fleet100.yaml"))
+    parser.add_argument("--runs", type=int, default=1, help="rounds of the three guides")
+    args = parser.parse_args(argv)
+    mission = load_mission(Path(args.mission))
+    world = mission.world
+    queries = [task_query(DroneTask(d.id, d.start, d.goal, d.start_step), mission.options.horizon, "fuel")
+               for d in mission.drones]
+    warm(world, rows=True)
+    astar.plan_route(world, queries[0])  # loads the compiled kernels (numba's cache): not planning time
+    astar.prepare_heuristic(world, queries[:1])
+    print(f"{Path(args.mission).name}: {len(queries)} independent queries, {world.size}, last change step "
+          f"{world.last_change_step}; numba threads {numba.get_num_threads()}")
+    failed = False
+    for run in range(args.runs):
+        figures = {guide: _run(world, queries, guide) for guide in ("old", "cost-to-go", "exact")}
+        reference = figures["old"][3]
+        for guide, (built, searched, expansions, answers) in figures.items():
+            same = sum(a == b for a, b in zip(answers, reference, strict=True))
+            failed |= same != len(queries)
+            print(f"run {run + 1} {guide:<10} tables {built:6.2f} s, searches {searched:6.2f} s, total "
+                  f"{built + searched:6.2f} s, expansions {expansions:>7}, costs equal to old {same}/{len(queries)}")
+        ratio = figures["cost-to-go"][2] / max(1, figures["exact"][2])
+        print(f"run {run + 1} expansions cost-to-go / exact cost-to-go: {ratio:.2f} (target <= 2)")
+    astar.USE_COST_TO_GO, ctg.EXACT = True, False
+    available = numba.config.NUMBA_NUM_THREADS
+    timings = {}
+    for threads in sorted({1, available}):
+        numba.set_num_threads(threads)
+        ctg.clear()
+        began = time.perf_counter()
+        ctg.prepare(world, [(q.start, q.start_step, q.goal, q.objective) for q in queries])
+        timings[threads] = time.perf_counter() - began
+        print(f"cost-to-go tables of all {len(queries)} goals on {threads} thread(s): {timings[threads]:.2f} s")
+    numba.set_num_threads(available)
+    if len(timings) > 1:
+        print(f"speed-up {available} threads vs 1: {timings[1] / timings[available]:.2f}x")
+    return 1 if failed else 0

@@ -1,0 +1,166 @@
+"""planner.cost_to_go: the time-dependent cost-to-go is consistent, exact when asked to be, and keeps the optimum."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import planner.cost_to_go as ctg
+import planner.heuristic as heuristic
+from planner import astar
+from planner.astar import plan_route
+from planner.cost import transition
+from planner.grid import FuelParams, World
+from planner.heuristic import world_bounds
+from planner.reservations import Reservations
+from planner.route import RouteQuery
+from planner.types import MOVES, WAIT, Cell
+from planner.validate import validate_route
+from tests.planner.reference import reference_cost
+from tests.planner.worlds import random_case
+
+
+def _effective(world: World, table: ctg.CostToGo, goal: Cell, objective: str, cell: Cell, step: int) -> float:
+    """What the search kernel uses at (cell, step): max(closed-form bound, table inside its box and rows)."""
+    folded = min(step, world.last_change_step)
+    bounds = world_bounds(world, folded)
+    delta = (cell[0] - goal[0], cell[1] - goal[1], cell[2] - goal[2])
+    value = bounds.fuel_to_go(*delta) if objective == "fuel" else bounds.steps_to_go(*delta)
+    x0, y0, z0, bx, by, bz = table.box
+    row = folded - table.lo
+    inside = 0 <= cell[0] - x0 < bx and 0 <= cell[1] - y0 < by and 0 <= cell[2] - z0 < bz
+    if 0 <= row < table.values.shape[0] and inside:
+        value = max(value, float(table.values[row, ((cell[0] - x0) * by + cell[1] - y0) * bz + cell[2] - z0]))
+    return value
+
+
+def _reaches(world: World, start: Cell, start_step: int, goal: Cell) -> bool:
+    """Plain search over (cell, step folded at the last change), closures ignored as the tables do."""
+    plain = replace(world, closures=())
+    last = plain.last_change_step
+    seen = {(start, min(start_step, last))}
+    frontier = [(start, start_step)]
+    while frontier:
+        cell, step = frontier.pop()
+        if cell == goal:
+            return True
+        for action in (*MOVES, WAIT):
+            result = transition(plain, cell, math.inf, step, action)
+            if isinstance(result, str):
+                continue
+            key = (result.cell, min(step + 1, last))
+            if key not in seen:
+                seen.add(key)
+                frontier.append((result.cell, step + 1))
+    return False
+
+
+@pytest.fixture(autouse=True)
+def _fresh() -> None:
+    ctg.clear()
+
+
+@pytest.mark.parametrize("margin", [0, 1, 4, None])
+@pytest.mark.parametrize("first", range(0, 40, 10))
+def test_consistent_on_every_transition(first: int, margin: int | None, monkeypatch: pytest.MonkeyPatch) -> None:
+    """h(c, t) <= cost + h(c', t + 1) for every cell, every action and every step past the last change, with
+    small boxes and short windows (so that the closed-form bound takes over at their edges), h(goal) = 0;
+    margin None: the whole-grid tables of ``prepare``, several goals in one pass."""
+    monkeypatch.setattr(ctg, "BOX_MARGIN", margin or 0)
+    monkeypatch.setattr(ctg, "WINDOW_PER_CELL", (margin or 0) % 2)
+    monkeypatch.setattr(ctg, "WINDOW_EXTRA", (margin or 2) + 1)
+    monkeypatch.setattr(ctg, "GOALS_PER_PASS", 3)
+    for seed in range(first, first + 10):
+        case = random_case(seed)
+        world = case.world
+        objective = "fuel" if seed % 2 == 0 else "steps"
+        if margin is None:
+            free = [c for c in world.cells() if not world.blocked[c]]
+            others = [free[i] for i in np.random.default_rng(seed).integers(len(free), size=4)]
+            assert ctg.prepare(world, [(case.start, case.start_step, goal, objective)
+                                       for goal in (*others, case.goal)]) >= 1
+            found = ctg.lookup(world, case.start_step, case.goal, objective)
+            assert found is not None and found[0].box == (0, 0, 0, *world.size)
+        table, _ = ctg.cost_to_go(world, case.start, case.start_step, case.goal, objective)
+        free = [c for c in world.cells() if not world.blocked[c]]
+        for step in range(table.lo, world.last_change_step + 3):
+            assert _effective(world, table, case.goal, objective, case.goal, step) == 0.0
+            for cell in free:
+                if cell == case.goal:
+                    continue
+                here = _effective(world, table, case.goal, objective, cell, step)
+                if here == math.inf:  # only where no route exists: such a state is pruned, never on a route
+                    assert not _reaches(world, cell, step, case.goal), (seed, cell, step)
+                    continue
+                for action in (*MOVES, WAIT):
+                    result = transition(world, cell, math.inf, step, action)
+                    if isinstance(result, str):
+                        continue
+                    cost = result.outcome.burn if objective == "fuel" else 1.0
+                    after = _effective(world, table, case.goal, objective, result.cell, step + 1)
+                    assert here <= cost + after + 1e-9, (seed, cell, step, action, here, cost, after)
+
+
+@pytest.mark.parametrize("objective", ["fuel", "steps"])
+def test_exact_mode_is_the_optimum_without_fuel(objective: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the whole grid, the window up to the last change and sweeps to convergence, the table is h*: the
+    reference's optimum with an unlimited tank, no horizon and no closures, from every free cell."""
+    monkeypatch.setattr(ctg, "EXACT", True)
+    checked = 0
+    for seed in range(10):
+        case = random_case(seed)
+        world = replace(case.world, closures=(), fuel=FuelParams(math.inf, case.world.fuel.refuel))
+        table, _ = ctg.cost_to_go(world, case.start, case.start_step, case.goal, objective)
+        last = world.last_change_step
+        free = [c for c in world.cells() if not world.blocked[c]]
+        for step in sorted({table.lo, last, last + 1}):
+            for cell in [free[i] for i in np.random.default_rng(seed).integers(len(free), size=5)]:
+                expected = reference_cost(world, cell, case.goal, step, math.inf, step + 2 * sum(world.size) + last,
+                                          objective)
+                got = _effective(world, table, case.goal, objective, cell, step)
+                if expected is None:
+                    assert got > 0 or cell == case.goal
+                    continue
+                assert got == pytest.approx(expected[0]), (seed, cell, step, got, expected)
+                checked += 1
+    assert checked > 60
+
+
+@pytest.mark.parametrize("first", range(0, 200, 50))
+def test_same_costs_as_the_old_heuristic(first: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Differential: on random windy worlds (tables forced on), both objectives, some queries against another
+    drone's reservations, the search guided by the cost-to-go and the search guided by the relaxed goal tables
+    and station bound return the same cost pair and verdict, and both routes pass the validator."""
+    monkeypatch.setattr(heuristic, "TABLE_MIN_CELLS", 0)
+    totals = [0, 0]
+    for seed in range(first, first + 50):
+        case = random_case(seed, max_size=(7, 7, 4), epochs=4)
+        objective = "fuel" if seed % 2 == 0 else "steps"
+        held = None
+        if seed % 3 == 0:
+            rng = np.random.default_rng(seed)
+            free = [c for c in case.world.cells() if not case.world.blocked[c]]
+            held = Reservations()
+            held.hold_path([(case.start_step + k, free[int(i)]) for k, i in enumerate(rng.integers(len(free), size=6))])
+        query = RouteQuery(case.start, case.goal, case.start_step, None, case.horizon, objective)  # type: ignore[arg-type]
+        answers = []
+        for on in (False, True):
+            monkeypatch.setattr(astar, "USE_COST_TO_GO", on)
+            result = plan_route(case.world, query, held)
+            if result.route is not None:
+                assert validate_route(case.world, result.route, start=query.start, goal=query.goal,
+                                      start_step=query.start_step, reservations=held,
+                                      horizon_step=query.start_step + query.horizon) == []
+                burned, steps = round(result.route.fuel_burned, 6), result.route.length
+                answers.append(((burned, steps) if objective == "fuel" else (steps, burned), result.expansions))
+            else:
+                assert result.infeasible is not None
+                answers.append((result.infeasible.reason, result.expansions))
+        (old, old_expansions), (new, new_expansions) = answers
+        assert old == new, f"seed {seed} ({objective}): old heuristic {old}, cost-to-go {new}"
+        totals[0] += old_expansions
+        totals[1] += new_expansions
+    assert totals[1] < totals[0], totals  # the tighter bound expands fewer states in all
