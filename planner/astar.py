@@ -24,8 +24,8 @@ from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
 from planner.search_tables import _index, _pair, _row, _Tables, _tables, reachable, warm
 from planner.types import WAIT, Action, Cell
 
-__all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO", "lazy_tables", "plan_route",
-           "prepare_heuristic", "reachable", "search_budget", "warm"]
+__all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO", "lazy_tables", "load_kernels",
+           "plan_route", "prepare_heuristic", "reachable", "search_budget", "warm"]
 # _pair, _row and _tables are re-exported for tests/planner/test_replan_speed.py, which inspects the cache.
 _REEXPORTED = (_pair, _row)
 
@@ -258,6 +258,50 @@ class _Steps:
         self.vslot[self._table_epoch == self._table_epoch[c]] = prim.append_state(self.vias, via)
 
 
+_LOADED: list[bool] = []
+
+
+def load_kernels() -> None:
+    """Load (or on a new machine compile) every compiled function of the search once per process.
+
+    numba compiles on first call, 30-120 s on a new machine, and then loads its cache in about a second;
+    plan_fleet calls this before it starts its clocks, so that no report counts that as planning time.
+    """
+    if _LOADED:
+        return
+    import planner.heuristic as heuristic
+    from planner.grid import FuelParams, empty_world
+    from planner.types import Cell
+    from planner.wind import WindEpoch, WindSchedule, uniform_field
+
+    size = (4, 4, 2)
+    world = empty_world(size, wind=WindSchedule(size, (WindEpoch(0, uniform_field(size, (1, 0, 0))),
+                                                       WindEpoch(2, uniform_field(size, (0, 1, 0))))),
+                        stations=frozenset({Cell(2, 0, 0)}), fuel=FuelParams(4.0, 2.0))
+    start, goal = Cell(0, 0, 0), Cell(3, 3, 1)
+    global USE_COST_TO_GO
+    saved = heuristic.TABLE_MIN_CELLS, USE_COST_TO_GO
+    try:
+        heuristic.TABLE_MIN_CELLS = 0  # the tabled paths too, on a world far too small for them otherwise
+        ctg.prepare(world, [(start, 0, goal, "fuel")])
+        for on in (True, False):
+            USE_COST_TO_GO = on
+            for held in (None, _one_held(start)):
+                for objective in ("fuel", "steps"):
+                    plan_route(world, RouteQuery(start, goal, horizon=20, objective=objective), held)
+    finally:
+        heuristic.TABLE_MIN_CELLS, USE_COST_TO_GO = saved
+        ctg.clear()
+        heuristic.clear_goal_tables()
+    _LOADED.append(True)
+
+
+def _one_held(start: Cell) -> Reservations:
+    held = Reservations()
+    held.hold_path([(5, start)])
+    return held
+
+
 def prepare_heuristic(world: World, queries: list[RouteQuery]) -> None:
     """Build the cost-to-go tables of many queries at once (planner.cost_to_go.prepare): a fleet plan's drones.
 
@@ -294,8 +338,13 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     # costs) are the two sides of f = g + h exact, so that a tight h cannot tip a tie the wrong way.
     hstar = None
     if tabled and USE_COST_TO_GO and (exact or query.objective == "steps"):
-        hstar = ctg.cost_to_go(world, start, start_step, query.goal, query.objective)
-        tabled = False
+        # A replan (lazy_tables) uses a table it finds (after a closure: the plan's) and otherwise the relaxed
+        # goal tables it reuses: building a cost-to-go costs more than the replan's whole budget.
+        if _LAZY_TABLES.get():
+            hstar = ctg.lookup(world, start_step, query.goal, query.objective)
+        else:
+            hstar = ctg.cost_to_go(world, start, start_step, query.goal, query.objective)
+        tabled = hstar is None
     steps = _Steps(world, query, tabled)
     # Fuel-aware bound (planner.heuristic.via_array): its "must refuel" test needs exact fuel arithmetic.
     fuel_aware = tabled and query.objective == "fuel" and exact and math.isfinite(start_fuel) and bool(

@@ -205,13 +205,17 @@ def kernel_load() -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Dispatch ``single`` here and ``fleet`` to planner.bench_fleet.main (if that module exists)."""
     parser = argparse.ArgumentParser(prog="python -m planner.bench", description=__doc__)
-    parser.add_argument("which", choices=("single", "fleet", "kernel", "heuristic"))
+    parser.add_argument("which", choices=("single", "fleet", "kernel", "heuristic", "c"))
     parser.add_argument("rest", nargs=argparse.REMAINDER)
     args = parser.parse_args(argv)
     if args.which == "single":
         return single()
     if args.which == "kernel":
         return kernel_load()
+    if args.which == "c":
+        from planner.bench_c import main as c_main
+
+        return c_main()
     if args.which == "heuristic":
         from planner.bench_heuristic import main as heuristic_main
 

@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ratio = figures["cost-to-go"][2] / max(1, figures["exact"][2])
         print(f"run {run + 1} expansions cost-to-go / exact cost-to-go: {ratio:.2f} (target <= 2)")
     astar.USE_COST_TO_GO, ctg.EXACT = True, False
-    available = numba.config.NUMBA_NUM_THREADS
+    available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     timings = {}
     for threads in sorted({1, available}):
         numba.set_num_threads(threads)

@@ -11,7 +11,7 @@ import random
 import time
 from collections.abc import Callable, Sequence
 
-from planner.astar import plan_route, prepare_heuristic
+from planner.astar import load_kernels, plan_route, prepare_heuristic
 from planner.collector import collector_paused
 from planner.errors import InfeasiblePlan
 from planner.fleet_plan import (
@@ -94,6 +94,7 @@ def plan_fleet(
         ValueError: duplicate drone ids or a bad query (start or goal outside the grid, ...).
         InfeasiblePlan: the coordinated plan fails validation (a bug, never expected).
     """
+    load_kernels()  # numba's compile or cache load, before the clocks start: it is not planning time
     with collector_paused():  # collections between the searches cost fleet100 1.35 s (planner.collector)
         return _plan_fleet(
             world, tasks, horizon, objective, traffic, now_step, restarts, seed, coordinate, validate, park_blocked

@@ -164,3 +164,4 @@ def test_same_costs_as_the_old_heuristic(first: int, monkeypatch: pytest.MonkeyP
         totals[0] += old_expansions
         totals[1] += new_expansions
     assert totals[1] < totals[0], totals  # the tighter bound expands fewer states in all
+
