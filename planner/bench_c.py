@@ -138,7 +138,8 @@ def main(queries: int = 100, seed: int = 7) -> int:
     print(f"C A* (cc -O2, ctypes call included): median {c_med:.3f} ms, expansions median "
           f"{statistics.median(c_exp):.0f}")
     print(f"planner.astar: median {ours_med:.3f} ms, expansions median {statistics.median(ours_exp):.0f}")
-    print(f"planner.astar / C per query (medians): {ours_med / c_med:.1f}x (target <= 4x); costs equal {same}/{queries}")
+    print(f"planner.astar / C per query (medians): {ours_med / c_med:.1f}x (target <= 4x); "
+          f"costs equal {same}/{queries}")
     return 0 if same == queries else 1
 
 
