@@ -59,8 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     queries = [task_query(DroneTask(d.id, d.start, d.goal, d.start_step), mission.options.horizon, "fuel")
                for d in mission.drones]
     warm(world, rows=True)
-    astar.plan_route(world, queries[0])  # loads the compiled kernels (numba's cache): not planning time
-    astar.prepare_heuristic(world, queries[:1])
+    astar.load_kernels()  # numba's compile or cache load: not planning time
     print(f"{Path(args.mission).name}: {len(queries)} independent queries, {world.size}, last change step "
           f"{world.last_change_step}; numba threads {numba.get_num_threads()}")
     failed = False

@@ -63,8 +63,8 @@ EXACT = False
 """True: box = the whole grid, window = up to the last change, sweeps to convergence (the exact h*): the
 benchmark's peer for "at most 2x the expansions of the exact cost-to-go"."""
 
-_BUDGET_BYTES = 1 << 30
-"""Tables kept in the LRU: a whole-grid fleet100 table is 5-8 MB (100 of them fit, so the placement's
+_BUDGET_BYTES = 2 << 30
+"""Tables kept in the LRU: a whole-grid fleet100 table is 7.6 MB (all 100, 760 MB, fit, so the placement's
 searches and the replans after a closure find their drone's table); a box table 1-3 MB."""
 
 _CONVERGED_SWEEPS = 64
@@ -176,7 +176,7 @@ def _remember(world: World, goal: Cell, objective: str, table: CostToGo) -> None
         _TABLES.popitem(last=False)
 
 
-_REACH: OrderedDict[tuple[object, ...], tuple[np.ndarray, list[np.ndarray]]] = OrderedDict()
+_REACH: OrderedDict[tuple[object, ...], tuple[np.ndarray, list[np.ndarray], dict[int, np.ndarray]]] = OrderedDict()
 
 
 def _can_reach(world: World, goal: Cell) -> np.ndarray:
@@ -212,21 +212,26 @@ def _can_reach(world: World, goal: Cell) -> np.ndarray:
             splits = np.flatnonzero(np.diff(cross[:, 0])) + 1
             for part in np.split(cross, splits):
                 into[int(part[0, 0])] = part[:, 1]
-        found = (labels, into)
+        found = (labels, into, {})
         _REACH[key] = found
         while len(_REACH) > 8:
             _REACH.popitem(last=False)
-    labels, into = found
+    labels, into, masks = found
     _, ny, nz = world.size
     first = int(labels[(goal[0] * ny + goal[1]) * nz + goal[2]])
-    seen = {first}
-    stack = [first]
-    while stack:
-        for comp in into[stack.pop()].tolist():
-            if comp not in seen:
-                seen.add(comp)
-                stack.append(comp)
-    return np.isin(labels, np.fromiter(seen, dtype=np.int64))
+    mask = masks.get(first)  # per component: most goals lie in the one large component
+    if mask is None:
+        seen = {first}
+        stack = [first]
+        while stack:
+            for comp in into[stack.pop()].tolist():
+                if comp not in seen:
+                    seen.add(comp)
+                    stack.append(comp)
+        mask = masks[first] = np.isin(labels, np.fromiter(seen, dtype=np.int64))
+        while len(masks) > 64:
+            masks.pop(next(iter(masks)))
+    return mask
 
 
 def _pairs_for(world: World, lo: int, hi: int) -> object:
@@ -302,7 +307,9 @@ def prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
     """Build whole-grid tables for many queries (start, start step, goal, objective) at once, in parallel.
 
     A fleet plan calls this before its searches: the queries that share a first step and an objective are
-    computed together, GOALS_PER_PASS goals per backward pass (windows: the longest of the group).
+    computed together, GOALS_PER_PASS goals per backward pass (windows: the longest of the group), as many
+    as fill three quarters of the cache (1000 drones on 64x64x32 would need tens of GB: most of them get
+    box tables).
 
     Returns:
         The number of tables built.
@@ -327,6 +334,8 @@ def prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
         for first in range(0, len(goals), GOALS_PER_PASS):
             chunk = goals[first:first + GOALS_PER_PASS]
             hi = max(goals_hi[g] for g in chunk)
+            if (built + len(chunk)) * (hi - lo) * count * 8 > _BUDGET_BYTES * 3 // 4:
+                return built  # the rest would evict these: those searches build box tables instead
             static = hi == last + 1
             signature = _signature(world, lo, hi)
             bounds = _bounds(world, lo, hi)
@@ -379,8 +388,10 @@ def _pass_many(land: np.ndarray, burn: np.ndarray, over: np.ndarray, patch_land:
     inf = np.inf
     for ci in numba.prange(count):
         c = np.int64(ci)  # prange's index is unsigned; mixed with int64 it would become a float
-        best = here[c]
-        best[:] = inf
+        # Plain 2D indexing, no row views: a view's reference count is shared by all threads (atomic
+        # increments on one cache line made 2 threads 3-5x slower than 1, measured).
+        for g in range(goals):
+            here[c, g] = inf
         row = c
         patched = over.size > 0 and over[c] >= 0
         if patched:
@@ -390,12 +401,11 @@ def _pass_many(land: np.ndarray, burn: np.ndarray, over: np.ndarray, patch_land:
             if lidx < 0:
                 continue
             cost = 1.0 if unit else (patch_burn[row, col] if patched else burn[row, col])
-            values = after[lidx]
             for g in range(goals):
-                best[g] = min(best[g], cost + values[g])
+                here[c, g] = min(here[c, g], cost + after[lidx, g])
         if raise_only:
             for g in range(goals):
-                best[g] = max(best[g], after[c, g])
+                here[c, g] = max(here[c, g], after[c, g])
     for g in range(goals):
         here[goal_idxs[g], g] = 0.0
 
