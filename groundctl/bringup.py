@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import commands, mission
-from groundctl.errors import CommandFailed, LinkTimeout, MissionRejected, NotReady
+from groundctl.errors import CommandFailed, LinkClosed, LinkTimeout, MissionRejected, NotReady
 from groundctl.link import VehicleLink
 from groundctl.mission import MissionItem
 from groundctl.telemetry import VehicleTelemetry
@@ -24,6 +24,12 @@ STREAMED = (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_
 asked). MISSION_ITEM_REACHED, STATUSTEXT and ADSB_VEHICLE are sent on events, not streamed."""
 SLOW_STREAMED = (mavlink2.MAVLINK_MSG_ID_HOME_POSITION,)
 """Asked for at 1 Hz: home changes rarely, but ArduPilot sends it only once it is set."""
+
+STREAM_COMMAND_TIMING = {True: {"timeout_s": 0.25, "retries": 40}, False: {"timeout_s": 1.0, "retries": 8}}
+"""SET_MESSAGE_INTERVAL patience per message, by whether the vehicle is on this machine. A round trip gets
+through 50% loss each way one time in four: loopback sends 41 times 0.25 s apart (10 s, for a machine so
+loaded that the emulator answers late too; one message in 130,000 fails on loss alone), a radio link 9 times
+1 s apart (one in 13; the caller retries the whole request)."""
 
 # REQUEST_DATA_STREAM ids covering STREAMED, for autopilots without SET_MESSAGE_INTERVAL.
 _LEGACY_STREAMS = (mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS, mavlink2.MAV_DATA_STREAM_POSITION,
@@ -52,9 +58,12 @@ async def request_streams(link: VehicleLink, rate_hz: float = 4.0,
     """
     wanted = [(msg_id, rate_hz) for msg_id in messages] + [(msg_id, 1.0) for msg_id in SLOW_STREAMED]
     accepted: dict[int, bool] = {}
+    timing = STREAM_COMMAND_TIMING[link.transport.loopback]
     for msg_id, hz in wanted:
         try:
-            await commands.set_message_interval(link, msg_id, hz)
+            interval_us = 1e6 / hz if hz > 0 else -1
+            await commands.command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
+                                        **timing)  # type: ignore[arg-type]
             accepted[msg_id] = True
         except CommandFailed as exc:
             if exc.result == mavlink2.MAV_RESULT_UNSUPPORTED and not any(accepted.values()):
@@ -72,7 +81,7 @@ def request_data_streams(link: VehicleLink, rate_hz: float) -> None:
 
 
 async def wait_ready(link: VehicleLink, telemetry: VehicleTelemetry, timeout_s: float = 60.0,
-                     home_request_period_s: float = 2.0) -> None:
+                     home_request_period_s: float = 2.0, stream_rate_hz: float = 2.0) -> None:
     """Wait until the vehicle may arm by ArduPilot's rules (``telemetry.ready_to_arm``).
 
     ``telemetry`` must be attached to ``link``. HOME_POSITION is asked for (MAV_CMD_REQUEST_MESSAGE) while
@@ -84,6 +93,7 @@ async def wait_ready(link: VehicleLink, telemetry: VehicleTelemetry, timeout_s: 
     """
     deadline = time.monotonic() + timeout_s
     next_home_request = time.monotonic()
+    next_stream_check = time.monotonic() + STREAM_RECHECK_S
     asked_when_ready = False
     with link.subscribe(("SYS_STATUS", "EKF_STATUS_REPORT", "GPS_RAW_INT", "HOME_POSITION")) as updates:
         while not telemetry.ready_to_arm:
@@ -95,15 +105,35 @@ async def wait_ready(link: VehicleLink, telemetry: VehicleTelemetry, timeout_s: 
                 asked_when_ready = asked_when_ready or only_home
                 next_home_request = now + home_request_period_s
                 _request_home_soon(link)
+            if now >= next_stream_check:
+                next_stream_check = now + STREAM_RECHECK_S
+                _rerequest_missing(link, telemetry, stream_rate_hz)
             with contextlib.suppress(LinkTimeout):
                 await updates.next(min(deadline - now, 0.5))
+
+
+STREAM_RECHECK_S = 3.0
+"""While not ready, a readiness message still never seen after this long is asked for again: its request can
+look acknowledged when a late COMMAND_ACK of the request before it (same command, resent under loss) came
+instead of its own, which names only the command."""
+
+
+def _rerequest_missing(link: VehicleLink, telemetry: VehicleTelemetry, rate_hz: float) -> None:
+    missing = [msg_id for msg_id, seen in ((mavlink2.MAVLINK_MSG_ID_SYS_STATUS, telemetry.have_sys_status),
+                                           (mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT, telemetry.ekf_flags != 0),
+                                           (mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT, telemetry.gps_fix_type != 0))
+               if not seen]
+    for msg_id in missing:
+        link.send(link.mav.command_long_encode(link.target_system or 0, link.target_component,
+                                               mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / rate_hz,
+                                               0, 0, 0, 0, 0))
 
 
 def _request_home_soon(link: VehicleLink) -> None:
     # Fire and forget: the answer arrives as a HOME_POSITION that the telemetry picks up; a refusal
     # (not set yet) is normal during boot.
     async def ask() -> None:
-        with contextlib.suppress(CommandFailed, LinkTimeout):
+        with contextlib.suppress(CommandFailed, LinkTimeout, LinkClosed):
             await commands.command_long(link, mavlink2.MAV_CMD_REQUEST_MESSAGE,
                                         (mavlink2.MAVLINK_MSG_ID_HOME_POSITION,), retries=0, timeout_s=1.0)
 

@@ -6,15 +6,17 @@ import importlib
 import importlib.util
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import click
 
+from groundctl.cli_records import COMMANDS as RECORD_COMMANDS
 from planner.errors import MissionError
 from planner.mission import load_mission
 from planner.mission_model import DroneSpec, Mission
-from planner.route import Infeasible, RouteQuery, RouteResult
+from planner.route import Infeasible, Route, RouteQuery, RouteResult
 
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
@@ -152,7 +154,14 @@ def check(mission: str) -> None:
     is_flag=True,
     help="Plan each drone on its own, without collision avoidance.",
 )
-def plan(mission: str, json_path: str | None, independent: bool) -> None:
+@click.option(
+    "--export",
+    "export_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write each route as a QGroundControl .plan and a QGC WPL 110 file, the fleet as GeoJSON and KML.",
+)
+def plan(mission: str, json_path: str | None, independent: bool, export_dir: str | None) -> None:
     """Plan the fleet of MISSION collision-free (or each drone alone) and print the table and Table 1.
 
     Exit 0 when every drone has a route to its goal (and, for a fleet plan, the validator accepts the
@@ -170,6 +179,7 @@ def plan(mission: str, json_path: str | None, independent: bool) -> None:
 
         _write_document(json_path, lambda: plan_document(loaded, [p.drone for p in plans],
                                                          [p.result for p in plans]))
+        _export(export_dir, loaded, {p.drone.id: p.result.route for p in plans if p.result.route is not None})
         sys.exit(EXIT_OK if all(p.result.ok for p in plans) else EXIT_INFEASIBLE)
 
     from planner.fleet_io import fleet_plan_document, plan_mission_fleet
@@ -188,6 +198,7 @@ def plan(mission: str, json_path: str | None, independent: bool) -> None:
     click.echo("")
     click.echo(format_table1(metrics))
     _write_document(json_path, lambda: fleet_plan_document(loaded, fleet))
+    _export(export_dir, loaded, fleet.routes)
     complete = metrics.valid and not fleet.infeasible and not fleet.parked
     sys.exit(EXIT_OK if complete else EXIT_INFEASIBLE)
 
@@ -204,6 +215,61 @@ def _write_document(json_path: str | None, make_document: Callable[[], dict[str,
         click.echo(f"{json_path}: cannot write the plan document: {exc.strerror or exc}", err=True)
         sys.exit(EXIT_BAD_INPUT)
     click.echo(f"plan written to {json_path}")
+
+
+def _export(export_dir: str | None, mission: Mission, routes: Mapping[str, Route]) -> None:
+    """Write the exchange files of these routes into ``export_dir`` (if given), or exit 2 if it cannot."""
+    if export_dir is None:
+        return
+    from groundctl.exchange import export_routes, route_missions
+
+    missions = route_missions(mission.drones, routes, mission.world.frame, mission.options.step_s)
+    try:
+        written = export_routes(export_dir, missions, mission.world, mission.name)
+    except OSError as exc:
+        click.echo(f"{export_dir}: cannot write the exchange files: {exc.strerror or exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    click.echo(f"exported {len(missions)} routes to {export_dir} ({len(written)} files: .plan, .waypoints, "
+               f"{mission.name}.geojson, {mission.name}.kml)")
+
+
+for _command in RECORD_COMMANDS:
+    groundctl.add_command(_command)
+
+@groundctl.command()
+@click.argument("mission", type=click.Path(dir_okay=False))
+@click.option("--timeout-s", type=float, default=600.0, show_default=True,
+              help="Give up (exit 1) if not every vehicle is on the ground by then.")
+@click.option("--signing-key-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="The keys the vehicles were flown with (see `fly`); also the GROUNDCTL_SIGNING_KEY variables.")
+def resume(mission: str, timeout_s: float, signing_key_file: Path | None) -> None:
+    """Take over MISSION's vehicles after the ground station died: each flying its own mission to its goal
+    finishes it, any other airborne one lands where it is; exit 0 once all are on the ground."""
+    import asyncio
+
+    from groundctl.headless import printable
+    from groundctl.resume import resume_fleet
+    from groundctl.signing import SigningKeyError, resolve_keys
+
+    loaded = _load(mission)
+    missing = [d.id for d in loaded.drones if d.endpoint is None]
+    if missing:
+        click.echo(f"{mission}: resume needs an endpoint for every drone (the bundled emulator ends with the "
+                   f"station that started it); none for: {', '.join(missing)}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    try:
+        keys, _ = resolve_keys(signing_key_file)
+    except SigningKeyError as exc:
+        click.echo(f"groundctl resume: {exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    outcomes = asyncio.run(resume_fleet(loaded, timeout_s=timeout_s, signing_keys=keys,
+                                        emit=lambda line: click.echo(line)))
+    for outcome in outcomes:
+        state = "" if outcome.action == "on the ground" else (
+            "; on the ground" if outcome.landed else "; NOT on the ground")
+        click.echo(printable(f"{outcome.drone}: {outcome.action}{state}"
+                             + (f" ({outcome.detail})" if outcome.detail else "")))
+    sys.exit(EXIT_OK if all(o.landed for o in outcomes) else EXIT_INFEASIBLE)
 
 
 # `fly` lives in its own module (another engineer's); a missing module is fine, a broken one must show.

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
+import functools
 import json
 import os
 import shutil
@@ -20,8 +22,10 @@ from typing import IO, Any
 import groundctl
 from groundctl.errors import EmulatorError, LinkTimeout
 from groundctl.link import VehicleLink
+from groundctl.signing import FLEET_WIDE, key_for, load_key_file, parse_key
 
 HOST = "127.0.0.1"
+PR_SET_PDEATHSIG = 1
 _running: set[EmulatorProcess] = set()
 _temp_dirs: set[str] = set()
 
@@ -59,6 +63,19 @@ def free_udp_base_port(count: int, attempts: int = 50) -> int:
     raise EmulatorError(f"no {count} consecutive free UDP ports on {HOST}")
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """In the child before exec: SIGTERM when the ground station dies, even by SIGKILL (Linux prctl).
+
+    The emulator writes its summary and exits on SIGTERM. PR_SET_PDEATHSIG fires when the thread that forked
+    the child ends, so the emulator is started from the ground station's main (event-loop) thread.
+    """
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        os._exit(1)  # the parent died before prctl took effect
+
+
 def _repo_root() -> Path:
     """The directory holding the groundctl package, where ``sitl_sim`` sits beside it (one distribution)."""
     return Path(groundctl.__file__).resolve().parent.parent
@@ -88,8 +105,10 @@ class EmulatorProcess:
             # would warn (warnings are errors in the tests). close() and atexit remove it.
             self._tmp = workdir = tempfile.mkdtemp(prefix="groundctl-sitl-")
             _temp_dirs.add(self._tmp)
-        self.workdir = Path(workdir)
-        self.summary_path = Path(summary_path) if summary_path else self.workdir / "sitl_sim_summary.json"
+        # Absolute: the child runs in ``workdir``, where a relative path would name another place.
+        self.workdir = Path(workdir).resolve()
+        self.summary_path = (Path(summary_path).resolve() if summary_path
+                             else self.workdir / "sitl_sim_summary.json")
         self.python = python
         self.start_attempts = start_attempts
         self.fixed_base_port = base_port
@@ -126,7 +145,8 @@ class EmulatorProcess:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (str(_repo_root()), env.get("PYTHONPATH", "")) if p)
         self.process = subprocess.Popen(self.command(), cwd=self.workdir, stdin=subprocess.DEVNULL,
-                                        stdout=self._out, stderr=self._err, env=env)
+                                        stdout=self._out, stderr=self._err, env=env,
+                                        preexec_fn=functools.partial(_die_with_parent, os.getpid()))  # noqa: PLW1509 - async-signal-safe prctl
         _running.add(self)
 
     def start(self) -> None:
@@ -184,7 +204,8 @@ class EmulatorProcess:
             if self.process is None:
                 self.start()
             probe = VehicleLink(self.endpoints[vehicle], name=f"emulator vehicle {vehicle + 1}",
-                                target_system=vehicle + 1, poll_period_s=0.05, heartbeat_period_s=0.2)
+                                target_system=vehicle + 1, poll_period_s=0.05, heartbeat_period_s=0.2,
+                                signing_key=self.probe_key(vehicle))
             deadline = time.monotonic() + timeout_s
             try:
                 await probe.start()
@@ -208,6 +229,24 @@ class EmulatorProcess:
             if code is not None:
                 raise EmulatorError(f"emulator exited with code {code}: {reason or 'no message'}")
             raise EmulatorError(f"emulator on {HOST}:{self.base_port} silent for {timeout_s:.0f} s")
+
+    def probe_key(self, vehicle: int) -> bytes | None:
+        """The signing key vehicle ``vehicle`` expects, from the same arguments the emulator got (a signed
+        emulator does not answer an unsigned probe)."""
+        args = self.extra_args
+        if "--signing-key" in args:
+            return parse_key(args[args.index("--signing-key") + 1], "--signing-key")
+        if "--signing-key-file" in args:
+            keys = load_key_file(Path(args[args.index("--signing-key-file") + 1]))
+            if FLEET_WIDE in keys and len(keys) == 1:
+                return keys[FLEET_WIDE]
+            from planner.mission import load_mission  # per-vehicle keys: the vehicle's drone id
+
+            return key_for(keys, load_mission(self.mission_path).drones[vehicle].id)
+        if "--signing-key-env" in args:
+            text = os.environ.get(args[args.index("--signing-key-env") + 1], "")
+            return parse_key(text, "signing key variable") if text else None
+        return None
 
     def stop(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 2.0) -> int | None:
         """Stop it: SIGINT (it writes its summary and exits 0), then SIGTERM, then SIGKILL.

@@ -90,6 +90,9 @@ class UdpServer:
                 if lag > period:
                     self.ticks_late += 1
                 self.max_lag_s = max(self.max_lag_s, lag)
+                sim.timing["ticks"] += 1
+                sim.timing["ticks_late"] = self.ticks_late
+                sim.timing["max_lag_s"] = round(self.max_lag_s, 4)
                 sim.tick(now)
                 ticked = True
                 now = self.clock()
@@ -120,8 +123,10 @@ class UdpServer:
     def _deliver(self, index: int, data: bytes, addr: Address, now: float) -> None:
         if not self.sim.link_alive(index):
             return
-        self.addrs[index] = addr
-        self.sim.links[index].receive(data, now)
+        # The reply address is learnt only from a datagram holding a message the vehicle accepted (valid, and
+        # signed when signing is on): noise or unsigned frames from elsewhere cannot take the telemetry away.
+        if self.sim.links[index].receive(data, now):
+            self.addrs[index] = addr
 
     def _flush(self, now: float) -> None:
         faults = self.faults
