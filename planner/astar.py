@@ -338,11 +338,11 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     # costs) are the two sides of f = g + h exact, so that a tight h cannot tip a tie the wrong way.
     hstar = None
     if tabled and USE_COST_TO_GO and (exact or query.objective == "steps"):
-        # A replan (lazy_tables) uses a table it finds (after a closure: the plan's) and otherwise the relaxed
-        # goal tables it reuses: building a cost-to-go costs more than the replan's whole budget.
-        if _LAZY_TABLES.get():
-            hstar = ctg.lookup(world, start_step, query.goal, query.objective)
-        else:
+        # A replan (lazy_tables) uses a table it finds (after a closure: the plan's), else the relaxed goal
+        # tables when their graphs are cached (a wind replan: 10 ms against 30-60 ms for a new box table),
+        # else a box table (building the relaxed graphs cold costs 0.5 s).
+        hstar = ctg.lookup(world, start_step, query.goal, query.objective) if _LAZY_TABLES.get() else None
+        if hstar is None and not (_LAZY_TABLES.get() and has_relaxed_graph(world, world.last_change_step)):
             hstar = ctg.cost_to_go(world, start, start_step, query.goal, query.objective)
         tabled = hstar is None
     steps = _Steps(world, query, tabled)

@@ -77,13 +77,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     timings = {}
     for threads in sorted({1, available}):
-        numba.set_num_threads(threads)
+        ctg.PREPARE_THREADS = threads
         ctg.clear()
         began = time.perf_counter()
         ctg.prepare(world, [(q.start, q.start_step, q.goal, q.objective) for q in queries])
         timings[threads] = time.perf_counter() - began
         print(f"cost-to-go tables of all {len(queries)} goals on {threads} thread(s): {timings[threads]:.2f} s")
-    numba.set_num_threads(available)
+    ctg.PREPARE_THREADS = 1
     if len(timings) > 1:
         print(f"speed-up {available} threads vs 1: {timings[1] / timings[available]:.2f}x")
     return 1 if failed else 0

@@ -314,6 +314,21 @@ def prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
     Returns:
         The number of tables built.
     """
+    threads = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(threads, PREPARE_THREADS or threads)))
+    try:
+        return _prepare(world, queries)
+    finally:
+        numba.set_num_threads(threads)
+
+
+PREPARE_THREADS = 1
+"""Threads of prepare's passes (0: numba's default, every core). One: on the shared 2-core build machine two
+threads measured 0.5-1.06x of one (python -m planner.bench heuristic), each pass waiting for the slower."""
+
+
+def _prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
+    """prepare with the thread count set (see there)."""
     last = world.last_change_step
     plain = _without_closures(world)
     groups: dict[tuple[int, str], dict[Cell, int]] = {}
