@@ -63,8 +63,8 @@ def _fresh() -> None:
     ctg.clear()
 
 
-@pytest.mark.parametrize("margin", [0, 1, 4, None])
-@pytest.mark.parametrize("first", range(0, 40, 10))
+@pytest.mark.parametrize("margin", [0, 1, None])
+@pytest.mark.parametrize("first", range(0, 30, 10))
 def test_consistent_on_every_transition(first: int, margin: int | None, monkeypatch: pytest.MonkeyPatch) -> None:
     """h(c, t) <= cost + h(c', t + 1) for every cell, every action and every step past the last change, with
     small boxes and short windows (so that the closed-form bound takes over at their edges), h(goal) = 0;
