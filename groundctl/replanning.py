@@ -7,18 +7,19 @@ from __future__ import annotations
 
 import asyncio
 import math
-import time
 from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, cast
 
 from groundctl import fleet_links as links
 from groundctl import mission as mission_client
-from groundctl.airspace import _replan
+from groundctl.airspace import PendingChange
 from groundctl.controller_host import ControllerMixin
+from groundctl.drone_life import Phase
 from groundctl.errors import LinkError, MissionRejected
 from groundctl.planner_process import PlannerFailed, ReplannerProcess  # noqa: F401  (re-exported)
 from groundctl.report import percentile
 from groundctl.vehicle_runtime import DroneRuntime, divergence_step, merge_route, seq_for_step
+from planner.replan_changes import GoalChange, ReplanAll
 from planner.route import Route, RouteStep
 from planner.types import Cell
 
@@ -66,8 +67,8 @@ class ReplanningMixin(ControllerMixin):
         A held drone's state is known exactly (it stays put), so a long prediction does not drift; a route from
         the hold that comes after its hold is over cannot be flown (it is asked again, with the latency
         measured meanwhile), so the typical (median) replan is counted, not the p90: every step of hold burns
-        fuel. Measured on fleet100's storm: with the p90 (one 1.3 s storm job among 0.1 s ones) the routes
-        from the holds started 18 steps ahead, after more holding than the tanks held.
+        fuel. On fleet100's storm the p90 (one 1.3 s storm job among 0.1 s ones) starts the routes from the
+        holds 18 steps ahead, after more holding than the tanks hold.
         """
         recent = self.replan_latency_ms[-20:]
         uploads = self.upload_latency_ms[-20:]
@@ -98,22 +99,22 @@ class ReplanningMixin(ControllerMixin):
             self._changes.extend(reported)
             batch, self._changes = self._changes, []
             pinned = self.pinned_drones()  # again: links may have changed during the breath
-            replan = _replan()
             # A goal for a drone that cannot be told waits until its link is back (it rejoins then).
-            self._deferred += [b for b in batch if isinstance(b[1], replan.GoalChange) and b[1].drone in pinned]
-            batch = [b for b in batch if not (isinstance(b[1], replan.GoalChange) and b[1].drone in pinned)]
+            self._deferred += [b for b in batch if isinstance(b[1], GoalChange) and b[1].drone in pinned]
+            batch = [b for b in batch if not (isinstance(b[1], GoalChange) and b[1].drone in pinned)]
             changes = [c for _, c, _ in batch]
             # Deviating drones are predicted in the world as this job will leave it (a closure just
             # reported is where the vehicle holds).
             preview = self.airspace.preview(changes)
             # A pinned drone's deviation waits (nothing could be uploaded to it; the rescued ones ask the rescue).
-            changes += [d.state_change(self, now, preview) for d in self.drones.values()
-                        if d.deviation is not None and d.id not in pinned and not d.ended
-                        and d.state in ("flying", "holding")]  # a drone landing meanwhile needs no route
+            states = [d.state_change(self, now, preview) for d in self.drones.values()
+                      if d.deviation is not None and d.id not in pinned and not d.ended
+                      and d.state in ("flying", "holding")]  # a drone landing meanwhile needs no route
+            changes += [c for c in states if c is not None]
             changes = [c for c in changes if c is not None]
-            began = time.perf_counter()
+            began = self._clock()
             self.replan_running = True
-            self.replan_started_s = time.monotonic()
+            self.replan_started_s = self._clock()
             try:
                 result = await self.replanner.apply(changes, now, self.effective_lead(), pinned)
             except Exception as exc:  # a planner bug or a dead process must not end the flight: say so, retry
@@ -125,8 +126,17 @@ class ReplanningMixin(ControllerMixin):
             if self.planner_state != "ok":
                 self.planner_state = "ok"
                 self._emit("planner", None, "planner process running again (restarted from the last plan)")
-            self.replan_latency_ms.append((time.perf_counter() - began) * 1000.0)
+            self.replan_latency_ms.append((self._clock() - began) * 1000.0)
             self._apply_result(result, batch, now)
+
+    def wake_replanner(self) -> None:
+        """Have the replan worker look for work now (changes, deviations)."""
+        self._replan_wakeup.set()
+
+    def replan_from(self, drone: DroneRuntime, state: RouteStep, seq: int | None = None) -> None:
+        """Replan ``drone`` from ``state`` (where it is, or holds): the next replan job starts it there."""
+        drone.replan_from(state, seq)
+        self.wake_replanner()
 
     def rejoin(self, drone: DroneRuntime) -> None:
         """Its link is back: the goal changes kept for it go to the replanner; a failed upload is sent again."""
@@ -134,19 +144,19 @@ class ReplanningMixin(ControllerMixin):
         self._deferred = [b for b in self._deferred if getattr(b[1], "drone", None) != drone.id]
         if back:
             self._changes.extend(back)
-            self._replan_wakeup.set()
+            self.wake_replanner()
         if drone.unsent is not None and not drone.ended:
             self._start_upload(drone, drone.unsent)
         if drone.deviation is not None:
             drone.deviation_sent = False  # judged again from where it is now
-            self._replan_wakeup.set()
+            self.wake_replanner()
 
     def pinned_drones(self) -> frozenset[str]:
         """Drones whose link is down: they fly their last uploaded mission, which stays reserved as it is."""
         return frozenset(d.id for d in self.drones.values()
                          if not d.ended and (not d.link.is_up or d.id in self.rescued))
 
-    def _replan_failed(self, batch: list[tuple[str, object, str]], exc: Exception) -> None:
+    def _replan_failed(self, batch: list[PendingChange], exc: Exception) -> None:
         """Keep what was learnt for the next attempt (a step later, deviations re-predicted); give up after 3."""
         self._replan_failures += 1
         text = str(exc)[:200]
@@ -163,18 +173,17 @@ class ReplanningMixin(ControllerMixin):
             self._emit("error", None, f"replan failed ({type(exc).__name__}: {text}); retrying")
             self._changes = batch + self._changes
             if self._replan_failures == REPLAN_ATTEMPTS:  # last try: replan everybody from where they are
-                self._changes.append(("replan", _replan().ReplanAll(), "retry after a failed replan"))
-            loop = asyncio.get_running_loop()
-            loop.call_later(self._wall_step_s(), self._replan_wakeup.set)
+                self._changes.append(("replan", ReplanAll(), "retry after a failed replan"))
+            self._after(self._wall_step_s(), self.wake_replanner)
         else:
             self._replan_failures = 0
             if isinstance(exc, BrokenProcessPool):
                 self.planner_state = "down"
             self._emit("error", None, f"replan failed {REPLAN_ATTEMPTS + 1} times, changes dropped: {text}")
             # Drones still waiting for a route (held, deviating) ask again later: never left waiting for good.
-            asyncio.get_running_loop().call_later(PLANNER_RETRY_S, self._replan_wakeup.set)
+            self._after(PLANNER_RETRY_S, self.wake_replanner)
 
-    def _apply_result(self, result: ReplanResult, batch: list[tuple[str, object, str]], now: int) -> None:
+    def _apply_result(self, result: ReplanResult, batch: list[PendingChange], now: int) -> None:
         self.airspace.adopt(result.world)
         why = "; ".join(text for _, _, text in batch if text)[:160]
         if not result.replanned and why:
@@ -253,10 +262,10 @@ class ReplanningMixin(ControllerMixin):
     async def _upload(self, drone: DroneRuntime, route: Route, initial: bool = False) -> None:
         items = mission_client.route_to_items(route, self.world.frame, step_s=self.step_s)
         previous = drone.flying
-        began = time.perf_counter()
+        began = self._clock()
         try:
             if initial:
-                drone.state = "uploading"
+                drone.life.to(Phase.UPLOADING)
             await links.upload(drone, items)
             if not initial:
                 seq = seq_for_step(route, self.clock.step() + 1, len(items))
@@ -267,9 +276,21 @@ class ReplanningMixin(ControllerMixin):
             self._emit("error", drone.id, f"upload failed: {exc}")
             drone.unsent = route
             if initial:
-                drone.state, drone.ended = "failed", True
+                drone.life.to(Phase.FAILED)
             return
-        took_ms = (time.perf_counter() - began) * 1000.0
+        if self.on_upload_confirmed(drone, route, previous, initial, len(items), (self._clock() - began) * 1000.0):
+            # AUTO within the upload's task: until it is confirmed the route counts as still on its way.
+            await self.resume_auto(drone)
+
+    def on_upload_confirmed(self, drone: DroneRuntime, route: Route, previous: Route | None, initial: bool,
+                            n_items: int, took_ms: float) -> bool:
+        """``route`` is on the vehicle (its current item set, after ``took_ms``): it is the route judged now.
+
+        Returns:
+            True when the drone goes back to AUTO now: it is held and this is its route from the hold (unless
+            that route came too late to be flown).
+        """
+        resume = False
         # The initial uploads count too: they measure the link (loss, latency) before the first replan.
         self.upload_latency_ms.append(took_ms)
         drone.flying = route
@@ -277,26 +298,23 @@ class ReplanningMixin(ControllerMixin):
         drone.guard_asked = False
         if drone.state != "holding":
             drone.deviation = None
-        elif route is drone.hold_plan and drone.hold_until >= 1 << 30:
-            await self.resume_auto(drone)  # the avoiding route it was held for: flown late, judged as it goes
         elif route is drone.hold_plan:
-            if self.clock.step() > drone.hold_until:
+            hold_until = drone.hold_until  # None: the avoiding route it was held for, flown late on purpose
+            if hold_until is not None and self.clock.step() > hold_until:
                 # It should have left the hold already: flying it now would chase waypoints in a straight line
                 # (across the closure, for an autopilot that does not know it). It holds on; asked again.
-                self._emit("safety", drone.id, f"route from the hold came {self.clock.step() - drone.hold_until} "
+                self._emit("safety", drone.id, f"route from the hold came {self.clock.step() - hold_until} "
                            "step(s) late: still holding, replanning with a longer hold")
                 drone.hold_plan = None
                 if self.rescued.pop(drone.id, None) is not None:
                     drone.pad_asked = False  # the rescue planner is asked again, with a longer hold
                 # cast, not a check: a held drone has its hold cell (guard._hold sets both).
-                drone.deviation = RouteStep(self.clock.step(), cast(Cell, drone.hold_cell),
-                                            drone.track.last_fuel or 0.0)
-                drone.deviation_sent = False
-                self._replan_wakeup.set()
+                self.replan_from(drone, RouteStep(self.clock.step(), cast(Cell, drone.hold_cell),
+                                                  drone.track.last_fuel or 0.0))
             else:
                 if drone.id in self.rescued:
                     drone.pad_asked = False  # a deviation on the rescue route asks the rescue planner again
-                await self.resume_auto(drone)  # planned from the hold, current item set: fly it
+                resume = True  # planned from the hold, current item set: fly it
         late = 0
         if previous is not None and not initial:
             landed_at = self.clock.step()
@@ -304,5 +322,6 @@ class ReplanningMixin(ControllerMixin):
             if diverge is not None and landed_at >= diverge:
                 late = landed_at - diverge + 1
                 self.stale_steps += late
-        self._emit("upload", drone.id, f"{len(items)} items in {took_ms:.0f} ms"
-                   + (f", {late} step(s) late" if late else ""), items=len(items), late_steps=late, ms=round(took_ms))
+        self._emit("upload", drone.id, f"{n_items} items in {took_ms:.0f} ms"
+                   + (f", {late} step(s) late" if late else ""), items=n_items, late_steps=late, ms=round(took_ms))
+        return resume

@@ -58,9 +58,6 @@ class FleetPlan:
     objective: Objective | None = None
     """What the routes minimise (None: not recorded)."""
 
-    def is_parked(self, drone: str) -> bool:
-        return drone in self.parked
-
 
 def route_cost(route: Route, objective: Objective) -> tuple[float, int]:
     """The objective as a comparable pair: (burn, steps) for "fuel", (steps, burn) for "steps"."""
