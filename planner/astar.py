@@ -298,7 +298,7 @@ def load_kernels() -> None:
 
 def _one_held(start: Cell) -> Reservations:
     held = Reservations()
-    held.hold_path([(5, start)])
+    held.hold(start, 5)
     return held
 
 
