@@ -36,9 +36,11 @@ TABLE_EPOCHS = 2
 one (each later table is tighter but costs a Dijkstra: on the bench every epoch halves the worst query's
 expansions, on fleet100 1 is fastest in total; 2 is the compromise, see docs/search.md)."""
 
-USE_COST_TO_GO = True
-"""Windy grids of TABLE_MIN_CELLS or more use the time-dependent cost-to-go (planner.cost_to_go) instead of the
-relaxed goal tables and the station bound (False: the old heuristic, for the differential tests and benchmarks)."""
+USE_COST_TO_GO = False
+"""True: windy grids of TABLE_MIN_CELLS or more use the time-dependent cost-to-go (planner.cost_to_go) instead of
+the relaxed goal tables and the station bound. Off by default: its tables cost fleet100 as much as they save,
+a storm (a closure that moves the last change) finds no table to reuse, and both storm-bench flights with it
+on had a referee collision (docs/search.md); the benchmarks and the tests turn it on."""
 
 CHECK_REACH_AFTER = 20_000
 """Expansions after which a failing-looking search first checks reachability (so "unreachable" is fast)."""

@@ -246,12 +246,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--replans", type=int, default=30, help="trials per replan benchmark")
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--plans", help="directory to keep planned cases in (pickles) and reuse them from")
-    parser.add_argument("--old-heuristic", action="store_true",
-                        help="guide the searches by the relaxed goal tables, not the cost-to-go (the peer)")
+    parser.add_argument("--cost-to-go", action="store_true",
+                        help="guide the searches by the time-dependent cost-to-go (planner.cost_to_go)")
     args = parser.parse_args(argv)
     from planner import astar
 
-    astar.USE_COST_TO_GO = not args.old_heuristic
+    astar.USE_COST_TO_GO = args.cost_to_go
     from planner.mission import load_mission
 
     summary: list[str] = []

@@ -73,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"{built + searched:6.2f} s, expansions {expansions:>7}, costs equal to old {same}/{len(queries)}")
         ratio = figures["cost-to-go"][2] / max(1, figures["exact"][2])
         print(f"run {run + 1} expansions cost-to-go / exact cost-to-go: {ratio:.2f} (target <= 2)")
-    astar.USE_COST_TO_GO, ctg.EXACT = True, False
+    astar.USE_COST_TO_GO, ctg.EXACT = False, False
     available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     timings = {}
     for threads in sorted({1, available}):
