@@ -7,7 +7,7 @@ import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,9 +19,10 @@ from planner.cost import BATCH_ACTIONS, FUEL_DIGITS, burn
 from planner.goal_table import goal_state, via_state
 from planner.grid import World
 from planner.heuristic import has_relaxed_graph, use_goal_table, world_bounds
+from planner.kernel_world import kernel_world, resolve_pair
 from planner.reservations import Reservations
 from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
-from planner.search_tables import _index, _pair, _row, _Tables, _tables, reachable, warm
+from planner.search_tables import _index, _pair, _row, _tables, reachable, warm
 from planner.types import WAIT, Action, Cell
 
 __all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO", "lazy_tables", "load_kernels",
@@ -120,52 +121,6 @@ class _Found:
     exhausted: bool = False
     """Stopped at SEARCH_BUDGET expansions: nothing is proven."""
     state: kernel.KState | None = None
-
-
-@dataclass
-class _KernelWorld:
-    """Per world: the kernel views of the phase pairs reached so far, and each step's pair slot."""
-
-    lands: object
-    burns: object
-    overs: object
-    patch_lands: object
-    patch_burns: object
-    pair_slot: np.ndarray
-    """int64 per step t <= last change: slot of the pair of (phase t, phase t+1), -1 until first needed."""
-    phase_keys: list[tuple[int, int]]
-    """(phase t, phase t+1) per step t <= last change."""
-    coords: np.ndarray
-    """[Y, Z] of the grid (the kernel turns flat indices back into coordinates)."""
-    slots: dict[int, int] = field(default_factory=dict)
-    """id(pair) -> slot (pairs shared by several phase keys get one slot)."""
-
-
-def _kernel_world(world: World, tables: _Tables) -> _KernelWorld:
-    found = tables.kernel
-    if found is None:
-        last = world.last_change_step
-        found = _KernelWorld(prim.new_list_2d_int(), prim.new_list_2d_float(), prim.new_list_1d_int(),
-                             prim.new_list_2d_int(), prim.new_list_2d_float(),
-                             np.full(last + 1, -1, dtype=np.int64),
-                             [(world.phase(t), world.phase(t + 1)) for t in range(last + 1)],
-                             np.asarray(world.size[1:], dtype=np.int64))
-        tables.kernel = found
-    return found  # type: ignore[return-value]
-
-
-def _resolve_pair(world: World, tables: _Tables, kw: _KernelWorld, t: int) -> None:
-    """Give step ``t`` (and every step with the same phase pair) its pair's kernel slot."""
-    pair = _pair(world, tables, t)
-    slot = kw.slots.get(id(pair))
-    if slot is None:
-        slot = prim.append_pair(kw.lands, kw.burns, kw.overs, kw.patch_lands, kw.patch_burns,
-                                  *pair.kernel_view())
-        kw.slots[id(pair)] = slot
-    key = kw.phase_keys[t]
-    for other, other_key in enumerate(kw.phase_keys):
-        if other_key == key:
-            kw.pair_slot[other] = slot
 
 
 _NO_SET = np.full(16, -1, dtype=np.int64)
@@ -329,7 +284,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     if reservations is not None and not reservations.is_free(start, start_step):
         return _Found(None, 0)
     tables = _tables(world)
-    kw = _kernel_world(world, tables)
+    kw = kernel_world(world, tables)
     last_change = world.last_change_step
     flat = reservations.flat(world.size) if reservations is not None else None
     fold = max(last_change, flat.last_step) if flat is not None else last_change
@@ -383,7 +338,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         if status == kernel.EXHAUSTED:
             return _Found(None, expansions, exhausted=True)
         if status == kernel.NEED_PAIR:
-            _resolve_pair(world, tables, kw, int(arg))
+            resolve_pair(world, tables, kw, int(arg))
         elif status == kernel.NEED_STEP:
             steps.resolve(int(arg))
         elif status == kernel.NEED_VIA:

@@ -216,7 +216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.which == "c":
         from planner.bench_c import main as c_main
 
-        return c_main()
+        calm = bench_world(7, fuel=FuelParams(float("inf"), 0.0))
+        return c_main(calm, bench_pairs(calm, 100, 8))
     if args.which == "heuristic":
         from planner.bench_heuristic import main as heuristic_main
 

@@ -12,7 +12,6 @@ import ctypes
 import shutil
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -20,9 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from planner.astar import plan_route
-from planner.grid import FuelParams
+from planner.grid import World
 from planner.route import RouteQuery
 from planner.search_tables import warm
+from planner.types import Cell
 
 _SOURCE = r"""
 #include <math.h>
@@ -99,12 +99,10 @@ def build(directory: Path) -> ctypes.CDLL:
     return lib
 
 
-def main(queries: int = 100, seed: int = 7) -> int:
-    """Time both on the ``bench single`` calm world and queries; exit 1 if a cost differs."""
-    from planner.bench import bench_pairs, bench_world
-
-    world = bench_world(seed, fuel=FuelParams(float("inf"), 0.0))
-    pairs = bench_pairs(world, queries, seed + 1)
+def main(world: World, pairs: list[tuple[Cell, Cell]]) -> int:
+    """Time both on ``world`` (``bench single``'s calm world, unlimited fuel) and ``pairs``; exit 1 if a cost
+    differs."""
+    queries = len(pairs)
     warm(world, rows=True)
     plan_route(world, RouteQuery(pairs[0][0], pairs[0][1], horizon=10_000))  # loads the kernel
     nx, ny, nz = world.size
@@ -142,6 +140,3 @@ def main(queries: int = 100, seed: int = 7) -> int:
           f"costs equal {same}/{queries}")
     return 0 if same == queries else 1
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -236,15 +236,15 @@ def _can_reach(world: World, goal: Cell) -> np.ndarray:
 
 def _pairs_for(world: World, lo: int, hi: int) -> object:
     """The search's per-world pair lists of ``world`` with every step of [lo, hi) resolved."""
-    from planner.astar import _kernel_world, _resolve_pair  # the search's per-world pair lists
+    from planner.kernel_world import kernel_world, resolve_pair
     from planner.search_tables import _tables
 
     tables = _tables(world)
-    kw = _kernel_world(world, tables)
+    kw = kernel_world(world, tables)
     last = world.last_change_step
     for t in sorted({min(t, last) for t in range(lo, hi)}):
         if kw.pair_slot[t] < 0:
-            _resolve_pair(world, tables, kw, t)
+            resolve_pair(world, tables, kw, t)
     return kw
 
 
