@@ -214,10 +214,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.which == "kernel":
         return kernel_load()
     if args.which == "c":
-        from planner.bench_c import main as c_main
+        from planner.bench_c import compare_with_c
 
         calm = bench_world(7, fuel=FuelParams(float("inf"), 0.0))
-        return c_main(calm, bench_pairs(calm, 100, 8))
+        return compare_with_c(calm, bench_pairs(calm, 100, 8))
     if args.which == "heuristic":
         from planner.bench_heuristic import main as heuristic_main
 

@@ -99,7 +99,7 @@ def build(directory: Path) -> ctypes.CDLL:
     return lib
 
 
-def main(world: World, pairs: list[tuple[Cell, Cell]]) -> int:
+def compare_with_c(world: World, pairs: list[tuple[Cell, Cell]]) -> int:
     """Time both on ``world`` (``bench single``'s calm world, unlimited fuel) and ``pairs``; exit 1 if a cost
     differs."""
     queries = len(pairs)

@@ -1,7 +1,7 @@
 """The search kernel's view of one world: its phase pairs as numba lists, and each step's pair slot.
 
-Shared by the single search (planner.astar) and the cost-to-go's backward passes (planner.cost_to_go), which
-walk the same outcome arrays.
+Shared by the single search (planner.astar) and the cost-to-go's backward passes
+(planner.cost_to_go), which walk the same outcome arrays.
 """
 
 from __future__ import annotations
