@@ -1,4 +1,4 @@
-"""What the ground station knows of the airspace: the world as learned, turned into planner.replan changes.
+"""What the ground station knows of the airspace: the world as learned, turned into planner.replan.replanner changes.
 
 Pure: the controller feeds reports in (announced events at their known step, WIND, ADS-B, obstacle holds)
 and takes the resulting changes out once per step, applies them through the fleet replanner, and hands the
@@ -26,17 +26,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from groundctl.fleet_state import AirspaceView
-from planner.grid import Closure, World
-from planner.mission_model import Event, Mission, Traffic
-from planner.replan_changes import Change, ClosureChange, GoalChange, TrafficChange, WindChange
-from planner.types import Cell, Wind
-from planner.wind import WindEpoch, WindSchedule
+from planner.missionfile.model import Event, Mission, Traffic
+from planner.replan.changes import Change, ClosureChange, GoalChange, TrafficChange, WindChange
+from planner.world.grid import Closure, World
+from planner.world.types import Cell, Wind
+from planner.world.wind import WindEpoch, WindSchedule
 
 if TYPE_CHECKING:
     from _collections_abc import dict_items, dict_keys, dict_values
 
 PendingChange = tuple[str, Change, str]
-"""A change waiting for the next replan job: (kind, the planner.replan change, why, for the event log)."""
+"""A change waiting for the next replan job: (kind, the planner.replan.replanner change, why, for the event log)."""
 
 OBSTACLE_TEXT = re.compile(r"^Obstacle at (\d{1,4}),(\d{1,4}),(\d{1,4}): holding$")
 """The emulator's STATUSTEXT when a vehicle refuses a move into a blocked cell and holds (docs/emulator.md),
@@ -177,7 +177,7 @@ class Airspace:
         self._static = (frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.blocked)),
                         frozenset(Cell(*map(int, c)) for c in np.argwhere(self.world.alpha > 1.0)))  # type: ignore[operator]
         self._wind_view: tuple[int, int, LazyWindMap] | None = None
-        """False when there is no replanner to take changes (planner.replan missing): reports are still
+        """False when there is no replanner to take changes (planner.replan.replanner missing): reports are still
         recorded, no change is queued."""
 
     def preview(self, changes: list[Change]) -> World:

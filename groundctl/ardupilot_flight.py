@@ -37,10 +37,10 @@ from groundctl.sitl_launcher import SitlFleet, SitlOptions, home_of_cell
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack
 from groundctl.trajectory import ACC_BUDGET_M_S2, Trajectory
-from planner.grid import World
-from planner.mission_model import BatteryMap, Mission
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.missionfile.model import BatteryMap, Mission
+from planner.world.grid import World
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 
 class FlightHost(Protocol):

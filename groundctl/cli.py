@@ -13,10 +13,10 @@ from pathlib import Path
 import click
 
 from groundctl.cli_records import COMMANDS as RECORD_COMMANDS
-from planner.errors import MissionError
-from planner.mission import load_mission
-from planner.mission_model import DroneSpec, Mission
-from planner.route import Infeasible, Route, RouteQuery, RouteResult
+from planner.missionfile.loader import load_mission
+from planner.missionfile.model import DroneSpec, Mission
+from planner.world.errors import MissionError
+from planner.world.route import Infeasible, Route, RouteQuery, RouteResult
 
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
@@ -43,7 +43,7 @@ def plan_independent(mission: Mission, on_plan: Callable[[DronePlan], None] | No
     Returns:
         One DronePlan per drone, in fleet order.
     """
-    from planner.astar import plan_route  # the search is the slow import; `check` does not need it
+    from planner.search.astar import plan_route  # the search is the slow import; `check` does not need it
 
     plans = []
     for drone in mission.drones:
@@ -175,15 +175,15 @@ def plan(mission: str, json_path: str | None, independent: bool, export_dir: str
         click.echo("")
         for line in format_totals(plans):
             click.echo(line)
-        from planner.plan_doc import plan_document
+        from planner.plandoc.document import plan_document
 
         _write_document(json_path, lambda: plan_document(loaded, [p.drone for p in plans],
                                                          [p.result for p in plans]))
         _export(export_dir, loaded, {p.drone.id: p.result.route for p in plans if p.result.route is not None})
         sys.exit(EXIT_OK if all(p.result.ok for p in plans) else EXIT_INFEASIBLE)
 
-    from planner.fleet_io import fleet_plan_document, plan_mission_fleet
-    from planner.metrics import compute_metrics, format_table1
+    from planner.fleet.metrics import compute_metrics, format_table1
+    from planner.plandoc.fleet_io import fleet_plan_document, plan_mission_fleet
 
     fleet = plan_mission_fleet(loaded)
     header, width = format_header([d.id for d in loaded.drones])
@@ -207,7 +207,7 @@ def _write_document(json_path: str | None, make_document: Callable[[], dict[str,
     """Write the plan document to ``json_path`` (if given) atomically, or exit 2 if it cannot be written."""
     if json_path is None:
         return
-    from planner.plan_doc import write_plan_document
+    from planner.plandoc.document import write_plan_document
 
     try:
         write_plan_document(json_path, make_document())

@@ -13,9 +13,9 @@ import click
 from groundctl.endpoints import parse_endpoint
 from groundctl.errors import EndpointError
 from groundctl.signing import KEY_ENV, SigningKeyError, resolve_keys
-from planner.errors import MissionError
-from planner.mission import RATE_RANGE
-from planner.mission_model import ArdupilotSpec
+from planner.missionfile.loader import RATE_RANGE
+from planner.missionfile.model import ArdupilotSpec
+from planner.world.errors import MissionError
 
 EXIT_BAD_INPUT = 2
 DEFAULT_TIMEOUT_S = 1800.0
@@ -55,7 +55,7 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
         sitl_binary: Path | None, speedup: float | None) -> None:
     """Plan, upload and fly MISSION; exit 0 only if every drone arrived or parked and the referee saw no
     collision, crash or fuel-out."""
-    from planner.mission import load_mission
+    from planner.missionfile.loader import load_mission
 
     if not mission_path.is_file():
         _fail(f"{mission_path}: no such mission file")

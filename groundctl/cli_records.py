@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from planner.errors import MissionError
+from planner.world.errors import MissionError
 
 if TYPE_CHECKING:
     from groundctl.records import FlightRecord

@@ -34,10 +34,10 @@ from groundctl.replanning import ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
 from groundctl.vehicle_runtime import DroneRuntime
-from planner.coordination import DroneTask
-from planner.grid import Closure, World
-from planner.mission_model import Mission
-from planner.route import Route
+from planner.fleet.coordination import DroneTask
+from planner.missionfile.model import Mission
+from planner.world.grid import Closure, World
+from planner.world.route import Route
 
 LAUNCH_MARGIN_S = 2.0
 """T0 lies this much wall time (at least) after the uploads: arming and AUTO must fit before it."""

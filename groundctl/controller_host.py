@@ -30,9 +30,9 @@ if TYPE_CHECKING:
     from groundctl.planner_process import ReplannerProcess
     from groundctl.safety import ClosureThreat
     from groundctl.vehicle_runtime import DroneRuntime
-    from planner.grid import Closure, World
-    from planner.mission_model import Mission
-    from planner.route import Route, RouteStep
+    from planner.missionfile.model import Mission
+    from planner.world.grid import Closure, World
+    from planner.world.route import Route, RouteStep
 
 
 class ControllerHost:
@@ -75,7 +75,7 @@ class ControllerHost:
     # --- replanning and uploads (groundctl.replanning) ----------------------------------------------------
     replanner: ReplannerProcess | None
     _changes: list[PendingChange]
-    """(kind, planner.replan change, why) waiting for the next replan job."""
+    """(kind, planner.replan.replanner change, why) waiting for the next replan job."""
     _deferred: list[PendingChange]
     _replan_wakeup: asyncio.Event
     _replan_failures: int

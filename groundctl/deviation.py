@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from groundctl.tracking import FUEL_TOLERANCE, Deviation, compare
-from planner.route import Route
-from planner.types import Cell
+from planner.world.route import Route
+from planner.world.types import Cell
 
 
 @dataclass(frozen=True)

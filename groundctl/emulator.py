@@ -240,7 +240,7 @@ class EmulatorProcess:
             keys = load_key_file(Path(args[args.index("--signing-key-file") + 1]))
             if FLEET_WIDE in keys and len(keys) == 1:
                 return keys[FLEET_WIDE]
-            from planner.mission import load_mission  # per-vehicle keys: the vehicle's drone id
+            from planner.missionfile.loader import load_mission  # per-vehicle keys: the vehicle's drone id
 
             return key_for(keys, load_mission(self.mission_path).drones[vehicle].id)
         if "--signing-key-env" in args:

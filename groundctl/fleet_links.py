@@ -25,7 +25,7 @@ from groundctl.signing import key_for
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack
 from groundctl.vehicle_runtime import DroneRuntime
-from planner.types import Cell
+from planner.world.types import Cell
 
 if TYPE_CHECKING:
     from groundctl.controller import FleetController

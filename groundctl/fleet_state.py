@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from planner.types import Cell
+from planner.world.types import Cell
 
 DRONE_STATES = ("connecting", "ready", "uploading", "takeoff", "flying", "holding", "landing", "landed",
                 "parked", "lost", "failed")

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from planner.mission_model import Mission
-from planner.types import Cell
+from planner.missionfile.model import Mission
+from planner.world.types import Cell
 
 
 class RecordError(ValueError):

@@ -26,11 +26,11 @@ from groundctl.meeting import Meeting, expected_flight, hold_is_clear, meetings
 from groundctl.report import percentile
 from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_closures
 from groundctl.vehicle_runtime import DroneRuntime, current_item
-from planner.grid import Closure, World
-from planner.mission_model import Traffic
-from planner.replan_changes import ClosureChange
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.missionfile.model import Traffic
+from planner.replan.changes import ClosureChange
+from planner.world.grid import Closure, World
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 GUARD_SLACK_STEPS = 0.25
 """Added to the measured command time (in steps) when judging whether a hold can still wait a step ..."""
@@ -153,7 +153,7 @@ class GuardMixin(ControllerMixin):
         traffic = self.airspace.predicted_traffic()
         for meeting in meetings(flights, traffic, step):
             urgent = meeting.step <= act_by
-            # Another drone may yet be replanned out of the way (planner.replan_flown): wait for the last moment.
+            # Another drone may yet be replanned out of the way (planner.replan.flown): wait for the last moment.
             # An aircraft will not be: hold at once, while a clear hold is at hand.
             if not urgent and not (meeting.traffic and meeting.step <= unchangeable):
                 continue

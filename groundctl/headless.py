@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TextIO
 
 from groundctl.fleet_state import EventRecord, FleetSnapshot
-from planner.mission_model import Mission
+from planner.missionfile.model import Mission
 
 PROGRESS_PERIOD_S = 2.0
 """Without a TTY, a progress line is printed at most this often (logs stay readable)."""

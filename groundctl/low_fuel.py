@@ -27,13 +27,13 @@ from groundctl.controller_host import ControllerMixin
 from groundctl.planner_process import _child_init, stop_pool
 from groundctl.report import percentile
 from groundctl.vehicle_runtime import EMERGENCY_RESERVE_FUEL, DroneRuntime, merge_route
-from planner.autopilot import hold_burn
-from planner.fleet_plan import FleetPlan
-from planner.grid import World
-from planner.replan import FleetReplanner
-from planner.replan_changes import Change, ReplanResult, StateChange
-from planner.route import RouteStep
-from planner.types import WAIT, Cell, Objective
+from planner.fleet.plan import FleetPlan
+from planner.replan.changes import Change, ReplanResult, StateChange
+from planner.replan.replanner import FleetReplanner
+from planner.world.autopilot import hold_burn
+from planner.world.grid import World
+from planner.world.route import RouteStep
+from planner.world.types import WAIT, Cell, Objective
 
 PAD_FUEL_PER_CELL = 1.5
 """Fuel assumed per cell of (Chebyshev) distance to the nearest pad when judging whether it is still in reach."""
@@ -73,8 +73,8 @@ def park_search(world: World, plan: FleetPlan, changes: list[Change], now_step: 
 
 def _warm(world: World | None, start: Cell | None, goal: Cell | None, horizon: int, objective: Objective) -> None:
     """Imports, numba's cache and the world's search tables: paid at launch, not in an emergency."""
-    from planner.astar import plan_route
-    from planner.coordination import DroneTask, task_query
+    from planner.fleet.coordination import DroneTask, task_query
+    from planner.search.astar import plan_route
 
     if world is not None and start is not None and goal is not None:
         plan_route(world, task_query(DroneTask("warm-up", start, goal, 0), horizon, objective))

@@ -13,10 +13,10 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 from groundctl.tracking import predict_flight, remaining_waypoints
-from planner.grid import World
-from planner.mission_model import Traffic
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Cell
+from planner.missionfile.model import Traffic
+from planner.world.grid import World
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
 
 
 @dataclass(frozen=True)

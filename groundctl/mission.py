@@ -12,9 +12,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from groundctl.commands import command_long, enum_name
 from groundctl.errors import CommandFailed, LinkError, LinkTimeout, MissionRejected
 from groundctl.link import Message, Subscription, VehicleLink
-from planner.grid import Frame
-from planner.route import Route
-from planner.types import WAIT
+from planner.world.grid import Frame
+from planner.world.route import Route
+from planner.world.types import WAIT
 
 MISSION = mavlink2.MAV_MISSION_TYPE_MISSION
 REJECT_RESTARTS = 1

@@ -12,8 +12,8 @@ from groundctl import fleet_links as links
 from groundctl.controller_host import ControllerMixin
 from groundctl.drone_life import Phase
 from groundctl.fleet_state import EventRecord, FleetSnapshot
-from planner.replan_changes import GoalChange, ReplanAll
-from planner.types import Cell
+from planner.replan.changes import GoalChange, ReplanAll
+from planner.world.types import Cell
 
 
 class OperatorMixin(ControllerMixin):

@@ -19,12 +19,12 @@ from typing import TYPE_CHECKING
 from groundctl.errors import GroundctlError
 
 if TYPE_CHECKING:
-    from planner.coordination import DroneTask
-    from planner.fleet_plan import FleetPlan
-    from planner.grid import World
-    from planner.replan import FleetReplanner
-    from planner.replan_changes import Change, ReplanResult
-    from planner.types import Objective
+    from planner.fleet.coordination import DroneTask
+    from planner.fleet.plan import FleetPlan
+    from planner.replan.changes import Change, ReplanResult
+    from planner.replan.replanner import FleetReplanner
+    from planner.world.grid import World
+    from planner.world.types import Objective
 
 PLANNER_NICENESS = 5
 """The planner process runs at a lower priority than the ground station's loop (measured: at equal priority
@@ -60,7 +60,7 @@ def _exit_with_parent(parent: int) -> None:
 
 def _make_child_replanner(world: World, plan: FleetPlan, horizon: int, objective: Objective) -> None:
     global _child_replanner
-    from planner.replan import FleetReplanner
+    from planner.replan.replanner import FleetReplanner
 
     # Incremental validation checks each replanned route against everybody else's reservations:
     # equivalent to the full check when unaffected routes are unchanged, and far faster.
@@ -69,7 +69,7 @@ def _make_child_replanner(world: World, plan: FleetPlan, horizon: int, objective
 
 
 def _child_plan(world: World, tasks: list[DroneTask], horizon: int, objective: Objective) -> FleetPlan:
-    from planner.coordination import plan_fleet
+    from planner.fleet.coordination import plan_fleet
 
     plan = plan_fleet(world, tasks, horizon=horizon, objective=objective)
     _make_child_replanner(world, plan, horizon, objective)

@@ -13,10 +13,10 @@ from typing import Any
 
 from groundctl.flight_record import ClosureSpan, DroneRecord, FlightRecord, RecordError, TrafficTrack, Upload
 from groundctl.records_tlog import read_tlog_into
-from planner.errors import MissionError
-from planner.mission import load_mission
-from planner.mission_model import Mission
-from planner.types import Cell
+from planner.missionfile.loader import load_mission
+from planner.missionfile.model import Mission
+from planner.world.errors import MissionError
+from planner.world.types import Cell
 
 MISSION_COPY = "mission.yaml"
 """The mission file as flown, beside the other records (written by ``save_mission_copy``)."""

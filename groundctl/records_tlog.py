@@ -11,9 +11,9 @@ import numpy as np
 
 from groundctl.flight_record import DroneRecord, TrafficTrack, Upload
 from groundctl.tlog_reader import read_tlog
-from planner.grid import Frame
-from planner.mission_model import Mission
-from planner.types import Cell
+from planner.missionfile.model import Mission
+from planner.world.grid import Frame
+from planner.world.types import Cell
 
 GCS_SYSIDS = frozenset({255})
 """The ground station's own system id on every link (groundctl.link): its packets are commands, not telemetry."""

@@ -19,12 +19,12 @@ from groundctl.errors import LinkError, MissionRejected
 from groundctl.planner_process import PlannerFailed, ReplannerProcess  # noqa: F401  (re-exported)
 from groundctl.report import percentile
 from groundctl.vehicle_runtime import DroneRuntime, divergence_step, merge_route, seq_for_step
-from planner.replan_changes import GoalChange, ReplanAll
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.replan.changes import GoalChange, ReplanAll
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 if TYPE_CHECKING:
-    from planner.replan_changes import ReplanResult
+    from planner.replan.changes import ReplanResult
 
 REPLAN_ATTEMPTS = 3
 """A replan that raises is retried this many times (the last time as ReplanAll) before its changes drop."""

@@ -13,7 +13,7 @@ import numpy as np
 
 from groundctl.fleet_state import AirspaceView, DroneView, EventRecord, FleetSnapshot
 from groundctl.records import DroneRecord, FlightRecord
-from planner.types import Cell
+from planner.world.types import Cell
 
 FUEL_HISTORY_STEPS = 60
 """Fuel readings the detail panel's sparkline gets (one a step, the newest last)."""

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from groundctl.tracking import DroneTrack
-from planner.route import Route
-from planner.types import Cell
+from planner.world.route import Route
+from planner.world.types import Cell
 
 if TYPE_CHECKING:
     from groundctl.controller import FleetController

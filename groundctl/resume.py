@@ -22,7 +22,7 @@ from groundctl.errors import GroundctlError
 from groundctl.link import VehicleLink
 from groundctl.signing import key_for
 from groundctl.telemetry import VehicleTelemetry
-from planner.mission_model import DroneSpec, Mission
+from planner.missionfile.model import DroneSpec, Mission
 
 AUTO = commands.COPTER_MODES["AUTO"]
 UP_TIMEOUT_S = 15.0

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from planner.grid import Closure, World
-from planner.route import Route
-from planner.types import WAIT, Cell
+from planner.world.grid import Closure, World
+from planner.world.route import Route
+from planner.world.types import WAIT, Cell
 
 HOLD_SAFE_STEPS = 40
 """A hold cell must stay open this many steps from the start of the hold (the wait for a route)."""

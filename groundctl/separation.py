@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from planner.grid import World
+from planner.world.grid import World
 
 MAX_AGE_S = 0.25
 Vec = tuple[float, float, float]

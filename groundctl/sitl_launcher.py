@@ -23,8 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from groundctl.errors import GroundctlError
-from planner.grid import Frame
-from planner.types import Cell
+from planner.world.grid import Frame
+from planner.world.types import Cell
 
 HOST = "127.0.0.1"
 TCP_BASE = 5760

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl.link import Message, VehicleLink
-from planner.autopilot import MAH_PER_FUEL_UNIT
-from planner.types import Cell, Wind
+from planner.world.autopilot import MAH_PER_FUEL_UNIT
+from planner.world.types import Cell, Wind
 
 EKF_READY_FLAGS = (mavlink2.EKF_ATTITUDE | mavlink2.EKF_VELOCITY_HORIZ | mavlink2.EKF_POS_HORIZ_ABS
                    | mavlink2.EKF_PRED_POS_HORIZ_ABS)

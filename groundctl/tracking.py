@@ -7,11 +7,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from planner.autopilot import choose_move
-from planner.cost import fuel_after, outcome
-from planner.grid import Frame, World
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Action, Cell
+from planner.world.autopilot import choose_move
+from planner.world.cost import fuel_after, outcome
+from planner.world.grid import Frame, World
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Action, Cell
 
 SNAP_TOLERANCE_FRACTION = 0.35
 """A position snaps to the cell containing it when it lies within this fraction of the (horizontal) cell
@@ -140,7 +140,7 @@ class DroneTrack:
 def autopilot_action(world: World, cell: Cell, step: int, target: Cell, hold: bool) -> Action | None:
     """The action the vehicle's autopilot takes at ``step`` towards waypoint ``target`` (DESIGN section 5).
 
-    The move is `planner.autopilot.choose_move`'s, the model the emulator flies by. A hold item on the
+    The move is `planner.world.autopilot.choose_move`'s, the model the emulator flies by. A hold item on the
     current cell of a pad is a wait. None: it holds in place (blocked, or at a waypoint off a pad).
     """
     if tuple(target) == tuple(cell):

@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from planner.grid import Frame
-from planner.route import Route
+from planner.world.grid import Frame
+from planner.world.route import Route
 
 Vec = tuple[float, float, float]
 """East, north, up (metres or metres per second) in the mission frame."""

@@ -27,12 +27,12 @@ from groundctl.tracking import (
     route_step_at,
     snap_position,
 )
-from planner.autopilot import HOVER_BURN, hold_burn
-from planner.grid import World
-from planner.mission_model import DroneSpec
-from planner.replan_changes import StateChange
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Cell
+from planner.missionfile.model import DroneSpec
+from planner.replan.changes import StateChange
+from planner.world.autopilot import HOVER_BURN, hold_burn
+from planner.world.grid import World
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
 
 if TYPE_CHECKING:
     from groundctl.controller import FleetController

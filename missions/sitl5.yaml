@@ -1,5 +1,5 @@
 # Five ArduCopter SITL copters (started by groundctl, speedup 5) on diagonal routes that cross in a 24x24x6
-# world (a diagonal has one fuel-optimal path: no zigzag a copter cannot fly at 2 s a step); the benchmark groundctl.bench_ardupilot flies it. Run inside ../shared/ardupilot/loopback.
+# world (a diagonal has one fuel-optimal path: no zigzag a copter cannot fly at 2 s a step); the benchmark benchmarks.ardupilot flies it. Run inside ../shared/ardupilot/loopback.
 name: sitl5
 grid:
   size: [24, 24, 6]

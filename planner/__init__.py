@@ -9,37 +9,37 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
-from planner.cost import Outcome, Transition, burn, outcome, transition
-from planner.errors import InfeasiblePlan, MissionError, NoPathError, PlannerError
-from planner.grid import Closure, Frame, FuelParams, World, empty_world
-from planner.reservations import Reservations
-from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
-from planner.types import MOVES, WAIT, Action, Cell, Move, Wind
-from planner.wind import WindEpoch, WindSchedule
+from planner.search.reservations import Reservations
+from planner.world.cost import Outcome, Transition, burn, outcome, transition
+from planner.world.errors import InfeasiblePlan, MissionError, NoPathError, PlannerError
+from planner.world.grid import Closure, Frame, FuelParams, World, empty_world
+from planner.world.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
+from planner.world.types import MOVES, WAIT, Action, Cell, Move, Wind
+from planner.world.wind import WindEpoch, WindSchedule
 
 _LAZY = {
-    "plan_route": "planner.astar",
-    "validate_route": "planner.validate",
-    "validate_fleet": "planner.validate",
-    "load_mission": "planner.mission",
-    "parse_mission": "planner.mission",
-    "plan_document": "planner.plan_doc",
-    "write_plan_document": "planner.plan_doc",
-    "read_plan_document": "planner.plan_doc",
-    "DroneTask": "planner.coordination",
-    "FleetPlan": "planner.coordination",
-    "plan_fleet": "planner.coordination",
-    "FleetReplanner": "planner.replan",
-    "ReplanResult": "planner.replan",
-    "WindChange": "planner.replan",
-    "ClosureChange": "planner.replan",
-    "TrafficChange": "planner.replan",
-    "GoalChange": "planner.replan",
-    "StateChange": "planner.replan",
-    "ReplanAll": "planner.replan",
-    "plan_mission_fleet": "planner.fleet_io",
-    "compute_metrics": "planner.metrics",
-    "format_table1": "planner.metrics",
+    "plan_route": "planner.search.astar",
+    "validate_route": "planner.search.validate",
+    "validate_fleet": "planner.search.validate",
+    "load_mission": "planner.missionfile.loader",
+    "parse_mission": "planner.missionfile.loader",
+    "plan_document": "planner.plandoc.document",
+    "write_plan_document": "planner.plandoc.document",
+    "read_plan_document": "planner.plandoc.document",
+    "DroneTask": "planner.fleet.coordination",
+    "FleetPlan": "planner.fleet.coordination",
+    "plan_fleet": "planner.fleet.coordination",
+    "FleetReplanner": "planner.replan.replanner",
+    "ReplanResult": "planner.replan.replanner",
+    "WindChange": "planner.replan.replanner",
+    "ClosureChange": "planner.replan.replanner",
+    "TrafficChange": "planner.replan.replanner",
+    "GoalChange": "planner.replan.replanner",
+    "StateChange": "planner.replan.replanner",
+    "ReplanAll": "planner.replan.replanner",
+    "plan_mission_fleet": "planner.plandoc.fleet_io",
+    "compute_metrics": "planner.fleet.metrics",
+    "format_table1": "planner.fleet.metrics",
 }
 
 

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
-import argparse
 import signal
 import sys
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 
-from planner.mission_model import Mission
+import click
+
+from planner.missionfile.model import Mission
 from sitl_sim.engine import SimOptions, Simulation
 from sitl_sim.faults import FaultModel
 from sitl_sim.signing import KEY_ENV, env_keys, load_keys
@@ -22,11 +25,11 @@ def parse_kill(text: str) -> tuple[str, int]:
     """``ID@STEP`` -> (drone id, mission step)."""
     drone, sep, step = text.rpartition("@")
     if not sep or not drone:
-        raise argparse.ArgumentTypeError(f"--kill wants ID@STEP, got {text!r}")
+        raise click.BadParameter(f"--kill wants ID@STEP, got {text!r}")
     try:
         return drone, int(step)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--kill wants an integer step, got {text!r}") from None
+        raise click.BadParameter(f"--kill wants an integer step, got {text!r}") from None
 
 
 def parse_key(text: str) -> bytes:
@@ -34,71 +37,105 @@ def parse_key(text: str) -> bytes:
     try:
         key = bytes.fromhex(text)
     except ValueError:
-        raise argparse.ArgumentTypeError("--signing-key must be hex") from None
+        raise click.BadParameter("--signing-key must be hex") from None
     if len(key) != 32:
-        raise argparse.ArgumentTypeError(f"--signing-key must be 32 bytes (64 hex digits), got {len(key)}")
+        raise click.BadParameter(f"--signing-key must be 32 bytes (64 hex digits), got {len(key)}")
     return key
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sitl-sim", description=__doc__)
-    p.add_argument("mission", help="mission YAML file")
-    p.add_argument("--base-port", type=int, default=14560, help="UDP port of vehicle 1 (sysid 1); +index")
-    p.add_argument("--rate", type=float, default=None, help="steps per wall second (default: run.rate)")
-    p.add_argument("--loss", type=float, default=0.0, help="drop probability per datagram, each way")
-    p.add_argument("--latency-ms", type=float, default=0.0, help="delay per datagram, each way")
-    p.add_argument("--seed", type=int, default=0, help="seed of the loss generator")
-    p.add_argument("--signing-key", type=parse_key, default=None,
-                   help="MAVLink 2 signing key (64 hex; visible to other users in ps: prefer the file or env)")
-    p.add_argument("--signing-key-file", type=Path, default=None,
-                   help="signing keys: one KEY line (fleet-wide) or ID KEY lines (* for the rest); "
-                        f"or a fleet-wide key in ${KEY_ENV}")
-    p.add_argument("--signing-key-env", default=KEY_ENV, metavar="VAR",
-                   help=f"read the fleet-wide key (64 hex) from this environment variable (default {KEY_ENV})")
-    p.add_argument(
-        "--kill",
-        type=parse_kill,
-        action="append",
-        default=[],
-        metavar="ID@STEP",
-        help="drone ID stops answering from mission step STEP (repeatable)",
-    )
-    p.add_argument("--log", type=Path, default=None, help="JSON-lines incident and event log")
-    p.add_argument(
-        "--summary",
-        type=Path,
-        default=None,
-        help="referee summary JSON (default sitl_sim_summary.json here, or beside --log)",
-    )
-    p.add_argument("--boot-s", type=float, default=1.0, help="wall seconds until ready to arm")
-    p.add_argument(
-        "--kinematics",
-        choices=("grid", "ardupilot"),
-        default="grid",
-        help="grid: one cell per step; ardupilot: continuous flight in GUIDED as ArduCopter SITL (measured)",
-    )
-    p.add_argument(
-        "--upload-brake-s",
-        type=float,
-        default=0.0,
-        help="mission seconds an AUTO vehicle loses to a mission uploaded in flight (ArduCopter SITL: 3)",
-    )
-    p.add_argument(
-        "--stream-defaults", action="store_true", help="stream telemetry at 4 Hz without being asked"
-    )
-    p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
-    return p
+@dataclass(frozen=True)
+class CommandLine:
+    """The command line, as click read it."""
+
+    mission: str
+    base_port: int
+    rate: float | None
+    loss: float
+    latency_ms: float
+    seed: int
+    signing_key: bytes | None
+    signing_key_file: Path | None
+    signing_key_env: str
+    kill: list[tuple[str, int]]
+    log: Path | None
+    summary: Path | None
+    boot_s: float
+    kinematics: str
+    upload_brake_s: float
+    stream_defaults: bool
+    duration: float | None
+
+
+def _read_signing_key(_ctx: click.Context, _param: click.Parameter, value: str | None) -> bytes | None:
+    return None if value is None else parse_key(value)
+
+
+def _read_kill(_ctx: click.Context, _param: click.Parameter, values: tuple[str, ...]) -> list[tuple[str, int]]:
+    return [parse_kill(v) for v in values]
+
+
+def parse_command_line(argv: Sequence[str] | None = None) -> CommandLine:
+    """Read ``argv`` (None: the process's arguments); a usage error exits 2 with one line, --help exits 0."""
+    context: dict[str, object] = {"help_option_names": ["-h", "--help"]}
+
+    @click.command(help=__doc__, context_settings=context)
+    @click.argument("mission")
+    @click.option("--base-port", type=int, default=14560, show_default=True,
+                  help="UDP port of vehicle 1 (sysid 1); +index")
+    @click.option("--rate", type=float, default=None, help="steps per wall second (default: run.rate)")
+    @click.option("--loss", type=float, default=0.0, show_default=True, help="drop probability per datagram, each way")
+    @click.option("--latency-ms", type=float, default=0.0, show_default=True, help="delay per datagram, each way")
+    @click.option("--seed", type=int, default=0, show_default=True, help="seed of the loss generator")
+    @click.option("--signing-key", callback=_read_signing_key, default=None,
+                  help="MAVLink 2 signing key (64 hex; visible to other users in ps: prefer the file or env)")
+    @click.option("--signing-key-file", type=click.Path(path_type=Path), default=None,
+                  help="signing keys: one KEY line (fleet-wide) or ID KEY lines (* for the rest); "
+                            f"or a fleet-wide key in ${KEY_ENV}")
+    @click.option("--signing-key-env", default=KEY_ENV, show_default=True, metavar="VAR",
+                  help=f"read the fleet-wide key (64 hex) from this environment variable (default {KEY_ENV})")
+    @click.option("--kill", callback=_read_kill, multiple=True, metavar="ID@STEP",
+                  help="drone ID stops answering from mission step STEP (repeatable)")
+    @click.option("--log", type=click.Path(path_type=Path), default=None, help="JSON-lines incident and event log")
+    @click.option("--summary", type=click.Path(path_type=Path), default=None,
+                  help="referee summary JSON (default sitl_sim_summary.json here, or beside --log)")
+    @click.option("--boot-s", type=float, default=1.0, show_default=True, help="wall seconds until ready to arm")
+    @click.option("--kinematics", type=click.Choice(("grid", "ardupilot")), default="grid", show_default=True,
+                  help="grid: one cell per step; ardupilot: continuous flight in GUIDED as ArduCopter SITL (measured)")
+    @click.option("--upload-brake-s", type=float, default=0.0, show_default=True,
+                  help="mission seconds an AUTO vehicle loses to a mission uploaded in flight (ArduCopter SITL: 3)")
+    @click.option("--stream-defaults", is_flag=True, help="stream telemetry at 4 Hz without being asked")
+    @click.option("--duration", type=float, default=None, help="stop after this many wall seconds")
+    def read(mission: str, base_port: int, rate: float | None, loss: float, latency_ms: float,
+             seed: int, signing_key: bytes | None, signing_key_file: Path | None,
+             signing_key_env: str, kill: list[tuple[str, int]], log: Path | None,
+             summary: Path | None, boot_s: float, kinematics: str, upload_brake_s: float,
+             stream_defaults: bool, duration: float | None) -> CommandLine:
+        return CommandLine(mission, base_port, rate, loss, latency_ms, seed, signing_key, signing_key_file,
+                           signing_key_env, kill, log, summary, boot_s, kinematics, upload_brake_s, stream_defaults,
+                           duration)
+
+    prog = "sitl-sim"
+    try:
+        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
+    except click.ClickException as exc:
+        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except click.Abort:
+        raise SystemExit(1) from None
+    if not isinstance(result, CommandLine):
+        raise SystemExit(result or 0)
+    return result
 
 
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sitl-sim``; returns the exit code (2 for bad input)."""
-    args = build_parser().parse_args(argv)
-    from planner.errors import MissionError
+    args = parse_command_line(argv)
+    from planner.world.errors import MissionError
 
     try:
-        from planner.mission import load_mission
+        from planner.missionfile.loader import load_mission
     except ImportError:
-        print("sitl-sim: planner.mission (the mission loader) is not available", file=sys.stderr)
+        print("sitl-sim: planner.missionfile.loader (the mission loader) is not available", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         mission = load_mission(args.mission)
@@ -115,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
 
 
-def serve(mission: Mission, args: argparse.Namespace) -> int:
+def serve(mission: Mission, args: CommandLine) -> int:
     kills = dict(args.kill)
     known = {d.id for d in mission.drones}
     for drone in kills:

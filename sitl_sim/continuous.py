@@ -7,8 +7,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
-from planner.grid import World
-from planner.types import Cell
+from planner.world.grid import World
+from planner.world.types import Cell
 from sitl_sim.kinematics import Kinematics, Limits, Vec
 from sitl_sim.mav import AUTO, GUIDED, LAND, RTL
 from sitl_sim.params import ParamTable
@@ -39,7 +39,7 @@ class ContinuousVehicle(Protocol):
     def fuel_out(self, notes: list[Any]) -> None: ...
 
 MOVE_BURN = 1.0
-"""A move's burn in calm air (planner.cost: 1, plus 1 when it climbs or descends), times alpha."""
+"""A move's burn in calm air (planner.world.cost: 1, plus 1 when it climbs or descends), times alpha."""
 CONTINUOUS_MODES = (GUIDED, LAND)
 """Flown continuously; LOITER, BRAKE, ALT_HOLD, STABILIZE hover where they are (continuously too)."""
 GRID_MODES = (AUTO, RTL)

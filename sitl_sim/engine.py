@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from planner.mission_model import Mission
-from planner.types import Cell
+from planner.missionfile.model import Mission
+from planner.world.types import Cell
 from sitl_sim.continuous import continuous_flight
 from sitl_sim.mav import mavlink
 from sitl_sim.protocol import VehicleEndpoint

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from planner.grid import Frame
-from planner.types import Cell
+from planner.world.grid import Frame
+from planner.world.types import Cell
 from sitl_sim.mav import mavlink
 
 RELATIVE_FRAMES = frozenset(

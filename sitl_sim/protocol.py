@@ -6,7 +6,7 @@ import math
 import time
 from typing import Any, Protocol
 
-from planner.autopilot import MAH_PER_FUEL_UNIT
+from planner.world.autopilot import MAH_PER_FUEL_UNIT
 from sitl_sim.continuous import guided_target_continuous
 from sitl_sim.items import home_item, item_cell
 from sitl_sim.mav import ARMABLE_MODES, AUTO, COPTER_MODES, FORCE_ARM_MAGIC, GUIDED, LAND, RTL, mavlink

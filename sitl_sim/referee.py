@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from planner.types import Cell
+from planner.world.types import Cell
 
 COUNT_KEYS = (
     "vertex_collisions",

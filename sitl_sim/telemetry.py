@@ -6,9 +6,9 @@ import math
 from functools import lru_cache
 from typing import Any, Protocol
 
-from planner.autopilot import MAH_PER_FUEL_UNIT
-from planner.grid import Frame
-from planner.types import Cell
+from planner.world.autopilot import MAH_PER_FUEL_UNIT
+from planner.world.grid import Frame
+from planner.world.types import Cell
 from sitl_sim.continuous import reported
 from sitl_sim.mav import AUTO, mavlink
 from sitl_sim.vehicle import Vehicle

@@ -6,11 +6,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from planner.autopilot import HOVER_BURN, choose_move
-from planner.cost import fuel_after, transition
-from planner.grid import World
-from planner.mission_model import DroneSpec
-from planner.types import WAIT, Cell
+from planner.missionfile.model import DroneSpec
+from planner.world.autopilot import HOVER_BURN, choose_move
+from planner.world.cost import fuel_after, transition
+from planner.world.grid import World
+from planner.world.types import WAIT, Cell
 from sitl_sim.continuous import GRID_MODES, fly_step, sync_to_grid
 from sitl_sim.items import StoredItem, item_cell
 from sitl_sim.kinematics import Kinematics

@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from planner.grid import Closure, World
-from planner.mission_model import DroneSpec, Event, Mission, Traffic
-from planner.types import Cell
-from planner.wind import WindEpoch
+from planner.missionfile.model import DroneSpec, Event, Mission, Traffic
+from planner.world.grid import Closure, World
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch
 
 
 def event_summary(event: Event) -> str:

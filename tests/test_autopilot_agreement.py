@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from groundctl.tracking import predict_flight
-from planner.grid import FuelParams, World
-from planner.mission_model import DroneSpec, Mission, RunOptions
-from planner.route import RouteStep
-from planner.types import Cell
-from planner.wind import WindEpoch, WindSchedule
+from planner.missionfile.model import DroneSpec, Mission, RunOptions
+from planner.world.grid import FuelParams, World
+from planner.world.route import RouteStep
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, WindSchedule
 from sitl_sim.mav import AUTO
 from sitl_sim.vehicle import Notice, Vehicle
 from sitl_sim.world_truth import TrueWorld

@@ -4,8 +4,10 @@ sitl_sim never import each other (they meet only over MAVLink on a socket)."""
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -21,9 +23,10 @@ class Block(importlib.abc.MetaPathFinder):
         return None
 sys.meta_path.insert(0, Block())
 import pkgutil, importlib, planner
-for info in pkgutil.iter_modules(planner.__path__):
-    importlib.import_module(f"planner.{info.name}")
-print("imported", len(list(pkgutil.iter_modules(planner.__path__))))
+found = list(pkgutil.walk_packages(planner.__path__, "planner."))
+for info in found:
+    importlib.import_module(info.name)
+print("imported", len(found))
 """
 
 
@@ -184,3 +187,94 @@ def test_one_class_per_name() -> None:
 def test_no_module_named_like_the_standard_library(package: str) -> None:
     shadowing = sorted(p.stem for p in (ROOT / package).rglob("*.py") if p.stem in sys.stdlib_module_names)
     assert shadowing == []
+
+
+PROJECT = ("planner", "groundctl", "sitl_sim", "benchmarks")
+
+
+def module_aliases(tree: ast.Module, root: Path) -> dict[str, str]:
+    """Local name -> project module, for the names a module binds to other project modules."""
+    aliases: dict[str, str] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] in PROJECT and alias.asname:
+                    aliases[alias.asname] = alias.name
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for alias in node.names:
+                full = f"{node.module}.{alias.name}"
+                if full.split(".")[0] in PROJECT and (root / (full.replace(".", "/") + ".py")).exists():
+                    aliases[alias.asname or alias.name] = full
+    return aliases
+
+
+def private_cross_imports(root: Path) -> list[str]:
+    """Private names (leading underscore) one module takes from a module of another (sub)package.
+
+    Both ``from pkg.mod import _name`` and ``mod._name`` through an imported module count. Tests may look
+    inside; the shipped packages and the benchmarks may not.
+    """
+    found: list[str] = []
+    for package in PROJECT:
+        for path in sorted((root / package).rglob("*.py")):
+            here = ".".join(path.relative_to(root).with_suffix("").parts)
+            home = here.rpartition(".")[0] if path.name != "__init__.py" else here
+            tree = ast.parse(path.read_text(), str(path))
+            aliases = module_aliases(tree, root)
+            for node in ast.walk(tree):
+                if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
+                        and node.module.split(".")[0] in PROJECT and node.module.rpartition(".")[0] != home:
+                    found += [f"{here}: from {node.module} import {a.name}" for a in node.names
+                              if a.name.startswith("_") and not a.name.startswith("__")]
+                elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+                        and node.attr.startswith("_") and not node.attr.startswith("__"):
+                    target = aliases.get(node.value.id)
+                    if target is not None and target.rpartition(".")[0] != home:
+                        found.append(f"{here}: {target}.{node.attr}")
+    return found
+
+
+def test_no_module_takes_a_private_name_from_another_package() -> None:
+    assert private_cross_imports(ROOT) == []
+
+
+def test_the_private_import_check_sees_both_forms(tmp_path: Path) -> None:
+    (tmp_path / "planner" / "a").mkdir(parents=True)
+    (tmp_path / "planner" / "b").mkdir()
+    (tmp_path / "planner" / "a" / "x.py").write_text("_hidden = 1\nshown = 2\n")
+    (tmp_path / "planner" / "a" / "y.py").write_text("from planner.a.x import _hidden\n")  # same package: allowed
+    (tmp_path / "planner" / "b" / "z.py").write_text(
+        "from planner.a.x import _hidden, shown\nfrom planner.a import x\nx._hidden\nx.shown\n")
+    assert private_cross_imports(tmp_path) == [
+        "planner.b.z: from planner.a.x import _hidden",
+        "planner.b.z: planner.a.x._hidden",
+    ]
+
+
+def wheel_packages() -> list[str]:
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    packages: list[str] = config["tool"]["hatch"]["build"]["targets"]["wheel"]["packages"]
+    return packages
+
+
+def test_benchmarks_are_outside_the_wheel() -> None:
+    shipped = wheel_packages()
+    assert "benchmarks" not in shipped
+    benches = [str(p.relative_to(ROOT)) for package in shipped for p in (ROOT / package).rglob("bench*.py")]
+    assert benches == []
+    # networkx is a test-only extra: nothing that ships may import it.
+    assert all("networkx" not in imported_packages(package) for package in shipped)
+    assert "networkx" in imported_packages("benchmarks")
+
+
+def test_every_benchmark_command_in_the_docs_names_a_module() -> None:
+    texts = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    named = {m for path in texts for m in re.findall(r"python -m (benchmarks\.\w+)", path.read_text())}
+    assert named, "the README shows how to run the benchmarks"
+    missing = [m for m in sorted(named) if not (ROOT / (m.replace(".", "/") + ".py")).exists()]
+    assert missing == []
+
+
+@pytest.mark.parametrize("package", ["planner", "groundctl", "sitl_sim", "benchmarks", "tests"])
+def test_every_command_line_is_click(package: str) -> None:
+    assert "argparse" not in imported_packages(package)

@@ -6,7 +6,7 @@ import re
 import subprocess
 from pathlib import Path
 
-from planner.mission import parse_mission
+from planner.missionfile.loader import parse_mission
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -11,7 +11,7 @@ from groundctl.exchange.kml import fleet_kml
 from groundctl.exchange.qgc_plan import qgc_plan
 from groundctl.exchange.route_mission import RouteMission
 from groundctl.exchange.wpl import wpl_text
-from planner.grid import World
+from planner.world.grid import World
 
 
 def export_routes(directory: str | Path, missions: Sequence[RouteMission], world: World, name: str) -> list[Path]:

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from groundctl.exchange.route_mission import RouteMission
-from planner.grid import World
+from planner.world.grid import World
 
 
 def fleet_geojson(missions: Sequence[RouteMission], world: World) -> dict[str, Any]:

@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 from groundctl.exchange.route_mission import RouteMission
-from planner.grid import World
+from planner.world.grid import World
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 

@@ -6,10 +6,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from groundctl.mission import MissionItem, home_of, route_to_items
-from planner.grid import Frame
-from planner.mission_model import DroneSpec
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Cell
+from planner.missionfile.model import DroneSpec
+from planner.world.grid import Frame
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
 
 
 @dataclass(frozen=True)

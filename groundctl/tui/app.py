@@ -18,7 +18,7 @@ from groundctl.tui.screens.main_screen import MainScreen
 from groundctl.tui.screens.quit_dialog import QuitChoice, QuitDialog
 
 if TYPE_CHECKING:
-    from planner.mission_model import Mission
+    from planner.missionfile.model import Mission
 
 log = logging.getLogger(__name__)
 

@@ -6,7 +6,7 @@ import re
 from collections.abc import Sequence
 
 from groundctl.fleet_state import EventRecord
-from planner.types import Cell
+from planner.world.types import Cell
 
 NONE_TEXT = "—"
 """What a cell of the table shows when a value is unknown."""

@@ -12,7 +12,6 @@ the referee's summary for the drone. See docs/emulator.md.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -22,12 +21,16 @@ from typing import Any
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: MAVLink 2, like the emulator
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import click
 from pymavlink import mavutil  # noqa: E402
 
-from planner.astar import plan_route  # noqa: E402
-from planner.mission import load_mission  # noqa: E402
-from planner.route import Route, RouteQuery  # noqa: E402
-from planner.types import WAIT, Cell  # noqa: E402
+from planner.missionfile.loader import load_mission  # noqa: E402
+from planner.search.astar import plan_route  # noqa: E402
+from planner.world.route import Route, RouteQuery  # noqa: E402
+from planner.world.types import WAIT, Cell  # noqa: E402
 
 GUIDED, AUTO = 4, 3
 mavlink = mavutil.mavlink
@@ -176,12 +179,43 @@ def fly(
     return {"counts": data["counts"], "vehicle": data["vehicles"][drone.id]}
 
 
+@dataclass(frozen=True)
+class FlyOneOptions:
+    """The command line, as click read it."""
+
+    mission: str
+    port: int
+    summary: Path
+
+
+def parse_command_line(argv: Sequence[str] | None = None) -> FlyOneOptions:
+    """Read ``argv`` (None: the process's arguments); a usage error exits 2 with one line, --help exits 0."""
+    context: dict[str, object] = {"help_option_names": ["-h", "--help"]}
+
+    @click.command(help=__doc__, context_settings=context)
+    @click.argument("mission")
+    @click.option("--port", type=int, default=14560, show_default=True,
+                  help="the UDP port of vehicle 1 (sitl-sim --base-port)")
+    @click.option("--summary", type=click.Path(path_type=Path), default=Path("sitl_sim_summary.json"),
+                  show_default=True)
+    def read(mission: str, port: int, summary: Path) -> FlyOneOptions:
+        return FlyOneOptions(mission, port, summary)
+
+    prog = "python -m sitl_sim.examples.fly_one"
+    try:
+        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
+    except click.ClickException as exc:
+        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except click.Abort:
+        raise SystemExit(1) from None
+    if not isinstance(result, FlyOneOptions):
+        raise SystemExit(result or 0)
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("mission")
-    p.add_argument("--port", type=int, default=14560, help="the UDP port of vehicle 1 (sitl-sim --base-port)")
-    p.add_argument("--summary", type=Path, default=Path("sitl_sim_summary.json"))
-    args = p.parse_args(argv)
+    args = parse_command_line(argv)
     try:
         result = fly(args.mission, args.port, args.summary)
     except FlyError as exc:

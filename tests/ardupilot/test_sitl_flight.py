@@ -83,8 +83,8 @@ def test_ui_flies_sitl_copters_started_by_the_user(tmp_path: Path) -> None:
     from groundctl.controller import FleetController
     from groundctl.sitl_launcher import SitlFleet, SitlOptions, home_of_cell
     from groundctl.tui.app import GroundctlApp
-    from planner.mission import load_mission
-    from planner.types import Cell
+    from planner.missionfile.loader import load_mission
+    from planner.world.types import Cell
     from tests.groundctl.tui.pilot_helpers import run, wait_until
 
     mission = load_mission(ROOT / "missions" / "sitl2.yaml")

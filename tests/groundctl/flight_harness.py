@@ -21,10 +21,10 @@ from groundctl.fleet_state import EventRecord
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack
 from groundctl.vehicle_runtime import DroneRuntime
-from planner.grid import Closure, FuelParams, World
-from planner.mission_model import DroneSpec, Mission, RunOptions
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.missionfile.model import DroneSpec, Mission, RunOptions
+from planner.world.grid import Closure, FuelParams, World
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 SIZE = (12, 6, 3)
 

@@ -10,8 +10,8 @@ from pathlib import Path
 from groundctl import commands
 from groundctl import mission as mission_client
 from groundctl.link import VehicleLink
-from planner.coordination import DroneTask, plan_fleet
-from planner.mission import load_mission
+from planner.fleet.coordination import DroneTask, plan_fleet
+from planner.missionfile.loader import load_mission
 
 
 async def main(mission_path: str, ready: Path) -> None:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from groundctl.airspace import Airspace
-from planner.grid import Closure, empty_world
-from planner.mission_model import DroneSpec, Event, Mission, Traffic
-from planner.replan import ClosureChange, GoalChange, TrafficChange, WindChange
-from planner.types import Cell
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.missionfile.model import DroneSpec, Event, Mission, Traffic
+from planner.replan.replanner import ClosureChange, GoalChange, TrafficChange, WindChange
+from planner.world.grid import Closure, empty_world
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 
 SIZE = (8, 8, 4)
 

@@ -15,7 +15,7 @@ from pymavlink import mavutil
 from groundctl import conformance
 from groundctl.controller import FleetController
 from groundctl.emulator import EmulatorProcess
-from planner.mission import load_mission
+from planner.missionfile.loader import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.sitl

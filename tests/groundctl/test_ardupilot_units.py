@@ -15,11 +15,11 @@ from groundctl.missionclock import VehicleClock
 from groundctl.separation import SeparationMonitor
 from groundctl.sitl_launcher import SitlError, SitlFleet, SitlOptions, home_of_cell
 from groundctl.trajectory import Trajectory
-from planner.errors import MissionError
-from planner.grid import Frame, empty_world
-from planner.mission import parse_mission
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.missionfile.loader import parse_mission
+from planner.world.errors import MissionError
+from planner.world.grid import Frame, empty_world
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 FRAME = Frame(cell_m=10.0, cell_up_m=5.0)
 

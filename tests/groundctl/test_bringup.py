@@ -12,9 +12,9 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 from groundctl import bringup, mission
 from groundctl.errors import CommandFailed, MissionRejected, NotReady
 from groundctl.telemetry import VehicleTelemetry
-from planner.grid import Frame
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.world.grid import Frame
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 from tests.groundctl.fakes import FakeVehicle, memory_link
 
 

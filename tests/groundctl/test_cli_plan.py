@@ -8,9 +8,9 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from groundctl.cli import groundctl
-from planner.mission import load_mission
-from planner.plan_doc import read_plan_document
-from planner.validate import validate_route
+from planner.missionfile.loader import load_mission
+from planner.plandoc.document import read_plan_document
+from planner.search.validate import validate_route
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "missions"
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
@@ -112,7 +112,7 @@ def test_format_table_matches_what_plan_prints() -> None:
 
 def test_fleet_plan_is_collision_free_and_reports_table1(tmp_path: Path) -> None:
     """The default plan is the coordinated fleet plan: Table 1 printed, the document passes validate_fleet."""
-    from planner.validate import validate_fleet
+    from planner.search.validate import validate_fleet
 
     out = tmp_path / "fleet.json"
     result = CliRunner().invoke(groundctl, ["plan", str(DATA / "tiny.yaml"), "--json", str(out)])

@@ -20,7 +20,7 @@ from click.testing import CliRunner
 from groundctl.cli import groundctl
 from groundctl.controller import FleetController
 from groundctl.event_recorder import read_events
-from planner.mission import load_mission
+from planner.missionfile.loader import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 FAILURE_COUNTS = ("collisions", "vertex_collisions", "swap_collisions", "traffic_collisions", "obstacle_crashes",

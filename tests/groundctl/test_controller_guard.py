@@ -19,7 +19,7 @@ import pytest
 
 from groundctl.controller import FleetController
 from groundctl.fleet_state import EventRecord
-from planner.mission import load_mission
+from planner.missionfile.loader import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 FAILURES = ("collisions", "obstacle_crashes", "fuel_outs", "landed_elsewhere")

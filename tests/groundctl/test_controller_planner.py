@@ -16,10 +16,10 @@ import groundctl.controller as controller_module
 from groundctl import planner_process as replanning
 from groundctl.cli import groundctl
 from groundctl.planner_process import PlannerFailed, ReplannerProcess
-from planner.coordination import DroneTask, plan_fleet
-from planner.grid import Closure
-from planner.mission import load_mission
-from planner.replan import ClosureChange
+from planner.fleet.coordination import DroneTask, plan_fleet
+from planner.missionfile.loader import load_mission
+from planner.replan.replanner import ClosureChange
+from planner.world.grid import Closure
 
 ROOT = Path(__file__).resolve().parents[2]
 WALL_MISSION = ROOT / "tests" / "data" / "missions" / "storm_wall.yaml"
@@ -120,7 +120,7 @@ def test_a_pinned_drone_keeps_its_route_and_the_others_avoid_it() -> None:
 
 def test_the_low_fuel_rule_asks_the_replanner_for_the_nearest_pad() -> None:
     from groundctl.low_fuel import pad_reserve, park_search
-    from planner.replan import StateChange
+    from planner.replan.replanner import StateChange
 
     mission = load_mission(WALL_MISSION)
     world = mission.world
@@ -142,7 +142,7 @@ def test_a_silent_drone_is_pinned_and_rejoins_when_its_link_is_back() -> None:
     from types import SimpleNamespace
 
     from groundctl.replanning import ReplanningMixin
-    from planner.replan import GoalChange
+    from planner.replan.replanner import GoalChange
 
     def drone(name: str, up: bool, ended: bool = False) -> SimpleNamespace:
         return SimpleNamespace(id=name, ended=ended, link=SimpleNamespace(is_up=up), unsent=None, deviation=None,

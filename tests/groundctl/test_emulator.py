@@ -21,8 +21,8 @@ from groundctl.errors import EmulatorError
 from groundctl.link import VehicleLink
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tlog import TlogWriter
-from planner.coordination import DroneTask, plan_fleet
-from planner.mission import load_mission
+from planner.fleet.coordination import DroneTask, plan_fleet
+from planner.missionfile.loader import load_mission
 
 FIVE = """\
 name: link5

@@ -10,7 +10,7 @@ import pytest
 
 from groundctl.controller import FleetController
 from groundctl.supervisor import supervise
-from planner.mission import load_mission
+from planner.missionfile.loader import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(300)]

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from groundctl.meeting import expected_flight, hold_is_clear, meetings
-from planner.grid import empty_world
-from planner.mission_model import Traffic
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Cell
+from planner.missionfile.model import Traffic
+from planner.world.grid import empty_world
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
 
 
 def east(y: int, start_step: int = 0, length: int = 6) -> Route:

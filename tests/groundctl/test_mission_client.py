@@ -13,9 +13,9 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 from groundctl import mission
 from groundctl.errors import LinkTimeout, MissionRejected
 from groundctl.mission import MissionItem, items_equivalent, mission_differences, route_to_items
-from planner.grid import Frame
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Cell
+from planner.world.grid import Frame
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
 from tests.groundctl.fakes import FakeVehicle, memory_link
 
 FAST = {"timeout_s": 0.2, "item_timeout_s": 0.05}

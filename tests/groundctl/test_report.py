@@ -19,8 +19,8 @@ from groundctl.report import (
     write_report,
 )
 from groundctl.tracking import DroneTrack
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 
 def outcome(drone: str, status: str = "arrived", length: int = 10, fuel: float = 9.0, refuels: int = 0,

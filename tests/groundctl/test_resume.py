@@ -23,7 +23,7 @@ from groundctl import commands
 from groundctl.cli import groundctl
 from groundctl.emulator import EmulatorProcess, free_udp_base_port
 from groundctl.link import VehicleLink
-from planner.mission import load_mission
+from planner.missionfile.loader import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(300)]

@@ -14,10 +14,10 @@ import pytest
 
 from groundctl.deviation import GridDeviation, Observation
 from groundctl.drone_life import IllegalTransition, Phase
-from planner.grid import Closure
-from planner.replan import ClosureChange
-from planner.route import RouteStep
-from planner.types import Cell
+from planner.replan.replanner import ClosureChange
+from planner.world.grid import Closure
+from planner.world.route import RouteStep
+from planner.world.types import Cell
 from tests.groundctl.flight_harness import flight, seen, straight, world
 
 EAST = [(x, 0, 1) for x in range(12)]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 
 from groundctl.safety import HOLD_SAFE_STEPS, closure_threat, hold_safe, live_closures
-from planner.cost import transition
-from planner.grid import Closure, empty_world
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.world.cost import transition
+from planner.world.grid import Closure, empty_world
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 EAST = (1, 0, 0)
 WALL = frozenset(Cell(x, y, z) for x in (6, 7) for y in range(1, 6) for z in range(3))

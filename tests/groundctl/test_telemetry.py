@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from groundctl.telemetry import EKF_READY_FLAGS, PREARM_CHECK_BIT, VehicleTelemetry, parse_obstacle_text
-from planner.types import Cell
+from planner.world.types import Cell
 
 mav = M.MAVLink(None, srcSystem=1, srcComponent=1)
 

@@ -11,11 +11,11 @@ from groundctl.tracking import (
     predict_flight,
     snap_position,
 )
-from planner.cost import transition
-from planner.grid import Frame, empty_world
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Cell
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.world.cost import transition
+from planner.world.grid import Frame, empty_world
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 
 FRAME = Frame(origin_lat_deg=47.0, origin_lon_deg=8.0, origin_alt_m=400.0, cell_m=10.0, cell_up_m=5.0)
 

@@ -13,9 +13,9 @@ from groundctl.fleet_state import AirspaceView, DroneView, EventRecord, FleetSna
 from groundctl.headless import HeadlessPrinter, format_event, format_progress
 from groundctl.mission import route_to_items
 from groundctl.vehicle_runtime import divergence_step, merge_route, seq_for_step
-from planner.grid import Frame
-from planner.route import Route, RouteStep
-from planner.types import WAIT, Cell
+from planner.world.grid import Frame
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from groundctl.report import DroneOutcome, FlightReport, format_table1
-from planner.types import Cell
+from planner.world.types import Cell
 
 CLEAN = {"collisions": 0, "crashes": 0, "fuel_outs": 0}
 

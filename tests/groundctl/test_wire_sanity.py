@@ -7,7 +7,7 @@ import io
 from groundctl.airspace import Airspace
 from groundctl.fleet_state import EventRecord
 from groundctl.headless import HeadlessPrinter, printable
-from planner.types import Cell
+from planner.world.types import Cell
 from tests.groundctl.test_airspace import mission
 
 

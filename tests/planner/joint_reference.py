@@ -1,7 +1,7 @@
 """Exhaustive joint search for tiny fleets: the optimal collision-free sum of costs, or proof there is none.
 
 A* (the summed exact per-drone cost-to-go is a consistent heuristic) over the joint state (step, per drone:
-cell, fuel, landed?) with every combination of the drones' actions, using only planner.cost for the physics
+cell, fuel, landed?) with every combination of the drones' actions, using only planner.world.cost for the physics
 and the collision rules of docs/fleet.md: a drone occupies its cell from its start step to its arrival step
 inclusive, then it is gone; no two present drones share a cell, none swap, and with separation 1 none are
 within Chebyshev distance 1. The cost is the
@@ -14,9 +14,9 @@ from __future__ import annotations
 from heapq import heappop, heappush
 from itertools import product
 
-from planner.cost import Outcome, fuel_after, outcome
-from planner.grid import World
-from planner.types import MOVES, WAIT, Action, Cell
+from planner.world.cost import Outcome, fuel_after, outcome
+from planner.world.grid import World
+from planner.world.types import MOVES, WAIT, Action, Cell
 
 Drone = tuple[Cell, float, bool]
 """(cell, fuel, landed)."""
@@ -25,7 +25,7 @@ _ACTIONS: tuple[Action, ...] = (*MOVES, WAIT)
 
 
 class _Physics:
-    """planner.cost with the outcomes memoised per (cell, phase pair): the same physics, asked once."""
+    """planner.world.cost with the outcomes memoised per (cell, phase pair): the same physics, asked once."""
 
     def __init__(self, world: World) -> None:
         self.world = world

@@ -1,17 +1,17 @@
 """A deliberately simple exhaustive reference: plain Dijkstra over the full (cell, fuel, step) space.
 
 No heuristic, no dominance, no step folding: an exact visited set over (cell, fuel, step) and a step bound.
-It uses only planner.cost.transition for the physics, so it checks the search, not the physics.
+It uses only planner.world.cost.transition for the physics, so it checks the search, not the physics.
 """
 
 from __future__ import annotations
 
 from heapq import heappop, heappush
 
-from planner.cost import transition
-from planner.grid import World
-from planner.reservations import Reservations
-from planner.types import MOVES, WAIT, Cell
+from planner.search.reservations import Reservations
+from planner.world.cost import transition
+from planner.world.grid import World
+from planner.world.types import MOVES, WAIT, Cell
 
 State = tuple[Cell, float, int]
 

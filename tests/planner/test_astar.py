@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from planner.astar import plan_route
-from planner.grid import Closure, FuelParams, empty_world
-from planner.reservations import Reservations
-from planner.route import RouteQuery
-from planner.types import WAIT, Cell
-from planner.validate import validate_route
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.search.astar import plan_route
+from planner.search.reservations import Reservations
+from planner.search.validate import validate_route
+from planner.world.grid import Closure, FuelParams, empty_world
+from planner.world.route import RouteQuery
+from planner.world.types import WAIT, Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 
 
 def _valid(world, query, result, reservations=None) -> None:  # type: ignore[no-untyped-def]
@@ -172,7 +172,7 @@ def test_bad_queries_raise_value_error(query: RouteQuery) -> None:
 
 import numpy as np  # noqa: E402
 
-import planner.heuristic as heuristic  # noqa: E402
+import planner.search.heuristic as heuristic  # noqa: E402
 from tests.planner.reference import reference_cost  # noqa: E402
 from tests.planner.worlds import random_case  # noqa: E402
 
@@ -209,9 +209,9 @@ def test_goal_tables_keep_the_optimum(first: int, monkeypatch: pytest.MonkeyPatc
 
 
 def _bfs_reaches(world, start, start_step, goal) -> bool:  # type: ignore[no-untyped-def]
-    """Plain BFS over (cell, step folded at the last change) with planner.cost.outcome, ignoring fuel."""
-    from planner.cost import outcome
-    from planner.types import MOVES
+    """Plain BFS over (cell, step folded at the last change) with planner.world.cost.outcome, ignoring fuel."""
+    from planner.world.cost import outcome
+    from planner.world.types import MOVES
 
     last = world.last_change_step
     seen = {(start, min(start_step, last))}
@@ -235,7 +235,7 @@ def _bfs_reaches(world, start, start_step, goal) -> bool:  # type: ignore[no-unt
 def test_early_reachability_check_gives_the_same_verdicts(first: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """reachable() agrees with the reference ignoring fuel and time; checked from the first expansion on, the
     verdicts and optima are unchanged."""
-    from planner import astar
+    import planner.search.astar as astar
 
     monkeypatch.setattr(astar, "CHECK_REACH_AFTER", 1)
     unreachable = 0

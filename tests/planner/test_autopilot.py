@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.autopilot import choose_move
-from planner.cost import outcome
-from planner.grid import World, empty_world
-from planner.types import Cell
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.world.autopilot import choose_move
+from planner.world.cost import outcome
+from planner.world.grid import World, empty_world
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 
 SIZE = (6, 6, 3)
 

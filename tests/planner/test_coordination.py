@@ -9,17 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import priorities
-from planner.coordination import DroneTask, FleetPlan, FleetTable, check_plan, plan_fleet
-from planner.fleet_io import fleet_plan_document, known_traffic, plan_mission_fleet
-from planner.grid import World, empty_world
-from planner.metrics import compute_metrics, format_table1
-from planner.mission import load_mission
-from planner.mission_model import Traffic
-from planner.priorities import initial_order, restart_order
-from planner.route import INFEASIBLE_REASONS, Route, RouteStep
-from planner.types import Cell
-from planner.validate import validate_fleet
+import planner.fleet.priorities as priorities
+from planner.fleet.coordination import DroneTask, FleetPlan, FleetTable, check_plan, plan_fleet
+from planner.fleet.metrics import compute_metrics, format_table1
+from planner.fleet.priorities import initial_order, restart_order
+from planner.missionfile.loader import load_mission
+from planner.missionfile.model import Traffic
+from planner.plandoc.fleet_io import fleet_plan_document, known_traffic, plan_mission_fleet
+from planner.search.validate import validate_fleet
+from planner.world.grid import World, empty_world
+from planner.world.route import INFEASIBLE_REASONS, Route, RouteStep
+from planner.world.types import Cell
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "missions"
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.cost import Outcome, burn, fuel_after, outcome, transition
-from planner.grid import Closure, FuelParams, World
-from planner.types import WAIT, Cell
-from planner.wind import WindEpoch, WindSchedule, field_from_cells
+from planner.world.cost import Outcome, burn, fuel_after, outcome, transition
+from planner.world.grid import Closure, FuelParams, World
+from planner.world.types import WAIT, Cell
+from planner.world.wind import WindEpoch, WindSchedule, field_from_cells
 
 
 @pytest.mark.parametrize(("move", "wind", "alpha", "expected"), [

@@ -1,14 +1,14 @@
-"""The batch outcome arrays are the same physics as planner.cost.outcome, on every cell and action."""
+"""The batch outcome arrays are the same physics as planner.world.cost.outcome, on every cell and action."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from planner.cost import BATCH_ACTIONS, outcome, outcome_arrays
-from planner.grid import Closure, World, empty_world
-from planner.types import WAIT, Cell
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.world.cost import BATCH_ACTIONS, outcome, outcome_arrays
+from planner.world.grid import Closure, World, empty_world
+from planner.world.types import WAIT, Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 from tests.planner.worlds import random_world
 
 

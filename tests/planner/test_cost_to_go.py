@@ -1,4 +1,4 @@
-"""planner.cost_to_go: the time-dependent cost-to-go is consistent, exact when asked to be, and keeps the optimum."""
+"""planner.search.cost_to_go: the time-dependent cost-to-go is consistent, exact when asked, and keeps the optimum."""
 
 from __future__ import annotations
 
@@ -8,17 +8,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import planner.cost_to_go as ctg
-import planner.heuristic as heuristic
-from planner import astar
-from planner.astar import plan_route
-from planner.cost import transition
-from planner.grid import FuelParams, World
-from planner.heuristic import world_bounds
-from planner.reservations import Reservations
-from planner.route import RouteQuery
-from planner.types import MOVES, WAIT, Cell
-from planner.validate import validate_route
+import planner.search.astar as astar
+import planner.search.cost_to_go as ctg
+import planner.search.heuristic as heuristic
+from planner.search.astar import plan_route
+from planner.search.heuristic import world_bounds
+from planner.search.reservations import Reservations
+from planner.search.validate import validate_route
+from planner.world.cost import transition
+from planner.world.grid import FuelParams, World
+from planner.world.route import RouteQuery
+from planner.world.types import MOVES, WAIT, Cell
 from tests.planner.reference import reference_cost
 from tests.planner.worlds import random_case
 

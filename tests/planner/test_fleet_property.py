@@ -6,11 +6,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet, route_cost, validation_goals
-from planner.fleet_table import FleetTable
-from planner.grid import Closure, World
-from planner.mission_model import Traffic
-from planner.replan import (
+from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet, route_cost, validation_goals
+from planner.fleet.table import FleetTable
+from planner.missionfile.model import Traffic
+from planner.replan.replanner import (
     Change,
     ClosureChange,
     FleetReplanner,
@@ -19,10 +18,11 @@ from planner.replan import (
     TrafficChange,
     WindChange,
 )
-from planner.route import INFEASIBLE_REASONS, Route, RouteStep
-from planner.types import MOVES, Cell
-from planner.validate import validate_fleet
-from planner.wind import WindEpoch
+from planner.search.validate import validate_fleet
+from planner.world.grid import Closure, World
+from planner.world.route import INFEASIBLE_REASONS, Route, RouteStep
+from planner.world.types import MOVES, Cell
+from planner.world.wind import WindEpoch
 from tests.planner.worlds import random_world
 
 SETTINGS = settings(

@@ -7,9 +7,9 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner import heuristic
-from planner.goal_search import GoalState, new_multi_state, new_state, new_via_state, settle, settle_all
-from planner.grid import World
+import planner.search.heuristic as heuristic
+from planner.search.goal_search import GoalState, new_multi_state, new_state, new_via_state, settle, settle_all
+from planner.world.grid import World
 from tests.planner.worlds import random_world
 
 TOLERANCE = 1e-9

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from planner.grid import Closure, Frame, World, empty_world
-from planner.types import Cell
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.world.grid import Closure, Frame, World, empty_world
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 
 FRAME = Frame(origin_lat_deg=47.3977, origin_lon_deg=8.5456, origin_alt_m=488.0, cell_m=10.0, cell_up_m=5.0)
 

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from planner.cost import outcome
-from planner.grid import empty_world
-from planner.heuristic import world_bounds
-from planner.types import MOVES, WAIT, Cell
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.search.heuristic import world_bounds
+from planner.world.cost import outcome
+from planner.world.grid import empty_world
+from planner.world.types import MOVES, WAIT, Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 from tests.planner.reference import reference_cost
 from tests.planner.worlds import random_world
 
@@ -72,8 +72,8 @@ def test_later_epochs_only_tighten_the_bound() -> None:
 
 # --- per-goal tables (backward Dijkstra over the relaxed graph) ------------------------------------------
 
-from planner.cost import transition  # noqa: E402
-from planner.heuristic import goal_table, via_array  # noqa: E402
+from planner.search.heuristic import goal_table, via_array  # noqa: E402
+from planner.world.cost import transition  # noqa: E402
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -1,10 +1,10 @@
-"""planner.jit_cache drops the kernel's numba cache exactly when one of the kernel's sources changed."""
+"""planner.search.jit_cache drops the kernel's numba cache exactly when one of the kernel's sources changed."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from planner.jit_cache import KERNEL_MODULES, drop_stale_cache
+from planner.search.jit_cache import KERNEL_MODULES, drop_stale_cache
 
 
 def _tree(root: Path) -> list[Path]:

@@ -7,12 +7,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 
-from planner.astar import plan_route
-from planner.coordination import DroneTask, FleetPlan, plan_fleet, route_cost
-from planner.grid import World
-from planner.route import RouteQuery
-from planner.types import Cell
-from planner.wind import WindSchedule
+from planner.fleet.coordination import DroneTask, FleetPlan, plan_fleet, route_cost
+from planner.search.astar import plan_route
+from planner.world.grid import World
+from planner.world.route import RouteQuery
+from planner.world.types import Cell
+from planner.world.wind import WindSchedule
 from tests.planner.joint_reference import joint_optimum
 from tests.planner.worlds import random_world
 

@@ -7,18 +7,18 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from planner.coordination import DroneTask, check_plan, plan_fleet
-from planner.cost import transition
-from planner.fleet_io import plan_mission_fleet
-from planner.grid import Closure, World, empty_world
-from planner.mission import load_mission
-from planner.mission_model import Traffic
-from planner.priorities import new_table
-from planner.replan import ClosureChange, FleetReplanner
-from planner.reservations import Reservations
-from planner.route import Route, RouteStep
-from planner.types import MOVES, Action, Cell
-from planner.validate import validate_fleet, validate_route
+from planner.fleet.coordination import DroneTask, check_plan, plan_fleet
+from planner.fleet.priorities import new_table
+from planner.missionfile.loader import load_mission
+from planner.missionfile.model import Traffic
+from planner.plandoc.fleet_io import plan_mission_fleet
+from planner.replan.replanner import ClosureChange, FleetReplanner
+from planner.search.reservations import Reservations
+from planner.search.validate import validate_fleet, validate_route
+from planner.world.cost import transition
+from planner.world.grid import Closure, World, empty_world
+from planner.world.route import Route, RouteStep
+from planner.world.types import MOVES, Action, Cell
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "missions"
 PAD = Cell(0, 0, 0)

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.errors import MissionError
-from planner.grid import World
-from planner.mission import load_mission, parse_mission
-from planner.types import Cell
+from planner.missionfile.loader import load_mission, parse_mission
+from planner.world.errors import MissionError
+from planner.world.grid import World
+from planner.world.types import Cell
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "missions"
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
@@ -253,9 +253,9 @@ def test_shipped_missions_match_the_paper_setup(name: str) -> None:
 
 
 def test_fleet1_drone_gets_a_valid_planned_route() -> None:
-    from planner.astar import plan_route
-    from planner.route import RouteQuery
-    from planner.validate import validate_route
+    from planner.search.astar import plan_route
+    from planner.search.validate import validate_route
+    from planner.world.route import RouteQuery
 
     mission = load_mission(MISSIONS / "fleet1.yaml")
     (drone,) = mission.drones
@@ -274,7 +274,7 @@ def test_fleet1_drone_gets_a_valid_planned_route() -> None:
 def test_calm_costs_match_an_independent_dijkstra() -> None:
     import networkx as nx
 
-    from planner.fleetgen import calm_costs
+    from planner.missionfile.fleetgen import calm_costs
 
     rng = np.random.default_rng(3)
     size = (6, 5, 4)

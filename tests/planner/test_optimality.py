@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from planner.astar import plan_route
-from planner.route import RouteQuery
-from planner.validate import validate_route
+from planner.search.astar import plan_route
+from planner.search.validate import validate_route
+from planner.world.route import RouteQuery
 from tests.planner.reference import reference_cost
 from tests.planner.worlds import random_case
 

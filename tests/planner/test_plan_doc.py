@@ -10,15 +10,22 @@ from typing import Any
 import numpy as np
 import pytest
 
-from planner.astar import plan_route
-from planner.cost import transition
-from planner.errors import MissionError
-from planner.fleet_io import fleet_plan_document, known_traffic, plan_mission_fleet
-from planner.mission import load_mission
-from planner.plan_doc import FORMAT, plan_document, read_plan, read_plan_document, route_document, write_plan_document
-from planner.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
-from planner.types import Cell
-from planner.validate import validate_route
+from planner.missionfile.loader import load_mission
+from planner.plandoc.document import (
+    FORMAT,
+    plan_document,
+    read_plan,
+    read_plan_document,
+    route_document,
+    write_plan_document,
+)
+from planner.plandoc.fleet_io import fleet_plan_document, known_traffic, plan_mission_fleet
+from planner.search.astar import plan_route
+from planner.search.validate import validate_route
+from planner.world.cost import transition
+from planner.world.errors import MissionError
+from planner.world.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
+from planner.world.types import Cell
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "missions"
 

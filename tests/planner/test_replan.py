@@ -7,12 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner import replan as replan_module
-from planner.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
-from planner.cost import transition
-from planner.grid import Closure, World, empty_world
-from planner.mission_model import Traffic
-from planner.replan import (
+import planner.replan.replanner as replan_module
+from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
+from planner.missionfile.model import Traffic
+from planner.replan.replanner import (
     ClosureChange,
     FleetReplanner,
     GoalChange,
@@ -22,9 +20,11 @@ from planner.replan import (
     WindChange,
     goal_closed_for_good,
 )
-from planner.route import Route, RouteStep
-from planner.types import Cell
-from planner.wind import WindEpoch, field_from_cells
+from planner.world.cost import transition
+from planner.world.grid import Closure, World, empty_world
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, field_from_cells
 
 
 def C(x: int, y: int, z: int = 0) -> Cell:
@@ -137,7 +137,7 @@ def test_replan_all_keeps_the_fleet_valid_and_changes_nothing_in_a_calm_world() 
 
 
 def straight(world: World, start: Cell, move: tuple[int, int, int], count: int) -> Route:
-    """A route of ``count`` equal moves from ``start`` at step 0, entries computed by planner.cost."""
+    """A route of ``count`` equal moves from ``start`` at step 0, entries computed by planner.world.cost."""
     steps = [RouteStep(0, start, world.fuel.capacity)]
     for _ in range(count):
         last = steps[-1]

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.fleet_table import FleetTable, hold_traffic
-from planner.replan import FleetReplanner
-from planner.replan_changes import ClosureChange, read_changes
-from planner.replan_detect import RouteIndex, first_touch, touched
-from planner.replan_repair import REPAIR_SLACK
-from planner.route import Route
-from planner.types import Cell
+from planner.fleet.table import FleetTable, hold_traffic
+from planner.replan.changes import ClosureChange, read_changes
+from planner.replan.detect import RouteIndex, first_touch, touched
+from planner.replan.repair import REPAIR_SLACK
+from planner.replan.replanner import FleetReplanner
+from planner.world.route import Route
+from planner.world.types import Cell
 from tests.planner.test_fleet_property import fleet_case, random_change
 from tests.planner.test_replan import assert_future_valid, lanes
 
@@ -34,7 +34,7 @@ def brute_touched(found, plan, track, now):  # type: ignore[no-untyped-def]
 
 @pytest.mark.parametrize("seed", range(40))
 def test_indexed_detection_equals_the_exact_check_on_every_route(seed: int) -> None:
-    from planner.coordination import plan_fleet
+    from planner.fleet.coordination import plan_fleet
 
     world, tasks, horizon = fleet_case(seed, 4, 0)
     plan = plan_fleet(world, tasks, horizon=horizon)
@@ -67,7 +67,7 @@ def test_index_is_rebuilt_for_a_replaced_route_only() -> None:
 def test_a_repair_rejoins_the_old_route_and_costs_what_the_full_search_does() -> None:
     world, plan = lanes()
     wall = frozenset({Cell(5, 0, 0)})
-    from planner.grid import Closure
+    from planner.world.grid import Closure
 
     change = [ClosureChange(Closure(4, None, wall, "obstacle"))]
     full = FleetReplanner(world, plan, validation="incremental").apply(change, now_step=2, lead_steps=1)
@@ -82,15 +82,15 @@ def test_a_repair_rejoins_the_old_route_and_costs_what_the_full_search_does() ->
 
 @pytest.mark.parametrize("seed", range(60))
 def test_repairs_on_random_worlds_are_valid_and_within_the_bound(seed: int) -> None:
-    from planner.coordination import plan_fleet
-    from planner.fleet_plan import route_cost
+    from planner.fleet.coordination import plan_fleet
+    from planner.fleet.plan import route_cost
 
     world, tasks, _ = fleet_case(seed, 3, 0)
     horizon = 40  # far beyond these routes: the old deadline never binds the full search
     plan = plan_fleet(world, tasks, horizon=horizon)
     rng = np.random.default_rng(seed + 5)
     free = [Cell(*map(int, c)) for c in np.argwhere(~world.blocked)]
-    from planner.grid import Closure
+    from planner.world.grid import Closure
 
     now = int(rng.integers(0, 3))
     cells = frozenset(free[int(i)] for i in rng.choice(len(free), size=min(2, len(free)), replace=False))
@@ -109,8 +109,8 @@ def test_repairs_on_random_worlds_are_valid_and_within_the_bound(seed: int) -> N
 def test_a_drone_whose_search_runs_out_of_budget_is_rescued_by_rejoining_its_route(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import planner.replan as replan_module
-    from planner.grid import Closure
+    import planner.replan.replanner as replan_module
+    from planner.world.grid import Closure
 
     world, plan = lanes()
     monkeypatch.setattr(replan_module, "REPLAN_BUDGET", 1)  # the search to the goal gives up at once

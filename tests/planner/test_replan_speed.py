@@ -6,15 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import planner.astar as astar
-import planner.heuristic as heuristic
-from planner.astar import plan_route
-from planner.coordination import DroneTask, plan_fleet
-from planner.cost import batch_outcomes, batch_outcomes_rows, open_mask, outcome_arrays, pad_masks, wind_field
-from planner.grid import Closure, World
-from planner.route import INFEASIBLE_REASONS, RouteQuery
-from planner.types import Cell
-from planner.wind import WindEpoch
+import planner.search.astar as astar
+import planner.search.heuristic as heuristic
+from planner.fleet.coordination import DroneTask, plan_fleet
+from planner.search.astar import plan_route
+from planner.world.cost import batch_outcomes, batch_outcomes_rows, open_mask, outcome_arrays, pad_masks, wind_field
+from planner.world.grid import Closure, World
+from planner.world.route import INFEASIBLE_REASONS, RouteQuery
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch
 from tests.planner.reference import reference_cost
 from tests.planner.worlds import random_case, random_world
 
@@ -61,12 +61,12 @@ def test_patched_tables_equal_fresh_ones(seed: int) -> None:
     astar.warm(world, rows=True)
     for round_ in range(3):
         world = _changed(world, rng, "closure" if (seed + round_) % 2 else "wind")
-        tables = astar._tables(world)
+        tables = astar.world_tables(world)
         for step in range(world.last_change_step + 2):
-            pair = astar._pair(world, tables, step)
+            pair = astar.phase_pair(world, tables, step)
             landing, burned = outcome_arrays(world, step)
             for idx in range(len(tables.cells)):
-                row = pair.rows[idx] if pair.rows[idx] is not None else astar._row(tables, pair, idx)
+                row = pair.rows[idx] if pair.rows[idx] is not None else astar.action_row(tables, pair, idx)
                 expected = [(int(lidx), float(burned[idx, col]), col) for col, lidx in enumerate(landing[idx])
                             if lidx >= 0]
                 assert [(r[0], r[2], r[4]) for r in row] == expected, (seed, round_, step, idx)
@@ -133,7 +133,7 @@ def test_lazy_tables_skip_only_the_changed_suffixes(monkeypatch: pytest.MonkeyPa
     fields = [rng.integers(-1, 2, size=(*size, 3)).astype(np.int8) for _ in range(3)]
     for f in fields:
         f[rng.random(size) < 0.6] = 0
-    from planner.wind import WindSchedule
+    from planner.world.wind import WindSchedule
     world = World(size=size, blocked=np.zeros(size, dtype=bool),
                   wind=WindSchedule(size, tuple(WindEpoch(4 * i, f) for i, f in enumerate(fields))))
     query = RouteQuery(Cell(1, 1, 1), Cell(13, 12, 9), 0, None, 60)

@@ -10,14 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner import astar
-from planner import search_primitives as prim
-from planner.cost import FUEL_DIGITS
-from planner.grid import FuelParams, World, empty_world
-from planner.reservations import Reservations
-from planner.route import RouteQuery
-from planner.types import Cell
-from planner.validate import validate_route
+import planner.search.astar as astar
+import planner.search.primitives as prim
+from planner.search.reservations import Reservations
+from planner.search.validate import validate_route
+from planner.world.cost import FUEL_DIGITS
+from planner.world.grid import FuelParams, World, empty_world
+from planner.world.route import RouteQuery
+from planner.world.types import Cell
 from tests.planner.reference import reference_cost
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.search_tables import _Content, _field_diff, _packed, _Pair
+from planner.search.tables import _Content, _field_diff, _packed, _Pair
 
 
 def _content(field: np.ndarray, digest: bytes) -> _Content:
@@ -45,7 +45,7 @@ def test_packed_equal_fields_have_no_diff() -> None:
 def test_shared_digest_is_the_content_digest_and_forgets_freed_arrays() -> None:
     import gc
 
-    from planner import heuristic
+    import planner.search.heuristic as heuristic
 
     values = np.arange(60, dtype=np.int8).reshape(4, 5, 3)
     first = heuristic._shared_digest(values)
@@ -62,8 +62,8 @@ def test_shared_digest_is_the_content_digest_and_forgets_freed_arrays() -> None:
 def test_bounds_of_a_changed_wind_equal_fresh_ones(seed: int) -> None:
     """world_bounds of a world with one epoch changed (cached vectors and bounds reused) equal those computed
     with every cache empty."""
-    from planner import heuristic
-    from planner.wind import WindEpoch, WindSchedule
+    import planner.search.heuristic as heuristic
+    from planner.world.wind import WindEpoch, WindSchedule
     from tests.planner.worlds import random_world
 
     world = random_world(seed, epochs=3, period=2)

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from planner.astar import plan_route
-from planner.grid import empty_world
-from planner.reservations import Reservations
-from planner.route import Route, RouteQuery, RouteStep
-from planner.types import WAIT, Cell
-from planner.validate import validate_fleet, validate_route
+from planner.search.astar import plan_route
+from planner.search.reservations import Reservations
+from planner.search.validate import validate_fleet, validate_route
+from planner.world.grid import empty_world
+from planner.world.route import Route, RouteQuery, RouteStep
+from planner.world.types import WAIT, Cell
 
 
 def _line(cells: list[Cell], start_step: int = 0, fuel: float = 20.0) -> Route:

@@ -5,8 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.types import Cell
-from planner.wind import WindEpoch, WindSchedule, banded_field, calm, field_from_cells, seeded_schedule, uniform_field
+from planner.world.types import Cell
+from planner.world.wind import (
+    WindEpoch,
+    WindSchedule,
+    banded_field,
+    calm,
+    field_from_cells,
+    seeded_schedule,
+    uniform_field,
+)
 
 SIZE = (3, 3, 3)
 

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.grid import Closure, FuelParams, World
-from planner.types import Cell
-from planner.wind import WindEpoch, WindSchedule
+from planner.world.grid import Closure, FuelParams, World
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, WindSchedule
 
 
 @dataclass(frozen=True)

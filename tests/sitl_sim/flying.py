@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from planner.mission_model import Mission
-from planner.types import Cell
+from planner.missionfile.model import Mission
+from planner.world.types import Cell
 from sitl_sim.engine import SimOptions, Simulation
 from sitl_sim.items import StoredItem
 from sitl_sim.mav import AUTO, GUIDED, mavlink

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from planner.grid import World, empty_world
-from planner.mission_model import DroneSpec, Event, Mission, RunOptions
-from planner.types import Cell
+from planner.missionfile.model import DroneSpec, Event, Mission, RunOptions
+from planner.world.grid import World, empty_world
+from planner.world.types import Cell
 from sitl_sim.engine import SimOptions, Simulation
 from sitl_sim.faults import FaultModel
 from sitl_sim.mav import mavlink

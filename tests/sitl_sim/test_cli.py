@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from planner.mission import load_mission
-from planner.types import Cell
+from planner.missionfile.loader import load_mission
+from planner.world.types import Cell
 from sitl_sim.mav import mavlink
 from sitl_sim.referee import read_summary
 from tests.sitl_sim.helpers import Client, free_port_block, route_items, upload_mission, wait_for
@@ -232,7 +232,7 @@ def test_fly_one_example_flies_vehicle_1_of_fleet5(tmp_path):
 def test_sitl_sim_never_imports_groundctl():
     code = (
         "import sys; sys.modules['groundctl'] = None\n"
-        "import sitl_sim.__main__, sitl_sim.bench, sitl_sim.udp, sitl_sim.examples.fly_one\n"
+        "import sitl_sim.__main__, benchmarks.emulator, sitl_sim.udp, sitl_sim.examples.fly_one\n"
         "loaded = [n for n, m in sys.modules.items() if m is not None and n.startswith('groundctl')]\n"
         "assert not loaded, loaded\n"
     )

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from planner.cost import transition
-from planner.grid import FuelParams, empty_world
-from planner.mission_model import DroneSpec, Event, Traffic
-from planner.types import Cell
-from planner.wind import WindEpoch, uniform_field
+from planner.missionfile.model import DroneSpec, Event, Traffic
+from planner.world.cost import transition
+from planner.world.grid import FuelParams, empty_world
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, uniform_field
 from sitl_sim.referee import read_summary
 from tests.sitl_sim.flying import launch, load_route, make_sim, run_steps
 from tests.sitl_sim.helpers import blocked_world, make_mission

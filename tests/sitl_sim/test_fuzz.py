@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from planner.mission import load_mission
+from planner.missionfile.loader import load_mission
 from sitl_sim.engine import SimOptions, Simulation
 from sitl_sim.mav import mavlink
 from tests.sitl_sim.fuzz_frames import FrameFuzzer

@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from planner.grid import empty_world
-from planner.mission_model import DroneSpec, Event
-from planner.types import Cell
-from planner.wind import WindEpoch, WindSchedule, uniform_field
+from planner.missionfile.model import DroneSpec, Event
+from planner.world.grid import empty_world
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, WindSchedule, uniform_field
 from sitl_sim.mav import AUTO, GUIDED, LAND, LOITER, RTL, mavlink
 from sitl_sim.params import vehicle_params
 from tests.sitl_sim.flying import NOW, launch, load_route, make_sim, run_steps
@@ -293,7 +293,7 @@ def test_guided_position_target_flies_cell_by_cell(tmp_path):
 
 
 def test_traffic_is_broadcast_as_adsb_once_per_step(tmp_path):
-    from planner.mission_model import Traffic
+    from planner.missionfile.model import Traffic
 
     plane = Traffic("N42", 0xA1B2C3, Cell(0, 6, 2), (1, 0, 1), from_step=1, to_step=3)
     sim = connected_sim(

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from planner.mission_model import DroneSpec
-from planner.types import Cell
+from planner.missionfile.model import DroneSpec
+from planner.world.types import Cell
 from sitl_sim.mav import GUIDED, STABILIZE, mavlink
 from tests.sitl_sim.helpers import Client, make_mission, running_emulator
 

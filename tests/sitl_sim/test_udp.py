@@ -8,9 +8,9 @@ import time
 
 import pytest
 
-from planner.mission_model import DroneSpec, Event
-from planner.types import Cell
-from planner.wind import WindEpoch, uniform_field
+from planner.missionfile.model import DroneSpec, Event
+from planner.world.types import Cell
+from planner.world.wind import WindEpoch, uniform_field
 from sitl_sim.mav import AUTO, GUIDED, mavlink
 from sitl_sim.referee import read_summary
 from tests.sitl_sim.helpers import (

@@ -12,7 +12,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Input, Label, Static
 
 from groundctl.tui.format import fmt_cell, parse_cell
-from planner.types import Cell
+from planner.world.types import Cell
 
 
 @dataclass(frozen=True)

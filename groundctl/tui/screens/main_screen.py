@@ -22,7 +22,7 @@ from groundctl.tui.widgets.event_log import EventLog
 from groundctl.tui.widgets.fleet_table import FleetStatusTable
 from groundctl.tui.widgets.header_bar import HeaderBar
 from groundctl.tui.widgets.map_raster import VIEWS
-from planner.types import Cell
+from planner.world.types import Cell
 
 
 class MainScreen(Screen[None]):

@@ -7,7 +7,7 @@ from textual.binding import Binding
 from groundctl.fleet_state import FleetSnapshot
 from groundctl.tui.messages import SnapshotArrived
 from groundctl.tui.screens.main_screen import MainScreen
-from planner.types import Cell
+from planner.world.types import Cell
 
 
 class RecordedFlight:

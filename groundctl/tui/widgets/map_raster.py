@@ -9,7 +9,7 @@ import numpy as np
 
 from groundctl.fleet_state import AirspaceView, DroneView, FleetSnapshot
 from groundctl.tui.format import drone_glyph, wind_arrow
-from planner.types import Cell
+from planner.world.types import Cell
 
 VIEWS = ("slice", "top", "front", "side")
 """slice: top-down at one altitude; top: projection along z; front: along y (x across, z up); side: along x

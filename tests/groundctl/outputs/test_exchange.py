@@ -19,9 +19,9 @@ from lxml import etree
 
 from groundctl.cli import groundctl
 from groundctl.exchange import parse_wpl
-from planner.mission import load_mission
-from planner.plan_doc import read_plan_document
-from planner.types import Cell
+from planner.missionfile.loader import load_mission
+from planner.plandoc.document import read_plan_document
+from planner.world.types import Cell
 from tests.sitl_sim.helpers import free_port_block
 
 REPO = Path(__file__).resolve().parents[3]

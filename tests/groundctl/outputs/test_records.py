@@ -12,9 +12,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from groundctl.mission import route_to_items
 from groundctl.records import MISSION_COPY, RecordError, load_flight
 from groundctl.tlog import TlogWriter
-from planner.mission import load_mission
-from planner.route import Route, RouteStep
-from planner.types import Cell
+from planner.missionfile.loader import load_mission
+from planner.world.route import Route, RouteStep
+from planner.world.types import Cell
 
 TINY = Path(__file__).resolve().parents[2] / "data" / "missions" / "tiny.yaml"
 SIM_T0 = 100

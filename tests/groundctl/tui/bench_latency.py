@@ -20,14 +20,17 @@ covers a real terminal.
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import statistics
+import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
+import click
 from textual import events
 
 from groundctl.fleet_state import FleetSnapshot
@@ -141,21 +144,52 @@ def show(name: str, latencies: list[float]) -> dict[str, float]:
     return figures
 
 
+@dataclass(frozen=True)
+class LatencyOptions:
+    """The command line, as click read it."""
+
+    mission: str
+    rate: float
+    no_real: bool
+    out: str | None
+    timeout_s: float
+
+
+def parse_command_line(argv: Sequence[str] | None = None) -> LatencyOptions:
+    """Read ``argv`` (None: the process's arguments); a usage error exits 2 with one line, --help exits 0."""
+    context: dict[str, object] = {"help_option_names": ["-h", "--help"]}
+
+    @click.command(help=__doc__.splitlines()[0], context_settings=context)
+    @click.option("--mission", default="missions/fleet100.yaml", show_default=True)
+    @click.option("--rate", type=float, default=10.0, show_default=True)
+    @click.option("--no-real", is_flag=True, help="only the peer run")
+    @click.option("--out", default=None, help="keep the flight's records here (default: a temp dir)")
+    @click.option("--timeout-s", type=float, default=900.0, show_default=True, help="limit for the whole real run")
+    def read(mission: str, rate: float, no_real: bool, out: str | None, timeout_s: float) -> LatencyOptions:
+        return LatencyOptions(mission, rate, no_real, out, timeout_s)
+
+    prog = "python -m tests.groundctl.tui.bench_latency"
+    try:
+        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
+    except click.ClickException as exc:
+        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except click.Abort:
+        raise SystemExit(1) from None
+    if not isinstance(result, LatencyOptions):
+        raise SystemExit(result or 0)
+    return result
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mission", default="missions/fleet100.yaml")
-    parser.add_argument("--rate", type=float, default=10.0)
-    parser.add_argument("--no-real", action="store_true", help="only the peer run")
-    parser.add_argument("--out", default=None, help="keep the flight's records here (default: a temp dir)")
-    parser.add_argument("--timeout-s", type=float, default=900.0, help="limit for the whole real run")
-    args = parser.parse_args()
+    args = parse_command_line()
 
     fake = FakeController(100, step_interval_s=1.0 / args.rate, endless=True)
     peer = show("peer flying", asyncio.run(measure(fake, 60, stop_after_s=6.0))["flying"])
     if args.no_real:
         return
     from groundctl.controller import FleetController
-    from planner.mission import load_mission
+    from planner.missionfile.loader import load_mission
 
     mission = load_mission(Path(args.mission))
     with tempfile.TemporaryDirectory(prefix="groundctl-tui-bench-") as scratch:

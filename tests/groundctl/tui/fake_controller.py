@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from groundctl.fleet_state import AirspaceView, DroneView, EventRecord, FleetSnapshot
-from planner.types import Cell
+from planner.world.types import Cell
 
 
 @dataclass(frozen=True)

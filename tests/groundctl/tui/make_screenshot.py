@@ -9,7 +9,7 @@ from pathlib import Path
 
 from groundctl.controller import FleetController
 from groundctl.tui.app import GroundctlApp
-from planner.mission import load_mission
+from planner.missionfile.loader import load_mission
 
 REPO = Path(__file__).resolve().parents[3]
 

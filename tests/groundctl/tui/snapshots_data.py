@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from groundctl.fleet_state import AirspaceView, DroneView, FleetSnapshot
-from planner.types import Cell
+from planner.world.types import Cell
 
 
 def drone_view(drone_id: str, cell: Cell | None, goal: Cell, *, state: str = "flying", fuel: float = 15.0,

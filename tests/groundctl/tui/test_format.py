@@ -6,7 +6,7 @@ import pytest
 
 from groundctl.fleet_state import EventRecord
 from groundctl.tui import format as fmt
-from planner.types import Cell
+from planner.world.types import Cell
 
 
 @pytest.mark.parametrize(("text", "cell"), [

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from groundctl.tui.widgets import map_raster as mr
-from planner.types import Cell
+from planner.world.types import Cell
 from tests.groundctl.tui.snapshots_data import tiny_snapshot
 
 

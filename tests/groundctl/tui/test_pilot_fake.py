@@ -13,7 +13,7 @@ from groundctl.tui.screens.quit_dialog import QuitDialog
 from groundctl.tui.widgets.airspace_map import AirspaceMap
 from groundctl.tui.widgets.fleet_table import FleetStatusTable
 from groundctl.tui.widgets.header_bar import HeaderBar
-from planner.types import Cell
+from planner.world.types import Cell
 from tests.groundctl.tui.fake_controller import FakeController, FakeReport
 from tests.groundctl.tui.pilot_helpers import run, wait_until
 

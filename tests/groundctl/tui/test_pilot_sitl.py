@@ -20,9 +20,9 @@ from groundctl.tui.screens.goal_dialog import GoalDialog
 from groundctl.tui.screens.main_screen import MainScreen
 from groundctl.tui.widgets.fleet_table import FleetStatusTable
 from groundctl.tui.widgets.header_bar import HeaderBar
-from planner.mission import load_mission
-from planner.mission_model import Mission
-from planner.types import Cell
+from planner.missionfile.loader import load_mission
+from planner.missionfile.model import Mission
+from planner.world.types import Cell
 from tests.groundctl.tui.pilot_helpers import run, wait_until
 
 REPO = Path(__file__).resolve().parents[3]

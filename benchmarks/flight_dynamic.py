@@ -1,0 +1,131 @@
+"""``python -m benchmarks.flight_dynamic``: fly the dynamic scenario many times and count how each flight ended.
+
+The end-to-end test flies missions/dynamic.yaml once (20% loss, vehicle e silent from step 6); a flight-loop
+weakness that shows in one run of ten does not show there reliably. This flies it ``--runs`` times, each with
+another seed of the emulator's loss generator (so other datagrams are lost), one flight per child process,
+and prints one line per flight and the totals: flights with exit code 0, the referee's incidents, drones that
+did not arrive, the safety rule's holds and landings, and the replans by reason.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+import tempfile
+from collections import Counter
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import click
+
+from groundctl.controller import FleetController
+from planner.missionfile.loader import load_mission
+
+ROOT = Path(__file__).resolve().parent.parent
+INCIDENTS = ("collisions", "traffic_collisions", "obstacle_crashes", "fuel_outs")
+
+
+def fly_once(mission_path: Path, seed: int, loss: float) -> dict[str, Any]:
+    """One flight of the scenario as the end-to-end test flies it, with the loss generator's ``seed``."""
+    mission = load_mission(mission_path)
+    with tempfile.TemporaryDirectory() as out:
+        controller = FleetController(mission, out_dir=Path(out), loss=loss, timeout_s=200, boot_s=0.3,
+                                     emulator_args=("--kill", "e@6", "--seed", str(seed)))
+        report = asyncio.run(controller.run())
+    records = controller.events.records
+    referee = report.referee or {}
+    return {
+        "seed": seed,
+        "exit": report.exit_code(),
+        "not_arrived": {d.id: d.status for d in report.drones if d.status != "arrived"},
+        "incidents": {k: referee.get(k, 0) for k in INCIDENTS},
+        "holds": sum(r.kind == "safety" and "holding" in r.message for r in records),
+        "safety_landings": sum(r.kind == "safety" and "landing" in r.message for r in records),
+        "replans": report.replans_by_reason,
+        "failures": [f"{r.step} {r.drone} {r.message}" for r in records if r.kind in ("failed", "error")][:5],
+    }
+
+
+def _child(mission_path: Path, seed: int, loss: float) -> dict[str, Any]:
+    """Run one flight in a child process (each flight starts its own emulator and planner process)."""
+    done = subprocess.run([sys.executable, "-m", "benchmarks.flight_dynamic", "--one", str(seed), "--loss", str(loss),
+                           "--mission", str(mission_path)], capture_output=True, text=True, timeout=400, cwd=ROOT)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if done.returncode != 0 or not lines:
+        return {"seed": seed, "exit": None, "error": (done.stderr.strip().splitlines() or ["no output"])[-1]}
+    result: dict[str, Any] = json.loads(lines[-1])
+    return result
+
+
+@dataclass(frozen=True)
+class DynamicFlightOptions:
+    """The command line, as click read it."""
+
+    mission: Path
+    runs: int
+    loss: float
+    parallel: int
+    one: int | None
+
+
+def parse_command_line(argv: Sequence[str] | None = None) -> DynamicFlightOptions:
+    """Read ``argv`` (None: the process's arguments); a usage error exits 2 with one line, --help exits 0."""
+    context: dict[str, object] = {"help_option_names": ["-h", "--help"]}
+
+    @click.command(help=__doc__.splitlines()[0], context_settings=context)
+    @click.option("--mission", type=click.Path(path_type=Path), default=ROOT / "missions" / "dynamic.yaml",
+                  show_default=True)
+    @click.option("--runs", type=int, default=10, show_default=True, help="flights (loss seeds 1..runs)")
+    @click.option("--loss", type=float, default=0.2, show_default=True, help="datagram loss each way (the test's: 0.2)")
+    @click.option("--parallel", type=int, default=1, show_default=True,
+                  help="flights at a time (2 loads a 2-core machine)")
+    @click.option("--one", type=int, default=None, hidden=True)
+    def read(mission: Path, runs: int, loss: float, parallel: int, one: int | None) -> DynamicFlightOptions:
+        return DynamicFlightOptions(mission, runs, loss, parallel, one)
+
+    prog = "python -m benchmarks.flight_dynamic"
+    try:
+        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
+    except click.ClickException as exc:
+        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except click.Abort:
+        raise SystemExit(1) from None
+    if not isinstance(result, DynamicFlightOptions):
+        raise SystemExit(result or 0)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_command_line(argv)
+    if args.one is not None:
+        print(json.dumps(fly_once(args.mission, args.one, args.loss)))
+        return 0
+    with ThreadPoolExecutor(max_workers=max(1, args.parallel)) as pool:
+        results = list(pool.map(lambda seed: _child(args.mission, seed, args.loss), range(1, args.runs + 1)))
+    totals: Counter[str] = Counter()
+    reasons: Counter[str] = Counter()
+    for result in results:
+        print(json.dumps(result))
+        totals["clean"] += result.get("exit") == 0
+        for key in INCIDENTS:
+            totals[key] += result.get("incidents", {}).get(key, 0)
+        totals["not_arrived"] += len(result.get("not_arrived", {}))
+        totals["holds"] += result.get("holds", 0)
+        totals["safety_landings"] += result.get("safety_landings", 0)
+        reasons.update(result.get("replans", {}))
+    print(f"{args.mission.name}, loss {args.loss:.0%}, {args.runs} flights, {args.parallel} at a time: "
+          f"{totals['clean']} with exit 0; referee incidents: "
+          + ", ".join(f"{k} {totals[k]}" for k in INCIDENTS)
+          + f"; drones not arrived {totals['not_arrived']}; safety holds {totals['holds']}, safety landings "
+          f"{totals['safety_landings']}; replans " + ", ".join(f"{k} {v}" for k, v in sorted(reasons.items())))
+    return 0 if totals["clean"] == args.runs else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
