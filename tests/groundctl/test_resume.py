@@ -65,8 +65,13 @@ def test_resume_after_the_station_is_killed_mid_flight(tmp_path: Path) -> None:
         while not ready.is_file():
             assert station.poll() is None and time.monotonic() < deadline
             time.sleep(0.1)
-        time.sleep(3.0)  # a dozen steps into the flight
-        airborne = [d for d, v in emulator.read_summary()["vehicles"].items() if v["state"] == "flying"]
+        # Killed once every drone is in the air: on a loaded machine a fixed wait can find one still on its pad
+        # or already landed, and the test would prove less than it says.
+        airborne: list[str] = []
+        while len(airborne) < 5:
+            assert station.poll() is None and time.monotonic() < deadline, airborne
+            time.sleep(0.1)
+            airborne = [d for d, v in emulator.read_summary()["vehicles"].items() if v["state"] == "flying"]
         station.send_signal(signal.SIGKILL)
         station.wait(10)
         killed_at = emulator.read_summary()["mission_step"]
