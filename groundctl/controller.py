@@ -1,8 +1,9 @@
-"""The flight controller: plan, upload, launch, then every step track, learn, replan and re-upload.
+"""The flight controller's asyncio shell: sockets and timers in as events, the flight core's actions out.
 
-One asyncio loop does all I/O; planning runs in a worker thread. Replans and uploads are in
-groundctl.replanning, per-drone bookkeeping in groundctl.vehicle_runtime, links in groundctl.fleet_links, the
-pure parts in tracking, airspace, missionclock and report (docs/flight.md).
+groundctl.flight_core.FlightCore owns the flight's state and rules; this module connects the links
+(groundctl.fleet_links), plans in the planner process, launches, then runs the step loop: each mission step,
+each telemetry message and each outcome of a command or an upload is an event for the core, and the actions it
+returns are carried out by groundctl.action_runner (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -15,29 +16,27 @@ import time
 from collections.abc import Awaitable, Callable, Mapping, Sequence
 from pathlib import Path
 
-from groundctl import commands
+from groundctl import bringup, commands
 from groundctl import fleet_links as links
-from groundctl.airspace import Airspace, PendingChange
+from groundctl.action_runner import ActionRunner
+from groundctl.airspace import Airspace
 from groundctl.ardupilot_flight import ArdupilotFleet, sitl_options
 from groundctl.deviation import DeviationPolicy, GridDeviation
-from groundctl.drone_life import Phase
-from groundctl.errors import GroundctlError
+from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.event_recorder import EventRecorder
 from groundctl.fleet_state import EventRecord, FleetSnapshot
-from groundctl.guard import GuardMixin
-from groundctl.launch import LAUNCH_ATTEMPTS, LaunchMixin  # noqa: F401  (re-exported)
-from groundctl.low_fuel import LowFuelMixin, RescuePlanner
+from groundctl.flight_actions import UploadRoute
+from groundctl.flight_core import LAUNCH_ATTEMPTS, FlightCore
+from groundctl.link import Message
 from groundctl.missionclock import MissionClock, MissionClockError, TelemetryClock, VehicleClock, WallClock
-from groundctl.operator_commands import OperatorMixin
 from groundctl.planner_process import PlannerFailed, ReplannerProcess
-from groundctl.replanning import ReplanningMixin
 from groundctl.report import FlightReport, build_report, percentile, write_report
 from groundctl.tlog import TlogWriter
-from groundctl.vehicle_runtime import DroneRuntime
+from groundctl.vehicle_runtime import TIME_STAMPED, DroneRuntime
 from planner.fleet.coordination import DroneTask
 from planner.missionfile.model import Mission
-from planner.world.grid import Closure, World
-from planner.world.route import Route
+from planner.world.grid import World
+from planner.world.types import Cell
 
 LAUNCH_MARGIN_S = 2.0
 """T0 lies this much wall time (at least) after the uploads: arming and AUTO must fit before it."""
@@ -45,12 +44,10 @@ LAUNCH_MARGIN_PER_LOSS_S = 15.0
 """Extra margin per unit of packet loss (20% loss: 3 s more), for the command retries."""
 LAUNCH_ROUND_TRIPS = 6
 """Round trips between T0 being fixed and a vehicle in AUTO (SIM_T0, GUIDED, arm, AUTO, and two spare), each
-at the worst measured round trip of the fleet (300 ms latency each way: 3.6 s more)."""
-FINISH_GRACE_STEPS = 6
-"""A lost drone is given up (its end unknown) this many steps after its plan says it lands."""
+at the worst round trip of the fleet (300 ms latency each way: 3.6 s more)."""
 
 
-class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, OperatorMixin):
+class FleetController:
     """Flies one mission; implements groundctl.fleet_state.OperatorCommands for the front ends."""
 
     def __init__(self, mission: Mission, *, out_dir: Path, rate: float | None = None,
@@ -75,7 +72,6 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
             mission = self.ardupilot.with_endpoints(mission)
         self.mission = mission
         self.rate = rate if rate is not None else mission.options.rate
-        self.lead = lead_steps if lead_steps is not None else mission.options.lead_steps
         self.loss = loss
         self.timeout_s = timeout_s if timeout_s is not None else 1800.0
         self.emulator_args = tuple(emulator_args)
@@ -83,59 +79,85 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.signing_keys: Mapping[str, bytes] = dict(signing_keys or {})
         """Drone id (or ``*``) -> MAVLink 2 signing key (groundctl.signing); empty: unsigned links."""
         self._clock = clock
-        self.step_s = mission.options.step_s
-        self.world = mission.world
         self.use_emulator = any(d.endpoint is None for d in mission.drones)
+        step_s = mission.options.step_s
         self.clock: MissionClock = mission_clock or (
-            TelemetryClock(self.step_s, self.rate, clock) if self.use_emulator
-            else VehicleClock(self.step_s, self.ardupilot.given_speedup() if self.ardupilot else None, clock))
-        self.deviation_policy: DeviationPolicy = deviation or GridDeviation()
-        self.airspace = Airspace(mission)
-        self.drones: dict[str, DroneRuntime] = {}
+            TelemetryClock(step_s, self.rate, clock) if self.use_emulator
+            else VehicleClock(step_s, self.ardupilot.given_speedup() if self.ardupilot else None, clock))
+        self.core = FlightCore(mission, rate=self.rate,
+                               lead_steps=lead_steps if lead_steps is not None else mission.options.lead_steps,
+                               clock=self.clock, wall=clock, deviation=deviation or GridDeviation())
+        """The flight's state and rules; everything below only feeds it events and runs its actions."""
+        self.runner = ActionRunner(self.core, self._log, clock)
         self.events = EventRecorder(None, clock)
         self._snapshot_listeners: list[Callable[[FleetSnapshot], None]] = []
         self._event_listeners: list[Callable[[EventRecord], None]] = []
-        self.replanner: ReplannerProcess | None = None
-        self._changes: list[PendingChange] = []
-        self._replan_wakeup = asyncio.Event()
         self._stop = asyncio.Event()
         self._land_all = False
-        self.paused = False
         self.finished = False
-        self.step = -1
         self.initial_planning_ms = 0.0
-        self.replan_latency_ms: list[float] = []
-        self._replan_failures = 0
-        self._diverge: dict[int, int | None] = {}
-        self.upload_latency_ms: list[float] = []
-        self.replans_by_reason: dict[str, int] = {}
-        self.lag_ms: list[float] = []
-        self.stale_steps = 0
         self.referee: dict[str, object] | None = None
+        self.referee_vehicles: dict[str, object] = {}
+        """The referee's record of each vehicle (groundctl.fleet_links.close_links reads it from the emulator)."""
         self._emulator: object | None = None
         self._tlog: TlogWriter | None = None
         self._started_s = clock()
-        self._tasks: set[asyncio.Task[object]] = set()
         self._message = ""
-        self._deferred: list[PendingChange] = []
-        """Changes kept back for drones whose link is down (goal changes), handed over when they rejoin."""
-        self.replan_running = False
-        self.replan_started_s = 0.0
-        """A replan job is in the planner process now."""
-        self.planner_state = "ok"
-        """ok, restarting (its process died; the next job starts a new one), down (failed again and again)."""
-        self.known_closures: list[Closure] = []
-        """Every closure learnt (announced, reported), applied by the replanner or not: the guard's world."""
-        self._guard_cache: tuple[tuple[int, int], World] | None = None
-        self.rescue = RescuePlanner()
-        """The low-fuel rule's own planner process (groundctl.low_fuel)."""
-        self.rescued: dict[str, Route] = {}
-        """Drones sent to a pad (or their goal) by the low-fuel rule: their route from the rescue planner."""
-        self.rescue_latency_ms: list[float] = []
-        self._rescue_queue: list[DroneRuntime] = []
-        self._rescue_task: asyncio.Task[None] | None = None
-        self.command_latency_ms: list[float] = []
-        """Round trips of mode commands (launch, holds): how early a safety hold must be sent."""
+
+    # --- the core's state, as the front ends, the report and the link helpers read it ----------------------
+
+    @property
+    def drones(self) -> dict[str, DroneRuntime]:
+        return self.core.state.drones
+
+    @property
+    def airspace(self) -> Airspace:
+        return self.core.state.airspace
+
+    @property
+    def world(self) -> World:
+        return self.mission.world
+
+    @property
+    def step_s(self) -> float:
+        return self.mission.options.step_s
+
+    @property
+    def step(self) -> int:
+        return self.core.state.step
+
+    @property
+    def paused(self) -> bool:
+        return self.core.state.paused
+
+    @paused.setter
+    def paused(self, value: bool) -> None:
+        self.core.state.paused = value
+
+    @property
+    def replan_latency_ms(self) -> list[float]:
+        return self.core.state.replan_latency_ms
+
+    @property
+    def upload_latency_ms(self) -> list[float]:
+        return self.core.state.upload_latency_ms
+
+    @property
+    def rescue_latency_ms(self) -> list[float]:
+        return self.core.state.rescue_latency_ms
+
+    @property
+    def replans_by_reason(self) -> dict[str, int]:
+        return self.core.state.replans_by_reason
+
+    @property
+    def replanner(self) -> ReplannerProcess | None:
+        """The planner process of this flight (from the initial plan on)."""
+        return self.runner.replanner
+
+    @property
+    def _replan_wakeup(self) -> asyncio.Event:
+        return self.runner.wakeup
 
     # --- the flight ------------------------------------------------------------------------------------
 
@@ -150,7 +172,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         timed_out = False
         try:
             async with asyncio.timeout(self.timeout_s):
-                await self._connect()
+                await links.open_links(self)
                 await self._plan()
                 await self._launch()
         except TimeoutError:
@@ -168,8 +190,17 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
         self.events.close()
         return report
 
-    async def _connect(self) -> None:
-        await links.open_links(self)
+    def on_message(self, drone: DroneRuntime, msg: Message) -> None:
+        """A vehicle's message (its link listener): the mission clock's stamps, then the core's rules."""
+        kind = msg.get_type()
+        clock = self.clock
+        if kind in TIME_STAMPED and isinstance(clock, VehicleClock):
+            clock.observe(msg.time_boot_ms, drone.id)  # each vehicle's boot clock, mapped onto the fleet's
+        elif kind in TIME_STAMPED:
+            clock.observe(msg.time_boot_ms)  # a clock that does not use the stamps ignores it
+        if self.ardupilot is not None and not drone.fast and self.ardupilot.on_message(self, drone, msg):
+            return  # a real ArduPilot vehicle: judged against its trajectory (groundctl.ardupilot_flight)
+        self.runner.run(self.core.on_message(drone.id, msg))
 
     async def _plan(self) -> None:
         options = self.mission.options
@@ -178,39 +209,15 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
                  if not self.drones[d.id].ended]
         began = self._clock()
         # Planned in the replanner's own process, which keeps the search tables warm for the replans.
-        self.replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
+        replanner = ReplannerProcess(self.world, horizon=options.horizon, objective=options.objective)
         try:
-            plan = await self.replanner.plan(tasks)
+            plan = await replanner.plan(tasks)
         except PlannerFailed:
-            self.replanner = None
-            self._not_launched()
+            self.runner.run(self.core.not_launched())
             raise
+        self.runner.replanner = replanner
         self.initial_planning_ms = (self._clock() - began) * 1000.0
-        for drone in self.drones.values():
-            if drone.ended:
-                continue
-            route = plan.routes.get(drone.id)
-            independent = plan.independent.get(drone.id)
-            drone.optimal = independent
-            drone.planning_ms = plan.planning_ms.get(drone.id, 0.0)
-            if route is None:
-                reason = plan.infeasible.get(drone.id)
-                drone.life.to(Phase.FAILED)
-                self._emit("failed", drone.id, f"no route: {reason.reason if reason else 'unknown'}")
-                continue
-            drone.route = route
-            drone.parked = drone.id in plan.parked
-            self._emit("plan", drone.id, f"{route.length} steps, fuel {route.fuel_burned:.1f}"
-                       + (f", parked at {tuple(route.end.cell)}" if drone.parked else ""),
-                       steps=route.length, fuel=route.fuel_burned)
-        self._emit("plan", None, f"fleet planned in {self.initial_planning_ms:.0f} ms "
-                   f"({plan.conflicts_resolved} conflicts resolved)")
-
-    def _not_launched(self) -> None:
-        """No plan: every vehicle stays on the ground, disarmed (nothing was uploaded or armed)."""
-        for drone in self.drones.values():
-            if not drone.ended:
-                drone.life.to(Phase.NOT_LAUNCHED)
+        self.runner.run(self.core.initial_plan(plan, self.initial_planning_ms))
 
     async def _launch(self) -> None:
         """Upload every route, fix T0, then fly: the step loop runs while the vehicles take off."""
@@ -233,7 +240,7 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
             else:
                 raise GroundctlError("no telemetry time stamp from any vehicle: cannot tell the emulator's step")
             t0 = self.clock.emulator_step() + max(3, math.ceil(margin_s * self.rate / self.step_s))
-            await self._set_t0(t0)
+            await links.set_t0([d for d in self.drones.values() if not d.ended], t0)
             self.clock.set_t0(t0)
         elif isinstance(self.clock, WallClock):
             self.clock.start_at(self._clock() + margin_s + 2.0)
@@ -249,21 +256,58 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
                 with contextlib.suppress(asyncio.CancelledError):
                     await fly
 
+    async def _prepare(self, drone: DroneRuntime) -> None:
+        try:
+            await links.start_streams(self, drone)
+        except (LinkError, GroundctlError) as exc:
+            self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
+        if self.ardupilot is not None:
+            await self.ardupilot.prepare(self, drone)  # limits read and set; RouteNotFlyable ends the flight
+        actions = self.core.initial_upload(drone.id)
+        self.runner.run([a for a in actions if not isinstance(a, UploadRoute)])
+        for upload in (a for a in actions if isinstance(a, UploadRoute)):
+            await self.runner.upload(upload, initial=True)  # the launch waits for it
+
+    async def _takeoff(self, drone: DroneRuntime) -> None:
+        route = drone.route
+        assert route is not None
+        alt_m = self.world.frame.cell_to_local_m(route.start.cell)[2]
+        speed = self.world.frame.cell_m / self.step_s
+        self.runner.run(self.core.launching(drone.id))
+        for attempt in range(1, LAUNCH_ATTEMPTS + 1):
+            try:
+                took_ms: float | None = None
+                if drone.spec.endpoint is None:
+                    took_ms = await self.runner.arm_and_auto(drone)
+                else:
+                    await bringup.launch(drone.link, drone.telemetry, alt_m)
+                    if isinstance(self.clock, WallClock):
+                        await asyncio.sleep(max(0.0, self.clock.wall_time_of_step(0) - self._clock()))
+                    await links.set_mode(drone, "AUTO")
+                self.runner.run(self.core.auto_confirmed(drone.id, took_ms))
+                self.runner.spawn(links.change_speed(drone, speed), f"{drone.id} speed")
+                return
+            except (LinkError, CommandFailed) as exc:
+                self._emit("error", drone.id, f"launch attempt {attempt} failed: {exc}")
+        self.runner.run(self.core.launch_failed(drone.id, "could not be launched"))
+
     async def _fly(self) -> None:
-        worker = asyncio.get_running_loop().create_task(self._replan_worker())
+        worker = asyncio.get_running_loop().create_task(self.runner.replan_worker())
         try:
             now = self.clock.step()
             last = min(now, 0) - 1  # events known at step 0 count even if the loop starts late
             while not self._stop.is_set():
                 now = self.clock.step()
                 if now > last:
-                    began = self._clock()
                     for step in range(last + 1, now + 1):
-                        self._on_step(step)
+                        self.runner.run(self.core.tick(step))
+                        self._publish()
                     last = now
-                    self._record_lag(now, began)
-                    if now >= 0 and self._all_done(now):
-                        break
+                    self._record_lag(now)
+                    if now >= 0:
+                        self.runner.run(self.core.give_up_silent(now))
+                        if self.core.all_ended():
+                            break
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(self._stop.wait(), self._until_next_step_s())
         finally:
@@ -275,62 +319,27 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
 
     def _until_next_step_s(self) -> float:
         """Wall seconds until the next step begins by the clock (a little after it), at most a quarter step."""
-        wall_step = self._wall_step_s()
+        wall_step = self.core.state.wall_step_s
         into = self.clock.time_s() / self.step_s
         return min(wall_step / 4, max(0.001, (math.floor(into) + 1 - into) * wall_step + 0.002))
 
-    def _wall_step_s(self) -> float:
-        return self.step_s / self.rate if isinstance(self.clock, TelemetryClock) else self.step_s
-
-    def _record_lag(self, step: int, processed_s: float) -> None:
+    def _record_lag(self, step: int) -> None:
         if isinstance(self.clock, TelemetryClock):
-            into_step_s = (self.clock.time_s() / self.step_s - step) * self._wall_step_s()
-            self.lag_ms.append(max(0.0, into_step_s) * 1000.0)
+            into_step_s = (self.clock.time_s() / self.step_s - step) * self.core.state.wall_step_s
+            self.core.lag_measured(max(0.0, into_step_s) * 1000.0)
 
-    def _on_step(self, step: int) -> None:
-        self.step = step
-        for event in self.airspace.events_due(step):
-            self._emit("airspace", event.drone, f"announced {event.kind} for step {event.step}"
-                       + (f" (cells {len(event.cells)})" if event.cells else ""))
-        for drone in self.drones.values():
-            drone.on_step(self, step)
-        taken = self.airspace.take_changes()
-        self.note_closures(taken)
-        self._changes.extend(taken)
-        self.guard_step(step)
-        if self._changes and not self.paused:
-            self.wake_replanner()
+    def _publish(self) -> None:
         snap = self.snapshot()
         for listener in self._snapshot_listeners:
             listener(snap)
 
-    def _all_done(self, step: int) -> bool:
-        pending = [d for d in self.drones.values() if not d.ended]
-        for drone in pending:
-            if not drone.link.is_up and drone.route is not None and step > drone.route.end.step + FINISH_GRACE_STEPS:
-                drone.life.to(Phase.LOST)
-                self._emit("link-lost", drone.id, "given up: silent past its planned landing")
-        return all(d.ended for d in self.drones.values())
-
     # --- helpers ---------------------------------------------------------------------------------------
+
+    def _log(self, record: EventRecord) -> None:
+        self.events.emit(record.step, record.kind, record.drone, record.message, **record.data)
 
     def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None:
         self.events.emit(max(self.step, -1), kind, drone, message, **data)
-
-    def _spawn(self, coro: Awaitable[object], what: str) -> None:
-        async def guarded() -> None:
-            try:
-                await coro
-            except (GroundctlError, OSError) as exc:
-                self._emit("error", None, f"{what}: {exc}")
-
-        task = asyncio.get_running_loop().create_task(guarded())
-        self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)
-
-    def _after(self, delay_s: float, callback: Callable[[], None]) -> None:
-        """Call ``callback`` on the event loop ``delay_s`` seconds from now (a timer the rules ask for)."""
-        asyncio.get_running_loop().call_later(delay_s, callback)
 
     async def _all(self, action: Callable[[DroneRuntime], Awaitable[object]]) -> None:
         results = await asyncio.gather(*(action(d) for d in self.drones.values() if not d.ended),
@@ -341,26 +350,51 @@ class FleetController(ReplanningMixin, GuardMixin, LowFuelMixin, LaunchMixin, Op
 
     async def _teardown(self) -> None:
         self.finished = True
-        for task in list(self._tasks):
-            task.cancel()
-        for drone in self.drones.values():
-            if drone.upload is not None and not drone.upload.done():
-                drone.upload.cancel()
-        if self.replanner is not None:
-            self.replanner.close()
-        self.rescue.close()
+        self.runner.stop()
         self.referee = await links.close_links(self)
         if self._tlog is not None:
             self._tlog.close()
-        snap = self.snapshot()
-        for listener in self._snapshot_listeners:
-            listener(snap)
+        self._publish()
 
     def loop_figures(self) -> dict[str, float]:
         """Lag behind the emulator per step (p50/p95 ms), stale-plan steps, replan latency."""
-        lag = self.lag_ms
+        state = self.core.state
+        lag, replans = state.lag_ms, state.replan_latency_ms
         return {"lag_p50_ms": round(statistics.median(lag), 3) if lag else 0.0,
-                "lag_p95_ms": round(percentile(lag, 95), 3), "stale_plan_steps": float(self.stale_steps),
-                "replan_p50_ms": round(statistics.median(self.replan_latency_ms), 3) if self.replan_latency_ms else 0.0,
-                "replan_p95_ms": round(percentile(self.replan_latency_ms, 95), 3)}
+                "lag_p95_ms": round(percentile(lag, 95), 3), "stale_plan_steps": float(state.stale_steps),
+                "replan_p50_ms": round(statistics.median(replans), 3) if replans else 0.0,
+                "replan_p95_ms": round(percentile(replans, 95), 3)}
 
+    # --- the front ends' API (groundctl.fleet_state.OperatorCommands) ---------------------------------------
+
+    def add_listener(self, on_event: Callable[[EventRecord], None],
+                     on_snapshot: Callable[[FleetSnapshot], None] | None = None) -> None:
+        self._event_listeners.append(on_event)
+        self.events.add_listener(on_event)
+        if on_snapshot is not None:
+            self._snapshot_listeners.append(on_snapshot)
+
+    def snapshot(self) -> FleetSnapshot:
+        return self.core.snapshot(self.finished)
+
+    def pause(self) -> None:
+        self.runner.run(self.core.pause())
+
+    def resume(self) -> None:
+        self.runner.run(self.core.resume())
+
+    def replan_all(self) -> None:
+        self.runner.run(self.core.replan_all())
+
+    def reassign_goal(self, drone_id: str, goal: Cell) -> str | None:
+        refused, actions = self.core.reassign_goal(drone_id, goal)
+        self.runner.run(actions)
+        return refused
+
+    def land(self, drone_id: str) -> None:
+        self.runner.run(self.core.land(drone_id))
+
+    def shutdown(self, land_all: bool) -> None:
+        self._land_all = land_all
+        self._message = "shut down by the operator" + (" (landing every drone)" if land_all else "")
+        self._stop.set()

@@ -8,28 +8,29 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from collections.abc import Mapping
 from functools import partial
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import bringup, commands
 from groundctl import mission as mission_client
+from groundctl.ardupilot_flight import ArdupilotFleet
 from groundctl.drone_life import Phase
 from groundctl.emulator import EmulatorProcess
 from groundctl.errors import GroundctlError, LinkError, LinkTimeout
-from groundctl.link import VehicleLink
+from groundctl.link import Message, VehicleLink
 from groundctl.mission import MissionItem
 from groundctl.report import referee_counts
 from groundctl.signing import key_for
 from groundctl.telemetry import VehicleTelemetry
+from groundctl.tlog import TlogWriter
 from groundctl.tracking import DroneTrack
 from groundctl.vehicle_runtime import DroneRuntime
+from planner.missionfile.model import Mission
 from planner.world.types import Cell
-
-if TYPE_CHECKING:
-    from groundctl.controller import FleetController
-    from groundctl.controller_host import ControllerHost
 
 READY_TIMEOUT_S = 60.0
 UP_TIMEOUT_S = 15.0
@@ -84,10 +85,59 @@ async def change_speed(drone: DroneRuntime, speed_m_s: float) -> None:
         await commands.change_speed(drone.link, speed_m_s)
 
 
+async def set_t0(drones: list[DroneRuntime], t0: int) -> None:
+    """PARAM_SET SIM_T0 on every vehicle at once (it applies to the whole world; the first answer wins)."""
+    async def one(drone: DroneRuntime) -> bool:
+        try:
+            await commands.param_set(drone.link, "SIM_T0", float(t0))
+            return True
+        except (LinkError, GroundctlError):
+            return False
+
+    pending = {asyncio.ensure_future(one(d)) for d in drones}
+    try:
+        while pending:
+            done, pending = await asyncio.wait(pending, return_when=asyncio.FIRST_COMPLETED)
+            if any(task.result() for task in done):
+                return
+    finally:
+        for task in pending:
+            task.cancel()
+    raise GroundctlError("no vehicle accepted SIM_T0")
+
+
 # --- links ------------------------------------------------------------------------------------------------
 
 
-async def open_links(ctl: FleetController) -> None:
+class LinkHost(Protocol):
+    """What the link helpers need of the controller (groundctl.controller.FleetController)."""
+
+    mission: Mission
+    ardupilot: ArdupilotFleet | None
+    use_emulator: bool
+    emulator_args: tuple[str, ...]
+    loss: float
+    rate: float
+    boot_s: float | None
+    out_dir: Path
+    signing_keys: Mapping[str, bytes]
+    _emulator: object | None
+    _tlog: TlogWriter | None
+    referee_vehicles: dict[str, object]
+    """The referee's record of each vehicle (its end state and cell), read from the emulator's summary."""
+
+    @property
+    def drones(self) -> dict[str, DroneRuntime]: ...
+
+    @property
+    def step_s(self) -> float: ...
+
+    def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None: ...
+
+    def on_message(self, drone: DroneRuntime, msg: Message) -> None: ...
+
+
+async def open_links(ctl: LinkHost) -> None:
     """Start the emulator if needed, connect every vehicle, ask for its streams and wait until it is ready."""
     mission = ctl.mission
     endpoints: list[str | None] = [d.endpoint for d in mission.drones]
@@ -111,7 +161,7 @@ async def open_links(ctl: FleetController) -> None:
         telemetry = VehicleTelemetry()
         telemetry.attach(link)
         drone = DroneRuntime(spec, link, telemetry, Cell(*spec.goal), DroneTrack(spec.id))
-        link.add_listener(partial(drone.on_message, ctl))
+        link.add_listener(partial(ctl.on_message, drone))
         ctl.drones[spec.id] = drone
     await asyncio.gather(*(_bring_up(ctl, d) for d in ctl.drones.values()))
     failed = [d.id for d in ctl.drones.values() if d.state == "failed"]
@@ -131,7 +181,7 @@ async def _request(drone: DroneRuntime, rate_hz: float, messages: tuple[int, ...
                 raise
 
 
-async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
+async def _bring_up(ctl: LinkHost, drone: DroneRuntime) -> None:
     try:
         await drone.link.start()
         await drone.link.wait_state("up", UP_TIMEOUT_S)
@@ -147,7 +197,7 @@ async def _bring_up(ctl: FleetController, drone: DroneRuntime) -> None:
         ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
 
 
-async def start_streams(ctl: ControllerHost, drone: DroneRuntime) -> None:
+async def start_streams(ctl: LinkHost, drone: DroneRuntime) -> None:
     """The flight telemetry: position and battery at twice the step rate (every step seen, stamped), WIND
     at the step rate, the rest slowly (100 vehicles at 10 steps/s: about 5,400 messages a second)."""
     steps_hz = ctl.rate / ctl.step_s if ctl.use_emulator else 1.0 / ctl.step_s
@@ -159,7 +209,7 @@ async def start_streams(ctl: ControllerHost, drone: DroneRuntime) -> None:
                                 mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
 
 
-async def close_links(ctl: FleetController) -> dict[str, object] | None:
+async def close_links(ctl: LinkHost) -> dict[str, object] | None:
     """Close every link, stop the emulator (it writes the referee summary) and return its counts."""
     for drone in ctl.drones.values():
         with contextlib.suppress(Exception):
@@ -175,5 +225,5 @@ async def close_links(ctl: FleetController) -> dict[str, object] | None:
     except GroundctlError as exc:
         ctl._emit("error", None, str(exc))
         return None
-    ctl.referee_vehicles = summary.get("vehicles", {})  # type: ignore[attr-defined]
+    ctl.referee_vehicles = summary.get("vehicles", {})
     return referee_counts(summary)

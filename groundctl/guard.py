@@ -1,7 +1,7 @@
 """Safety rules of the flight loop: no drone flies into a closure because its replan is late.
 
-A mixin of groundctl.controller.FleetController (which owns the state). Every step, for every drone in the
-air with a link, the route on the vehicle (the last confirmed upload) is checked against every closure the
+Owned by groundctl.flight_core.FlightCore (its state is the core's CoreState). Every step, for every drone in
+the air with a link, the route on the vehicle (the last confirmed upload) is checked against every closure the
 ground station knows of, applied by the replanner or not yet (groundctl.safety.closure_threat):
 
 - clear: nothing to do;
@@ -17,96 +17,41 @@ from __future__ import annotations
 import math
 from typing import cast
 
-from groundctl import fleet_links as links
-from groundctl.airspace import PendingChange
-from groundctl.controller_host import ControllerMixin
+from groundctl.core_state import CoreState
 from groundctl.drone_life import Phase
-from groundctl.errors import CommandFailed, GroundctlError, LinkError
+from groundctl.flight_actions import Hold, Resume
 from groundctl.meeting import Meeting, expected_flight, hold_is_clear, meetings
-from groundctl.report import percentile
 from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_closures
 from groundctl.vehicle_runtime import DroneRuntime, current_item
 from planner.missionfile.model import Traffic
 from planner.replan.changes import ClosureChange
-from planner.world.grid import Closure, World
+from planner.world.grid import World
 from planner.world.route import Route, RouteStep
 from planner.world.types import Cell
 
-GUARD_SLACK_STEPS = 0.25
-"""Added to the measured command time (in steps) when judging whether a hold can still wait a step ..."""
-GUARD_SLACK_S = 0.1
-"""... or this much wall time if more: at 10 steps/s the loop's lag spikes beyond its p95 (measured on
-fleet100's storm: with 0.25 steps only, a hold took effect a step late, inside the storm's footprint)."""
-DEFAULT_COMMAND_S = 0.3
-"""Command round trip assumed before any was measured (the loopback command timeout)."""
 
+class Guard:
+    """Holds, resumes and lands drones whose confirmed route meets a closure or another flight."""
 
-class GuardMixin(ControllerMixin):
-    """Holds, resumes and lands drones whose confirmed route meets a closure (state lives in FleetController)."""
-
-    # --- the world the guard judges by ------------------------------------------------------------------
-
-    def note_closures(self, changes: list[PendingChange]) -> None:
-        """Remember every closure learnt (the guard sees it at once, before any replan has applied it).
-
-        Not the obstacles a vehicle reports: its autopilot already holds short of them, and the deviation check
-        replans it from where it holds. A LOITER on top of that only made its flight lag its new route (in 1 of
-        4 runs of the dynamic scenario a neighbour then met it: a collision).
-        """
-        for kind, change, _ in changes:
-            if kind != "obstacle" and isinstance(change, ClosureChange):
-                self.known_closures.append(change.closure)
-
-    def guard_world(self) -> World:
-        """The believed world plus every closure learnt that the replanner has not applied yet."""
-        base = self.airspace.world
-        key = (id(base), len(self.known_closures))
-        cached = self._guard_cache
-        if cached is not None and cached[0] == key:
-            return cached[1]
-        applied = set(base.closures)
-        world = base
-        for closure in self.known_closures:
-            if closure not in applied:
-                world = world.with_closure(closure)
-        self._guard_cache = (key, world)
-        return world
-
-    def unapplied_closures(self) -> list[Closure]:
-        applied = set(self.airspace.world.closures)
-        return [c for c in self.known_closures if c not in applied]
-
-    def guard_need_steps(self) -> float:
-        """Steps a safety command needs to take effect: the p90 mode-command round trip plus the p95 loop lag.
-
-        A hold must take effect before the tick that carries the drone past its hold cell, i.e. by the start of
-        step ``hold_step + 1``. Checked at each step ``s``, it is sent when waiting one more step would leave
-        less than this: ``s + 1 + need > hold_step + 1``. Not a step earlier: that holds drones whose avoiding
-        route is still uploading under 20% loss (in the dynamic scenario, one that then lands a step later).
-        """
-        commands_ms = self.command_latency_ms[-50:]
-        need_s = (percentile(commands_ms, 90) / 1000.0 if commands_ms else DEFAULT_COMMAND_S)
-        lag = self.lag_ms[-50:]
-        need_s += percentile(lag, 95) / 1000.0 if lag else 0.0
-        wall_step_s = self._wall_step_s()
-        return need_s / wall_step_s + max(GUARD_SLACK_STEPS, GUARD_SLACK_S / wall_step_s)
+    def __init__(self, flight: CoreState) -> None:
+        self.flight = flight
 
     # --- every step -----------------------------------------------------------------------------------
 
     def guard_step(self, step: int) -> None:
         """Apply the safety rules at mission ``step`` (called by the step loop after the drones' own step)."""
-        if step < 0 or self.paused:
+        if step < 0 or self.flight.paused:
             return
-        world = self.guard_world()
-        need = self.guard_need_steps()
-        for drone in self.drones.values():
+        world = self.flight.guard_world()
+        need = self.flight.guard_need_steps()
+        for drone in self.flight.drones.values():
             if drone.state == "holding" and not drone.ended and drone.flying is not None and drone.link.is_up \
                     and not drone.guard_busy:
                 self._keep_holding(drone, step, world, need)
         self._guard_meetings(step, world, need)
         if not live_closures(world, step):
             return
-        for drone in self.drones.values():
+        for drone in self.flight.drones.values():
             if drone.ended or drone.flying is None or not drone.link.is_up or drone.guard_busy:
                 continue
             if drone.state != "flying":
@@ -132,7 +77,7 @@ class GuardMixin(ControllerMixin):
                     # where it really is, it can hold.
                     self._start_hold(drone, step, threat, avoiding)
                     continue
-                self.land_now(drone.id, "safety", f"{threat.describe()}, no way out confirmed: landing where "
+                self.flight.land_now(drone.id, "safety", f"{threat.describe()}, no way out confirmed: landing where "
                               "it is")
 
     def _guard_meetings(self, step: int, world: World, need: float) -> None:
@@ -147,10 +92,10 @@ class GuardMixin(ControllerMixin):
         hold clear of it lands.
         """
         act_by = step + 1 + math.ceil(need)
-        unchangeable = step + self.reroute_steps()  # no route replanned now can be flown before this step
+        unchangeable = step + self.flight.reroute_steps()  # no route replanned now can be flown before this step
         until = max(act_by, unchangeable) + 2
         flights = self._flights(step, world, until)
-        traffic = self.airspace.predicted_traffic()
+        traffic = self.flight.airspace.predicted_traffic()
         for meeting in meetings(flights, traffic, step):
             urgent = meeting.step <= act_by
             # Another drone may yet be replanned out of the way (planner.replan.flown): wait for the last moment.
@@ -162,7 +107,7 @@ class GuardMixin(ControllerMixin):
             candidates = [meeting.drone] if meeting.traffic else self._hold_order(meeting.drone, meeting.other, step)
             held = False
             for drone_id in candidates:
-                drone = self.drones[drone_id]
+                drone = self.flight.drones[drone_id]
                 if drone.state == "holding" or drone.guard_busy or not drone.link.is_up:
                     continue
                 flight = flights[drone_id]
@@ -172,39 +117,39 @@ class GuardMixin(ControllerMixin):
                 stops_at = min(step + max(0, math.ceil(need) - 1), meeting.step - 1)
                 cells = {s.cell for s in flight if s.step <= stops_at}
                 if all(hold_is_clear(c, step + 1, until, drone_id, flights, traffic) for c in cells):
-                    self._emit("safety", drone_id, f"predicted to meet {meeting.other} at {tuple(meeting.cell)} at "
-                               f"step {meeting.step}, sooner than a new route can be on board: holding (LOITER)",
-                               other=meeting.other, step_at=meeting.step)
+                    self.flight.emit("safety", drone_id, f"predicted to meet {meeting.other} at "
+                                     f"{tuple(meeting.cell)} at step {meeting.step}, sooner than a new route can be "
+                                     "on board: holding (LOITER)", other=meeting.other, step_at=meeting.step)
                     drone.guard_busy = True
-                    self._spawn(self._hold(drone, None), f"hold {drone_id}")
+                    self.flight.act(Hold(drone_id, None, None))
                     kept = [s for s in flight if s.step <= stops_at]  # it stops there: judged so from now on
                     flights[drone_id] = kept + [RouteStep(s, kept[-1].cell, 0.0) for s in range(kept[-1].step + 1,
                                                                                                until + 1)]
                     held = True
                     break
             if not held and meeting.traffic and urgent:
-                drone = self.drones[meeting.drone]
+                drone = self.flight.drones[meeting.drone]
                 if drone.state in ("flying", "holding") and not drone.guard_busy and drone.link.is_up:
-                    self.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
+                    self.flight.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
                                   f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
                                   f"needs {need:.2f} steps): landing where it is")
 
     def hold_clear_now(self, drone: DroneRuntime) -> bool:
         """Whether ``drone`` can hold where it is for the next few steps: no other drone's predicted flight and
         no aircraft's track enters its cell (judged as the meeting rule judges a hold)."""
-        step = max(self.clock.step(), 0)
+        step = max(self.flight.clock.step(), 0)
         cell = drone.track.last_cell
         if cell is None:
             return False
-        until = step + self.reroute_steps() + 2
-        flights = self._flights(step, self.guard_world(), until)
-        return hold_is_clear(cell, step + 1, until, drone.id, flights, self.airspace.predicted_traffic())
+        until = step + self.flight.reroute_steps() + 2
+        flights = self._flights(step, self.flight.guard_world(), until)
+        return hold_is_clear(cell, step + 1, until, drone.id, flights, self.flight.airspace.predicted_traffic())
 
     def _flights(self, step: int, world: World, until: int) -> dict[str, list[RouteStep]]:
         """Each airborne drone's flight from where it was last seen (a held one hovers; a silent one flies its
         route), up to ``until``."""
         flights: dict[str, list[RouteStep]] = {}
-        for drone in self.drones.values():
+        for drone in self.flight.drones.values():
             route = drone.flying
             if drone.ended or route is None or drone.state not in ("flying", "holding", "lost"):
                 continue
@@ -225,9 +170,9 @@ class GuardMixin(ControllerMixin):
     def _avoiding_on_its_way(self, meeting: Meeting, traffic: list[Traffic], until: int) -> bool:
         """Whether the drone's newest plan, not on board yet, keeps it out of the aircraft's way (it may land in
         time: the hold waits for the last moment)."""
-        drone = self.drones[meeting.drone]
+        drone = self.flight.drones[meeting.drone]
         route = drone.route
-        if route is None or route is drone.flying or drone.upload is None or drone.upload.done():
+        if route is None or route is drone.flying or not drone.uploading:
             return False
         planned = {meeting.drone: [s for s in route.steps if meeting.step - 1 <= s.step <= until]}
         aircraft = [a for a in traffic if a.ident == meeting.other]
@@ -236,7 +181,7 @@ class GuardMixin(ControllerMixin):
     def _hold_order(self, first: str, second: str, step: int) -> list[str]:
         """Who to hold of two drones that meet: the one off its route first (it is the one flying late)."""
         def off_route(drone_id: str) -> bool:
-            drone = self.drones[drone_id]
+            drone = self.flight.drones[drone_id]
             cell = drone.track.cells.get(step)
             return drone.deviation is not None or (cell is not None and drone.flying is not None
                                                    and drone.flying.cell_at(step) != cell)
@@ -244,14 +189,15 @@ class GuardMixin(ControllerMixin):
 
     def _ask_replan(self, drone: DroneRuntime, step: int, threat: ClosureThreat, avoiding: bool) -> None:
         """No avoiding route anywhere (none planned, none uploading, no job that may bring one): ask for one."""
-        if avoiding or self.replanner is None or self.replan_running or self._changes or drone.guard_asked:
+        flight = self.flight
+        if avoiding or not flight.has_replanner or flight.replan_running or flight.changes or drone.guard_asked:
             return
         if drone.deviation is not None:
             return  # a replan from its observed state is on its way already
-        missing = self.unapplied_closures()
+        missing = self.flight.unapplied_closures()
         if missing:
             # Changes dropped after failed replans (a dead planner process): hand them over again.
-            self._changes.extend(("closure", ClosureChange(c), "closure learnt, not yet applied")
+            self.flight.changes.extend(("closure", ClosureChange(c), "closure learnt, not yet applied")
                                  for c in missing)
         else:
             assert drone.flying is not None  # guard_step asks only for drones with a confirmed route
@@ -261,40 +207,34 @@ class GuardMixin(ControllerMixin):
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else planned.fuel
             drone.replan_from(RouteStep(step, cell, fuel), current_item(drone.telemetry))
         drone.guard_asked = True
-        self._emit("safety", drone.id, f"{threat.describe()} and no avoiding route: replan asked")
-        self.wake_replanner()
+        self.flight.emit("safety", drone.id, f"{threat.describe()} and no avoiding route: replan asked")
+        self.flight.wake_replanner()
 
     def _start_hold(self, drone: DroneRuntime, step: int, threat: ClosureThreat, avoiding: bool) -> None:
         drone.guard_busy = True
         why = " (its avoiding route is still on its way)" if avoiding else ""
-        self._emit("safety", drone.id, f"{threat.describe()}: holding (LOITER) before it{why}",
+        self.flight.emit("safety", drone.id, f"{threat.describe()}: holding (LOITER) before it{why}",
                    danger_step=threat.danger_step)
-        self._spawn(self._hold(drone, threat, awaiting=drone.route if avoiding else None), f"hold {drone.id}")
+        self.flight.act(Hold(drone.id, threat, drone.route if avoiding else None))
 
-    async def _hold(self, drone: DroneRuntime, threat: ClosureThreat | None, awaiting: Route | None = None) -> None:
-        """LOITER now; then it is replanned from where it holds (the replan worker gets a deviation).
+    def hold_failed(self, drone: DroneRuntime, error: str) -> None:
+        """Its LOITER was not confirmed: the next step tries again (or lands it when it is too late)."""
+        self.flight.emit("error", drone.id, f"hold (LOITER) not confirmed: {error}")
+        drone.guard_busy = False
+
+    def on_hold_confirmed(self, drone: DroneRuntime, threat: ClosureThreat | None, awaiting: Route | None,
+                          took_ms: float) -> None:
+        """Its LOITER is confirmed (after ``took_ms``): where it holds, and the replan from there.
 
         ``awaiting``: an avoiding route still uploading. It is not superseded (under packet loss a new upload
         would take seconds more): the drone holds until it lands, then flies it, a step or two late, and the
         deviation check has it replanned from where it is.
         """
-        began = self._clock()
-        try:
-            await links.set_mode(drone, "LOITER")
-        except (LinkError, CommandFailed, GroundctlError) as exc:
-            self._emit("error", drone.id, f"hold (LOITER) not confirmed: {exc}")
-            drone.guard_busy = False  # the next step tries again (or lands it when it is too late)
-            return
-        self.on_hold_confirmed(drone, threat, awaiting, (self._clock() - began) * 1000.0)
-
-    def on_hold_confirmed(self, drone: DroneRuntime, threat: ClosureThreat | None, awaiting: Route | None,
-                          took_ms: float) -> None:
-        """Its LOITER is confirmed (after ``took_ms``): where it holds, and the replan from there."""
-        self.command_latency_ms.append(took_ms)
+        self.flight.command_latency_ms.append(took_ms)
         if drone.ended or drone.state not in ("flying", "holding"):
             drone.guard_busy = False  # landing meanwhile (low fuel, the operator): that stands
             return
-        at = max(self.clock.step(), 0)
+        at = max(self.flight.clock.step(), 0)
         route = drone.flying
         track = drone.track
         # Where it holds: where it was last seen, if that is recent (the vehicle may be off its route, e.g.
@@ -305,15 +245,15 @@ class GuardMixin(ControllerMixin):
         if seen_step is not None and seen_step >= at:
             cell = seen
         elif seen_step is not None and route is not None and route.cell_at(seen_step) == seen \
-                and planned_now is not None and self.guard_world().is_open(planned_now, at):
+                and planned_now is not None and self.flight.guard_world().is_open(planned_now, at):
             cell = planned_now  # on its route when last seen: where its route has it now (if it can be there)
         else:
             cell = seen if seen is not None else planned_now  # off its route: where it was last seen
         if cell is None:
             cell = threat.hold_cell if threat is not None else None
         if cell is None:
-            self._emit("error", drone.id, "held, but where is not known: landing")
-            self.land_now(drone.id, "safety", "held at an unknown cell: landing where it is")
+            self.flight.emit("error", drone.id, "held, but where is not known: landing")
+            self.flight.land_now(drone.id, "safety", "held at an unknown cell: landing where it is")
             drone.guard_busy = False
             return
         entry = route.steps[max(0, min(len(route.steps) - 1, at - route.start.step))] if route is not None else None
@@ -323,25 +263,25 @@ class GuardMixin(ControllerMixin):
         drone.hold_since = at
         drone.hold_plan = None
         drone.guard_busy = False
-        if awaiting is not None and drone.upload is not None and not drone.upload.done() \
+        if awaiting is not None and drone.uploading \
                 and drone.route is awaiting:
             drone.hold_plan = awaiting
             drone.hold_until = None  # flown late on purpose (see above)
             return
         # The replan starts from the hold: the route uploaded holds there first, then avoids the closure.
-        self.replan_from(drone, RouteStep(at, cell, fuel))
+        self.flight.replan_from(drone, RouteStep(at, cell, fuel))
 
     def held_seen(self, drone: DroneRuntime, step: int, cell: Cell) -> None:
         """A position report of a held drone: if it holds elsewhere than assumed, it is replanned from there."""
         hold = drone.hold_cell
         if hold is None or step <= drone.hold_since or tuple(cell) == tuple(hold) or drone.guard_busy:
             return
-        self._emit("info", drone.id, f"holds at {tuple(cell)}, not {tuple(hold)}: replanning from there")
+        self.flight.emit("info", drone.id, f"holds at {tuple(cell)}, not {tuple(hold)}: replanning from there")
         drone.hold_cell = Cell(*cell)
         drone.hold_since = step
         drone.hold_plan = None  # planned from the wrong cell
         fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
-        self.replan_from(drone, RouteStep(step, Cell(*cell), fuel))
+        self.flight.replan_from(drone, RouteStep(step, Cell(*cell), fuel))
 
     def _keep_holding(self, drone: DroneRuntime, step: int, world: World, need: float) -> None:
         """A held drone whose replan was lost (failed, superseded) asks again; resumes when its route is on.
@@ -350,40 +290,42 @@ class GuardMixin(ControllerMixin):
         was learnt meanwhile) and it is still held there at the last moment, it lands.
         """
         if drone.hold_plan is not None and drone.flying is drone.hold_plan:
-            self._spawn(self.resume_auto(drone), f"resume {drone.id}")
+            self.resume(drone)
             return
         cell = drone.hold_cell
         if cell is not None and any(c.from_step <= step + need + 2 and cell in c.cells
                                     for c in live_closures(world, step)):
-            self.land_now(drone.id, "safety", f"held in {tuple(cell)}, which closes at once, with no route out: "
+            self.flight.land_now(drone.id, "safety", f"held in {tuple(cell)}, which closes at once, with no route out: "
                           "landing where it is")
             return
-        awaiting = drone.hold_plan is not None and drone.upload is not None and not drone.upload.done()
-        if drone.deviation is None and drone.hold_cell is not None and not self.replan_running and not awaiting:
+        awaiting = drone.hold_plan is not None and drone.uploading
+        if drone.deviation is None and drone.hold_cell is not None and not self.flight.replan_running and not awaiting:
             fuel = drone.track.last_fuel if drone.track.last_fuel is not None else 0.0
-            self.replan_from(drone, RouteStep(step, drone.hold_cell, fuel))
+            self.flight.replan_from(drone, RouteStep(step, drone.hold_cell, fuel))
 
-    async def resume_auto(self, drone: DroneRuntime) -> None:
-        """The route from the hold is on the vehicle (current item set): back to AUTO."""
+    def resume(self, drone: DroneRuntime, upload: int | None = None) -> bool:
+        """The route from the hold is on the vehicle (current item set): back to AUTO.
+
+        ``upload``: the serial of the upload this AUTO completes. Returns whether the AUTO was sent (not while
+        another safety command is on its way, nor for a drone no longer held).
+        """
         if drone.guard_busy or drone.state != "holding":
-            return
+            return False
         drone.guard_busy = True
-        began = self._clock()
-        try:
-            await links.set_mode(drone, "AUTO")
-        except (LinkError, CommandFailed, GroundctlError) as exc:
-            self._emit("error", drone.id, f"resume (AUTO) not confirmed: {exc}; trying again")
-            return
-        finally:
-            drone.guard_busy = False
-        self.on_resume_confirmed(drone, (self._clock() - began) * 1000.0)
+        self.flight.act(Resume(drone.id, upload))
+        return True
+
+    def resume_failed(self, drone: DroneRuntime, error: str) -> None:
+        drone.guard_busy = False
+        self.flight.emit("error", drone.id, f"resume (AUTO) not confirmed: {error}; trying again")
 
     def on_resume_confirmed(self, drone: DroneRuntime, took_ms: float) -> None:
         """Its AUTO is confirmed (after ``took_ms``): it flies its route from the hold."""
-        self.command_latency_ms.append(took_ms)
+        drone.guard_busy = False
+        self.flight.command_latency_ms.append(took_ms)
         if drone.life.phase is Phase.HOLDING:  # not if it was told to land meanwhile
             drone.life.to(Phase.FLYING)
         drone.hold_cell = drone.hold_plan = None
         drone.deviation = None
         drone.guard_asked = False
-        self._emit("safety", drone.id, "avoiding route confirmed: AUTO again")
+        self.flight.emit("safety", drone.id, "avoiding route confirmed: AUTO again")

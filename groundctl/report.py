@@ -10,14 +10,50 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from groundctl.tracking import DroneTrack
 from planner.world.route import Route
 from planner.world.types import Cell
 
 if TYPE_CHECKING:
-    from groundctl.controller import FleetController
+    from collections.abc import Callable
+
+    from groundctl.ardupilot_flight import ArdupilotFleet
+    from groundctl.event_recorder import EventRecorder
+    from groundctl.vehicle_runtime import DroneRuntime
+    from planner.missionfile.model import Mission
+    from planner.world.grid import World
+
+
+class ReportSource(Protocol):
+    """What the report reads of a flight (groundctl.controller.FleetController)."""
+
+    mission: Mission
+    ardupilot: ArdupilotFleet | None
+    events: EventRecorder
+    referee: dict[str, object] | None
+    initial_planning_ms: float
+    _clock: Callable[[], float]
+    _started_s: float
+    _message: str
+
+    @property
+    def world(self) -> World: ...
+
+    @property
+    def drones(self) -> dict[str, DroneRuntime]: ...
+
+    @property
+    def step(self) -> int: ...
+
+    @property
+    def replan_latency_ms(self) -> list[float]: ...
+
+    @property
+    def replans_by_reason(self) -> dict[str, int]: ...
+
+    def loop_figures(self) -> dict[str, float]: ...
 
 SAFE_END_STATES = ("arrived", "parked")
 """A drone in one of these states at the end counts as a success for the exit code."""
@@ -245,7 +281,7 @@ def write_report(path: Path, report: FlightReport) -> None:
     os.replace(tmp, path)
 
 
-def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
+def build_report(ctl: ReportSource, timed_out: bool) -> FlightReport:
     """The report of a flight from the controller's records (and the referee's truth where there is one)."""
     world = ctl.world
     objective = ctl.mission.options.objective

@@ -1,63 +1,25 @@
-"""Per-drone runtime of the flight controller: telemetry in, deviations out, the drone's view for snapshots.
+"""One drone as the flight core tracks it (`DroneRuntime`), and the route arithmetic of its uploads.
 
-The loop is groundctl.controller's, replans and uploads groundctl.replanning's, links groundctl.fleet_links'.
+The rules that change it are the core's (groundctl.drone_watch, guard, low_fuel, replanning); its link and
+telemetry objects are filled by the shell (groundctl.fleet_links).
 """
 
 from __future__ import annotations
 
-import asyncio
-import math
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
-
-from groundctl.deviation import Observation
-from groundctl.drone_life import DroneLife, Phase
-from groundctl.fleet_state import DroneView, FleetSnapshot
-from groundctl.link import Message, VehicleLink
-from groundctl.missionclock import TelemetryClock, VehicleClock
+from groundctl.drone_life import DroneLife
+from groundctl.fleet_state import DroneView
+from groundctl.link import VehicleLink
 from groundctl.telemetry import VehicleTelemetry
-from groundctl.tracking import (
-    DroneTrack,
-    predict_flight,
-    remaining_waypoints,
-    route_step_at,
-    snap_position,
-)
+from groundctl.tracking import DroneTrack, route_step_at
 from planner.missionfile.model import DroneSpec
-from planner.replan.changes import StateChange
-from planner.world.autopilot import HOVER_BURN, hold_burn
-from planner.world.grid import World
 from planner.world.route import Route, RouteStep
-from planner.world.types import WAIT, Cell
+from planner.world.types import Cell
 
-if TYPE_CHECKING:
-    from groundctl.controller import FleetController
-    from groundctl.controller_host import ControllerHost
-
-ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
 TIME_STAMPED = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SYSTEM_TIME")
-
-
-EMERGENCY_RESERVE_FUEL = 2.0
-"""Fuel below which a drone that is off its plan, with no new route yet, lands where it is (a hold off a
-pad burns 1.0 * alpha a step: this leaves the one or two steps a LAND needs)."""
-
-
-def landing_reserve(ctl: object) -> float:
-    """Fuel below which a drone off its plan with no route lands: EMERGENCY_RESERVE_FUEL, or more when the LAND
-    needs longer to arrive (the command latency and the loop lag in steps, each hovering step burning 1.0).
-
-    With a loop a step behind (fleet100's storm, another process taking a core) drones landing at 2.0 run dry
-    before the LAND arrives.
-    """
-    need: Callable[[], float] | None = getattr(ctl, "guard_need_steps", None)
-    if need is None:
-        return EMERGENCY_RESERVE_FUEL
-    return max(EMERGENCY_RESERVE_FUEL, HOVER_BURN * (math.ceil(need()) + 1))
+"""Messages that carry time_boot_ms (the mission clock observes their stamps)."""
 
 
 def current_item(telemetry: VehicleTelemetry) -> int | None:
@@ -118,7 +80,10 @@ class DroneRuntime:
     """The route on the vehicle (last confirmed upload)."""
     unsent: Route | None = None
     """A plan whose upload failed (sent again when the link is back)."""
-    upload: asyncio.Task[None] | None = None
+    uploading: bool = False
+    """An upload is on its way (the shell runs it; an AUTO that completes it counts as part of it)."""
+    upload_serial: int = 0
+    """The number of its newest upload (an outcome for an older one is stale)."""
     queued: Route | None = None
     """A newer plan waiting for the upload in flight to finish."""
     life: DroneLife = field(default_factory=DroneLife)
@@ -153,6 +118,12 @@ class DroneRuntime:
     """The low-fuel rule has looked for a pad for it (once per flight)."""
     guard_asked: bool = False
     """The safety rules asked for a replan of its route since its last confirmed upload."""
+    auto_heartbeats: int | None = None
+    """Heartbeats counted when its launch's AUTO (or its last re-arm) was answered (None: not launched yet)."""
+    rearms: int = 0
+    """Re-arms of a launch that did not take (groundctl.flight_core)."""
+    rearming: bool = False
+    """A re-arm and AUTO are on their way."""
 
     @property
     def id(self) -> str:
@@ -185,223 +156,6 @@ class DroneRuntime:
         """Flown on the bundled emulator over loopback (shorter protocol timeouts)."""
         return self.spec.endpoint is None
 
-    # --- telemetry -------------------------------------------------------------------------------------
-
-    def on_message(self, ctl: FleetController, msg: Message) -> None:
-        kind = msg.get_type()
-        clock = ctl.clock
-        if kind in TIME_STAMPED and isinstance(clock, VehicleClock):
-            clock.observe(msg.time_boot_ms, self.id)  # each vehicle's boot clock, mapped onto the fleet's
-        elif kind in TIME_STAMPED:
-            clock.observe(msg.time_boot_ms)  # a clock that does not use the stamps ignores it
-        if ctl.ardupilot is not None and not self.fast and ctl.ardupilot.on_message(ctl, self, msg):
-            return  # a real ArduPilot vehicle: judged against its trajectory (groundctl.ardupilot_flight)
-        if not clock.known() or (isinstance(clock, TelemetryClock) and clock.t0_step is None):
-            return
-        if kind == "GLOBAL_POSITION_INT":
-            self._on_position(ctl, clock.step_of(msg.time_boot_ms))
-        elif kind == "BATTERY_STATUS":
-            self._on_battery(ctl, clock.step())
-        elif kind == "WIND":
-            self._on_wind(ctl, clock.step())
-        elif kind == "ADSB_VEHICLE":
-            self._on_adsb(ctl, msg, clock.step())
-        elif kind == "STATUSTEXT":
-            self._on_text(ctl, msg, clock.step())
-
-    def _on_position(self, ctl: FleetController, step: int) -> None:
-        t = self.telemetry
-        if t.lat_deg is None or t.lon_deg is None or t.alt_m is None:
-            return
-        airborne = t.airborne or (t.landed_state is None and (t.relative_alt_m or 0.0) > 1.0)
-        self.was_airborne = self.was_airborne or airborne
-        if not airborne:
-            return
-        frame = ctl.world.frame
-        snap = snap_position(frame, t.lat_deg, t.lon_deg, t.alt_m)
-        self.track.record(step, snap.cell, None)
-        if self.state == "holding" and snap.cell is not None:
-            ctl.held_seen(self, step, snap.cell)
-        self._check(ctl, step, snap.cell, None, frame.geo_to_local_m(t.lat_deg, t.lon_deg, t.alt_m))
-
-    def _on_battery(self, ctl: FleetController, now_step: int) -> None:
-        fuel = self.telemetry.fuel(ctl.world.fuel.capacity)
-        if fuel is None:
-            return
-        step = self.track.last_step
-        # BATTERY_STATUS has no stamp: it describes the step of the position just before it, but only if the
-        # clock agrees (no step boundary, no lost position in between); otherwise it is not judged.
-        if step is not None and step == now_step:
-            refuelled = self.track.record(step, None, fuel)
-            self._check(ctl, step, None, fuel)
-        else:
-            refuelled = self.track.note_fuel(fuel)
-        if refuelled and self.state == "flying":
-            ctl._emit("refuel", self.id, f"fuel up to {fuel:.1f} at {tuple(self.track.last_cell or ())}")
-
-    def _check(self, ctl: FleetController, step: int, cell: Cell | None, fuel: float | None,
-               local_m: tuple[float, float, float] | None = None) -> None:
-        route = self.flying
-        if route is None or self.state != "flying" or self.deviation is not None or ctl.paused:
-            return
-        t = self.telemetry
-        seen = Observation(step, cell, fuel, t.landed_state == mavlink2.MAV_LANDED_STATE_LANDING, t.mission_seq,
-                           local_m)
-        deviation = ctl.deviation_policy.judge(self.id, route, seen)
-        if deviation is None:
-            return
-        ctl._emit("deviation", self.id, deviation.describe(), what=deviation.kind,
-                  observed=deviation.observed_cell, planned=deviation.planned_cell)
-        ctl.replan_from(self, RouteStep(step, deviation.observed_cell, deviation.observed_fuel
-                                        if deviation.observed_fuel is not None else deviation.planned_fuel),
-                        current_item(self.telemetry))
-
-    def _on_wind(self, ctl: FleetController, step: int) -> None:
-        cell = self.track.cells.get(step)
-        route = self.flying
-        if cell is None or self.state != "flying" or route is None or not route.start.step <= step < route.end.step:
-            return  # a report we cannot pin to a cell at this very step (or taken on the ground) is not learnt
-        frame = ctl.world.frame
-        wind = self.telemetry.wind_cells(frame.cell_m, frame.cell_up_m, ctl.step_s)
-        if wind is not None:
-            ctl.airspace.report_wind(cell, step, wind)
-
-    def _on_adsb(self, ctl: FleetController, msg: Message, step: int) -> None:
-        frame, step_s = ctl.world.frame, ctl.step_s
-        cell = frame.geo_to_cell(msg.lat / 1e7, msg.lon / 1e7, msg.altitude / 1000.0)
-        velocity = None
-        if msg.flags & ADSB_VELOCITY_FLAGS == ADSB_VELOCITY_FLAGS:
-            hv = msg.hor_velocity / 100.0
-            heading = math.radians(msg.heading / 100.0)
-
-            def cells(v: float, size: float) -> int:
-                return max(-1, min(1, round(v * step_s / size)))
-
-            velocity = (cells(hv * math.sin(heading), frame.cell_m), cells(hv * math.cos(heading), frame.cell_m),
-                        cells(msg.ver_velocity / 100.0, frame.cell_up_m))
-        known = msg.ICAO_address in ctl.airspace.tracks and ctl.airspace.tracks[msg.ICAO_address].predicted
-        callsign = msg.callsign.rstrip("\x00").strip() if isinstance(msg.callsign, str) else ""
-        predicted = ctl.airspace.report_traffic(msg.ICAO_address, callsign, cell, step, velocity)
-        if predicted is not None and not known:
-            ctl._emit("airspace", None, f"traffic {predicted.ident} seen at {tuple(cell)} moving "
-                      f"{tuple(predicted.velocity)}", icao=msg.ICAO_address)
-
-    def _on_text(self, ctl: FleetController, msg: Message, step: int) -> None:
-        text = msg.text.rstrip("\x00") if isinstance(msg.text, str) else ""
-        cell = ctl.airspace.report_obstacle(text, step)
-        if cell is not None:
-            ctl._emit("airspace", self.id, f"obstacle reported at {tuple(cell)}", cell=cell)
-        elif text.startswith("Crash") and not self.ended:
-            self.life.to(Phase.FAILED)
-            ctl._emit("failed", self.id, text)
-
-    # --- per step --------------------------------------------------------------------------------------
-
-    def on_step(self, ctl: FleetController, step: int) -> None:
-        up = self.link.is_up
-        if up != self.link_was_up:
-            self.link_was_up = up
-            if up:
-                ctl._emit("link-restored", self.id, "link back: it rejoins (tracked and replanned again)")
-                ctl.rejoin(self)
-            else:
-                ctl._emit("link-lost", self.id, f"silent ({self.link.last_error or 'no telemetry'}); "
-                          "it keeps flying its uploaded mission, its plan stands for it")
-        if self.track.last_fuel is not None:
-            self.fuel_history.append(self.track.last_fuel)
-        self._park_before_fuel_out(ctl)
-        self._land_before_fuel_out(ctl)
-        t = self.telemetry
-        if self.ended or not self.was_airborne or t.landed_state != mavlink2.MAV_LANDED_STATE_ON_GROUND:
-            return
-        self.landed_step = max(self.track.cells) if self.track.cells else step  # its last step airborne
-        cell = self.track.last_cell
-        if t.lat_deg is not None and t.lon_deg is not None and t.alt_m is not None:
-            cell = ctl.world.frame.geo_to_cell(t.lat_deg, t.lon_deg, t.alt_m)  # where it touched down
-        route = self.flying or self.route
-        land_seq = len(route.steps) + 1 if route is not None else None  # home, takeoff .. waypoints, LAND
-        # Its mission's LAND item counts only when it flew its mission down, not when it was told to land where it
-        # was (a safety rule, the operator: its item number says nothing then).
-        by_item = t.mission_seq is not None and t.mission_seq == land_seq and self.state != "landing"
-        at_end = route is not None and ((cell is not None and (cell[0], cell[1]) == tuple(route.end.cell[:2]))
-                                        or by_item)
-        if at_end and route is not None and tuple(route.end.cell) == tuple(self.goal) and not self.parked:
-            self.life.to(Phase.ARRIVED)
-            ctl._emit("arrival", self.id, f"landed at its goal {tuple(self.goal)}")
-        elif at_end and self.parked:
-            self.life.to(Phase.PARKED)
-            ctl._emit("parked", self.id, f"landed on pad {tuple(route.end.cell)}")  # type: ignore[union-attr]
-        else:
-            self.life.to(Phase.LANDED)
-            ctl._emit("arrival", self.id, f"landed away from its goal, at {tuple(cell or ())}")
-
-    def _land_before_fuel_out(self, ctl: FleetController) -> None:
-        """Last resort: off its plan (no new route yet) with the tank nearly dry, land where it is.
-
-        Before that, below the fuel the nearest pad needs, the low-fuel rule (``_park_before_fuel_out``,
-        groundctl.low_fuel) has tried to route it to the nearest pad it can reach.
-
-        A storm announced 1 s ahead on fleet100 makes replans take seconds while the drones they are for hold
-        at the storm's edge, burning a unit a step: without this they fall out of the sky. Landing away from
-        the goal is a failed delivery, not a crash.
-        """
-        fuel = self.track.last_fuel
-        if self.ended or self.state not in ("flying", "holding") or self.deviation is None or fuel is None:
-            return
-        if fuel < landing_reserve(ctl):
-            ctl.land_now(self.id, "safety", f"fuel {fuel:.1f} with no new route yet: landing where it is")
-
-    def _park_before_fuel_out(self, ctl: FleetController) -> None:
-        """Off its plan with less fuel than the nearest pad needs: routed there (groundctl.low_fuel)."""
-        fuel = self.track.last_fuel
-        if self.ended or self.state not in ("flying", "holding") or self.deviation is None or fuel is None:
-            return
-        if fuel >= landing_reserve(ctl):
-            ctl.low_fuel(self, fuel)
-
-    def state_change(self, ctl: ControllerHost, now: int, world: World | None = None) -> StateChange | None:
-        """The StateChange for a pending deviation: the state predicted ``lead`` steps from now."""
-        if self.deviation is None or self.deviation_sent or self.flying is None:
-            return None
-        self.deviation_sent = True
-        observed = self.deviation
-        fuel = self.track.fuel.get(observed.step)
-        if fuel is not None:  # the battery reading of that step came after the position
-            observed = RouteStep(observed.step, observed.cell, fuel)
-        route = self.flying
-        self.prefix_hold = self.state == "holding" and self.hold_cell is not None
-        world = world if world is not None else ctl.airspace.world
-        lead = ctl.effective_lead()
-        if self.prefix_hold:
-            assert self.hold_cell is not None  # prefix_hold says so (set just above)
-            lead = ctl.hold_lead()
-            burn = hold_burn(world, self.hold_cell)
-            if burn > 0:
-                # A route that starts after the tank is half spent on holding cannot go far: ask for an earlier
-                # start (if it comes late, it is asked again with the latency measured meanwhile).
-                lead = min(lead, max(ctl.lead, int(observed.fuel / (2.0 * burn))))
-        until = max(now + lead, observed.step)
-        if self.prefix_hold:
-            # Held in LOITER by the safety rules: it stays where it is until the new route is on board.
-            prefix = [RouteStep(observed.step, Cell(*self.hold_cell), observed.fuel)]  # type: ignore[misc]
-        else:
-            waypoints = remaining_waypoints(route, self.deviation_seq, observed.step)
-            predicted, _ = predict_flight(world, observed, waypoints, until)
-            prefix = [observed, *predicted]
-        while prefix[-1].step < until:  # blocked or out of waypoints: it holds there, burning
-            # Marked as waits so that the upload makes it hold (param1 = step_s) rather than skip ahead:
-            # the emulator's hold off a pad burns HOVER_BURN * alpha (docs/emulator.md).
-            last = prefix[-1]
-            burn = hold_burn(world, last.cell)
-            prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9)), WAIT,
-                                    (0, 0, 0), burn))
-        self.prefix = prefix
-        end = prefix[-1]
-        ctl._emit("info", self.id, f"replanning from {tuple(end.cell)} with fuel {end.fuel:.2f} at step {end.step}"
-                  f" (seen at {tuple(observed.cell)} at step {observed.step})")
-        # Its flight until then is held for it: the replanner moves whoever it would meet.
-        return StateChange(self.id, end.cell, end.fuel, end.step, flown=tuple(prefix))
-
     def take_prefix(self, new_start_step: int) -> list[RouteStep] | None:
         prefix, self.prefix = self.prefix, None
         if prefix and prefix[-1].step == new_start_step:
@@ -424,16 +178,3 @@ class DroneRuntime:
         return DroneView(self.id, state, self.track.last_cell, self.goal, self.track.last_fuel, capacity, next_wp,
                          eta, self.replans,
                          self.link.is_up, remaining, tuple(self.fuel_history), text)
-
-
-# --- snapshot ----------------------------------------------------------------------------------
-
-
-def make_snapshot(ctl: ControllerHost) -> FleetSnapshot:
-    step = ctl.step
-    links_up = sum(1 for d in ctl.drones.values() if d.link.is_up)
-    time_s = step * ctl.step_s
-    epoch = ctl.airspace.world.wind.epoch_index(max(step, 0))
-    return FleetSnapshot(ctl.mission.name, step, time_s, epoch, links_up, len(ctl.drones), ctl.paused,
-                         ctl.finished, tuple(d.view(step, ctl.world.fuel.capacity) for d in ctl.drones.values()),
-                         ctl.airspace.view(max(step, 0)))

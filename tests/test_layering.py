@@ -122,34 +122,9 @@ def test_cycles_finds_a_cycle() -> None:
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
-KNOWN_CYCLES = [
-    sorted(["groundctl.controller", "groundctl.controller_host", "groundctl.fleet_links", "groundctl.guard",
-            "groundctl.launch", "groundctl.low_fuel", "groundctl.operator_commands", "groundctl.replanning",
-            "groundctl.report", "groundctl.vehicle_runtime"]),
-]
-"""The one cycle left: FleetController's mixins and the modules that take the controller as an argument (type
-only). It goes with the mixins (docs/architecture.md, 'Next'); the list must shrink, never grow."""
-
-
-def test_no_import_cycle_but_the_known_one() -> None:
-    assert cycles(import_graph()) == KNOWN_CYCLES
-
-
-def test_no_import_cycle_at_run_time() -> None:
-    """Without the type-only imports the graph has no cycle at all."""
-    graph = import_graph()
-    for name in graph:
-        path = ROOT / (name.replace(".", "/") + ".py")
-        if not path.exists():
-            path = ROOT / name.replace(".", "/") / "__init__.py"
-        tree = ast.parse(path.read_text())
-        type_only = [n for n in ast.walk(tree) if isinstance(n, ast.If) and "TYPE_CHECKING" in ast.unparse(n.test)]
-        for block in type_only:
-            for node in ast.walk(block):
-                if isinstance(node, ast.ImportFrom) and node.module:
-                    graph[name].discard(node.module)
-                    graph[name].difference_update(f"{node.module}.{a.name}" for a in node.names)
-    assert cycles(graph) == []
+def test_no_import_cycle() -> None:
+    """No cycle in the whole import graph: top-level, function-local and type-only imports alike."""
+    assert cycles(import_graph()) == []
 
 
 IMPORT_ALL = """

@@ -17,6 +17,7 @@ import planner.search.kernel as kernel
 import planner.search.primitives as prim
 from planner.search.goal_table import goal_state, via_state
 from planner.search.heuristic import has_relaxed_graph, use_goal_table, world_bounds
+from planner.search.jit_cache import ensure_fresh
 from planner.search.kernel_world import kernel_world, resolve_pair
 from planner.search.reservations import Reservations
 from planner.search.tables import action_row, cell_index, phase_pair, reachable, warm, world_tables
@@ -226,6 +227,7 @@ def load_kernels() -> None:
     """
     if _LOADED:
         return
+    ensure_fresh()
     import planner.search.heuristic as heuristic
     from planner.world.grid import FuelParams, empty_world
     from planner.world.types import Cell

@@ -43,7 +43,6 @@ from weakref import WeakKeyDictionary
 import numba
 import numpy as np
 
-import planner.search.jit_cache  # noqa: F401  (before any njit function is compiled or loaded)
 from planner.search.heuristic import world_bounds, world_digests
 from planner.world.grid import World
 from planner.world.types import Cell

@@ -23,8 +23,8 @@ scipy's (the minimum over settled predecessors of dist + weight); on dyadic weig
 graph's burns the tables are bit-identical to scipy.sparse.csgraph.dijkstra (tests/planner/test_goal_search.py).
 
 Caching: numba's on-disk cache of an njit function that calls these is not invalidated when this file changes
-(numba issue #1833), so planner.search.jit_cache, imported first, drops the kernel's cache when any of its sources
-changed.
+(numba issue #1833), so planner.search.jit_cache.ensure_fresh, called before the first kernel call, drops the
+kernel's cache when any of its sources changed.
 """
 
 from __future__ import annotations
@@ -33,8 +33,6 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-
-import planner.search.jit_cache  # noqa: F401  (before any njit function is compiled or loaded)
 
 NOT_QUEUED = -1
 """``pos`` of a cell that is not in the heap (never reached, or settled already)."""

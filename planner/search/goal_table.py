@@ -17,6 +17,7 @@ import numpy as np
 
 from planner.search.goal_search import GoalState, new_state, new_via_state
 from planner.search.heuristic import RelaxedGraph, clear_goal_tables, relaxed_graph, relaxed_key
+from planner.search.jit_cache import ensure_fresh
 from planner.world.grid import World
 from planner.world.types import Cell
 
@@ -68,6 +69,7 @@ def goal_state(world: World, goal: Cell, objective: str, from_step: int) -> tupl
         (state, graph) to pass to planner.search.goal_search.settle, or None where goal_table is None (the relaxed
         graph has zero-cost edges).
     """
+    ensure_fresh()  # before the first kernel call reads numba's cache
     key = (relaxed_key(world, from_step), tuple(goal), objective)
     graph = relaxed_graph(world, from_step)
     if not graph.positive:
@@ -85,6 +87,7 @@ def goal_state(world: World, goal: Cell, objective: str, from_step: int) -> tupl
 def via_state(world: World, goal: Cell, from_step: int, fuel_state: GoalState) -> GoalState:
     """The paused Dijkstra of ``via_array(world, goal, from_step)``, seeded from ``fuel_state`` (the fuel goal
     state of the same goal and step), which it advances to settle the stations."""
+    ensure_fresh()
     key = (relaxed_key(world, from_step), tuple(goal))
     found = _VIA_STATES.get(key)
     if found is None:

@@ -6,6 +6,12 @@ other file changes. The search kernel spans three files, so an edit to planner/s
 leave planner/search/kernel.py running the old settle(). This module hashes the three sources and, when the
 hash differs from the one recorded beside the cache, deletes their cache files before numba reads them.
 
+numba reads a cache on a function's first call, not at import; so the check is an explicit call,
+``ensure_fresh``, made (once per process) where the kernels load: planner.search.kernel_world.kernel_world
+(every search and cost-to-go table goes through it first), planner.search.goal_table's states and
+planner.search.astar.load_kernels. Code that calls goal_search's functions directly (a benchmark) calls it first.
+Importing a module deletes nothing.
+
 Only the cache numba keeps in ``planner/search/__pycache__`` (its default for an importable source tree) is
 checked; with NUMBA_CACHE_DIR set, clearing it after editing the kernel is up to whoever set it.
 """
@@ -16,7 +22,7 @@ import hashlib
 from pathlib import Path
 
 KERNEL_MODULES = ("goal_search", "primitives", "kernel")
-"""The modules whose njit functions call one another (each must import this module before compiling)."""
+"""The modules whose njit functions call one another (their caches are dropped together)."""
 
 _HERE = Path(__file__).resolve().parent
 _STAMP_NAME = "numba-kernel-sources.sha256"
@@ -55,4 +61,12 @@ def drop_stale_cache(root: Path = _HERE) -> bool:
     return True
 
 
-drop_stale_cache()
+_checked = False
+
+
+def ensure_fresh() -> None:
+    """Drop the kernel's stale cache files before the first kernel call of this process (later calls: nothing)."""
+    global _checked
+    if not _checked:
+        _checked = True
+        drop_stale_cache()

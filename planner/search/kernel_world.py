@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import planner.search.primitives as prim
+from planner.search.jit_cache import ensure_fresh
 from planner.search.tables import Tables, phase_pair
 from planner.world.grid import World
 
@@ -36,6 +37,7 @@ class KernelWorld:
 
 def kernel_world(world: World, tables: Tables) -> KernelWorld:
     """The kernel views of ``world`` (made on first use, kept with its search tables)."""
+    ensure_fresh()  # before the first kernel call reads numba's cache
     found = tables.kernel
     if found is None:
         last = world.last_change_step

@@ -1,23 +1,23 @@
-"""A FleetController with no sockets and no loop: a fake clock, fake links, and every effect recorded.
+"""The flight core with no shell: a fake clock, fake links, and every action it returns recorded.
 
-The rules are driven by feeding state and calling the step (or the telemetry handler); what comes out is
-the list of effects the shell would carry out (``hold d1``, ``land d1``, ``resume d1``, ``upload d1``), the
-replans asked
-(a drone's ``deviation``) and the event-log lines. Nothing waits: a test runs in milliseconds.
+The rules are driven by feeding state and calling the core's event handlers (a step, a telemetry message, an
+outcome); what comes out is the list of actions the shell would carry out, written as effects (``hold d1``,
+``land d1``, ``resume d1``, ``upload d1``, ``rescue d1``, ``wake in 1 s``), the replans asked (a drone's
+``deviation``) and the event-log lines. Nothing waits: a test runs in milliseconds.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
-from types import SimpleNamespace
-from typing import Any
 
 import numpy as np
 
-from groundctl.controller import FleetController
+from groundctl.core_state import CoreState
+from groundctl.deviation import GridDeviation
 from groundctl.drone_life import Phase
 from groundctl.fleet_state import EventRecord
+from groundctl.flight_actions import Action, Hold, Land, Rearm, Rescue, Resume, SetModes, UploadRoute, WakeReplanner
+from groundctl.flight_core import FlightCore
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack
 from groundctl.vehicle_runtime import DroneRuntime
@@ -63,21 +63,40 @@ class StepClock:
 
 @dataclass
 class Flight:
-    """The controller under test and what it did."""
+    """The core under test and what it asked for."""
 
-    ctl: FleetController
+    core: FlightCore
     clock: StepClock
     time: FakeTime
     effects: list[str] = field(default_factory=list)
     events: list[EventRecord] = field(default_factory=list)
 
+    @property
+    def state(self) -> CoreState:
+        return self.core.state
+
     def drone(self, drone_id: str) -> DroneRuntime:
-        return self.ctl.drones[drone_id]
+        return self.core.state.drones[drone_id]
+
+    def run(self, actions: list[Action]) -> None:
+        """Record what the shell would do: event-log lines in ``events``, everything else in ``effects``."""
+        for action in actions:
+            if isinstance(action, EventRecord):
+                self.events.append(action)
+            elif isinstance(action, WakeReplanner):
+                if action.after_s > 0:
+                    self.effects.append(f"wake in {action.after_s:g} s")
+            elif isinstance(action, SetModes):
+                self.effects.append(f"{action.what} {' '.join(action.drones)}")
+            else:
+                verb = {Hold: "hold", Resume: "resume", Land: "land", UploadRoute: "upload", Rearm: "re-arm",
+                        Rescue: "rescue"}[type(action)]
+                self.effects.append(f"{verb} {action.drone}")
 
     def step(self, step: int) -> None:
-        """Mission step ``step`` begins: the step loop's work for it (drones, airspace, safety rules)."""
+        """Mission step ``step`` begins: the core's tick (drones, airspace, safety rules)."""
         self.clock.at = step
-        self.ctl._on_step(step)
+        self.run(self.core.tick(step))
 
     def kinds(self, drone_id: str | None = None) -> list[str]:
         return [e.kind for e in self.events if drone_id is None or e.drone == drone_id]
@@ -111,35 +130,23 @@ def world(closures: tuple[Closure, ...] = (), stations: frozenset[Cell] = frozen
                  fuel=FuelParams(capacity=40.0))
 
 
-def flight(routes: dict[str, Route], the_world: World | None = None, *, tmp: Path | None = None,
-           command_ms: float = 100.0, replanner: Any = "idle") -> Flight:
+def flight(routes: dict[str, Route], the_world: World | None = None, *, command_ms: float = 100.0,
+           replanner: bool = True) -> Flight:
     """Drones flying ``routes`` (state FLYING, route confirmed on board, link up) in ``the_world``.
 
     ``command_ms``: the measured mode-command round trip (at 1 step/s, 100 ms is a tenth of a step).
-    ``replanner``: "idle" (a replanner process answering, no job running) or None (no replanner).
+    ``replanner``: a replanner process serves the flight (answering, no job running), with a last plan.
     """
     w = the_world or world()
     specs = tuple(DroneSpec(d, r.start.cell, r.end.cell) for d, r in routes.items())
     mission = Mission("<test>", "rules", w, specs, (), RunOptions(step_s=1.0, rate=1.0))
     clock, fake_time = StepClock(), FakeTime()
-    ctl = FleetController(mission, out_dir=tmp or Path("/nonexistent"), clock=fake_time, mission_clock=clock)
-    result = Flight(ctl, clock, fake_time)
-    ctl.events.add_listener(result.events.append)
-    ctl.command_latency_ms = [command_ms]
-    ctl.replanner = SimpleNamespace(last_plan=object()) if replanner == "idle" else replanner
-
-    def spawn(coro: Any, what: str) -> None:
-        coro.close()  # the shell would run it; the test records that it was asked for
-        result.effects.append(what)
-
-    ctl._spawn = spawn  # type: ignore[method-assign]
-    ctl._after = lambda delay_s, callback: result.effects.append(f"wake in {delay_s:g} s")  # type: ignore[method-assign]
-
-    def start_upload(drone: DroneRuntime, route: Route, fresh: bool = False) -> None:
-        drone.route = route
-        result.effects.append(f"upload {drone.id}")
-
-    ctl._start_upload = start_upload  # type: ignore[method-assign]
+    core = FlightCore(mission, rate=1.0, lead_steps=mission.options.lead_steps, clock=clock, wall=fake_time,
+                      deviation=GridDeviation())
+    result = Flight(core, clock, fake_time)
+    core.state.command_latency_ms = [command_ms]
+    core.state.has_replanner = replanner
+    core.state.last_plan = object() if replanner else None  # type: ignore[assignment]
     for drone_id, route in routes.items():
         spec = next(s for s in specs if s.id == drone_id)
         link = FakeLink(f"fake:{drone_id}")
@@ -148,7 +155,7 @@ def flight(routes: dict[str, Route], the_world: World | None = None, *, tmp: Pat
             drone.life.to(phase)
         drone.route = drone.flying = route
         drone.was_airborne = True
-        ctl.drones[drone_id] = drone
+        core.state.drones[drone_id] = drone
     return result
 
 

@@ -20,6 +20,8 @@ from planner.fleet.coordination import DroneTask, plan_fleet
 from planner.missionfile.loader import load_mission
 from planner.replan.replanner import ClosureChange
 from planner.world.grid import Closure
+from planner.world.route import RouteStep
+from planner.world.types import Cell
 
 ROOT = Path(__file__).resolve().parents[2]
 WALL_MISSION = ROOT / "tests" / "data" / "missions" / "storm_wall.yaml"
@@ -119,7 +121,8 @@ def test_a_pinned_drone_keeps_its_route_and_the_others_avoid_it() -> None:
 
 
 def test_the_low_fuel_rule_asks_the_replanner_for_the_nearest_pad() -> None:
-    from groundctl.low_fuel import pad_reserve, park_search
+    from groundctl.low_fuel import pad_reserve
+    from groundctl.rescue_planner import park_search
     from planner.replan.replanner import StateChange
 
     mission = load_mission(WALL_MISSION)
@@ -139,28 +142,22 @@ def test_the_low_fuel_rule_asks_the_replanner_for_the_nearest_pad() -> None:
 
 
 def test_a_silent_drone_is_pinned_and_rejoins_when_its_link_is_back() -> None:
-    from types import SimpleNamespace
-
-    from groundctl.replanning import ReplanningMixin
+    from groundctl.drone_life import Phase
     from planner.replan.replanner import GoalChange
+    from tests.groundctl.flight_harness import flight, straight
 
-    def drone(name: str, up: bool, ended: bool = False) -> SimpleNamespace:
-        return SimpleNamespace(id=name, ended=ended, link=SimpleNamespace(is_up=up), unsent=None, deviation=None,
-                               deviation_sent=True)
-
-    a, b, c = drone("a", True), drone("b", False), drone("c", False, ended=True)
-    woken: list[bool] = []
-    uploads: list[object] = []
-    ctl = SimpleNamespace(drones={"a": a, "b": b, "c": c}, rescued={}, _changes=[],
-                          _deferred=[("goal", GoalChange("b", (1, 1, 1)), "operator")],
-                          wake_replanner=lambda: woken.append(True),
-                          _start_upload=lambda d, route: uploads.append((d.id, route)))
-    assert ReplanningMixin.pinned_drones(ctl) == frozenset({"b"})  # type: ignore[arg-type]
-    b.link.is_up = True
-    b.unsent = "route"
-    b.deviation = "seen off its route"
-    ReplanningMixin.rejoin(ctl, b)  # type: ignore[arg-type]
-    assert ctl._changes == [("goal", GoalChange("b", (1, 1, 1)), "operator")] and ctl._deferred == []
-    assert uploads == [("b", "route")] and woken
+    f = flight({name: straight(0, [(x, y, 1) for x in range(6)]) for y, name in enumerate("abc")})
+    a, b, c = f.drone("a"), f.drone("b"), f.drone("c")
+    b.link.is_up = c.link.is_up = False  # type: ignore[misc]
+    c.life.to(Phase.LANDED)
+    f.state.deferred = [("goal", GoalChange("b", (1, 1, 1)), "operator")]
+    assert f.state.pinned_drones() == frozenset({"b"})
+    b.link.is_up = True  # type: ignore[misc]
+    b.unsent = b.route
+    b.deviation, b.deviation_sent = RouteStep(2, Cell(2, 2, 1), 30.0), True  # seen off its route
+    f.core.replanning.rejoin(b)
+    f.run(f.state.take())
+    assert f.state.changes == [("goal", GoalChange("b", (1, 1, 1)), "operator")] and f.state.deferred == []
+    assert f.effects == ["upload b"] and a.queued is None
     assert b.deviation_sent is False  # judged again from where it is now
-    assert ReplanningMixin.pinned_drones(ctl) == frozenset()  # type: ignore[arg-type]
+    assert f.state.pinned_drones() == frozenset()

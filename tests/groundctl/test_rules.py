@@ -1,8 +1,8 @@
-"""The flight's safety rules, one table per rule: state in, effects out, with a fake clock and no sockets.
+"""The flight's safety rules, one table per rule: state in, actions out, with a fake clock and no sockets.
 
-Deviation, closure holds and landings, meeting holds, low fuel, link loss and planner death are each driven
-through the controller's own step (tests/groundctl/flight_harness.py); the real-time flights over UDP stay in
-test_controller_e2e.py, test_safety.py and test_controller_guard.py.
+Deviation, closure holds and landings, meeting holds, low fuel, link loss, planner death and a launch that did
+not take are each driven through the flight core's event handlers (tests/groundctl/flight_harness.py); the
+real-time flights over UDP stay in test_controller_e2e.py, test_safety.py and test_controller_guard.py.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import pytest
 
 from groundctl.deviation import GridDeviation, Observation
-from groundctl.drone_life import IllegalTransition, Phase
+from groundctl.drone_life import DroneLife, IllegalTransition, Phase
 from planner.replan.replanner import ClosureChange
 from planner.world.grid import Closure
 from planner.world.route import RouteStep
@@ -48,15 +48,17 @@ def test_grid_deviation(step, cell, fuel, landing, seq, expected) -> None:
 def test_a_deviation_is_logged_and_replanned_from_where_it_is_seen() -> None:
     f = flight({"a": straight(0, EAST)})
     f.clock.at = 3
-    f.drone("a")._check(f.ctl, 3, Cell(3, 1, 1), None)
+    f.core.watch._check(f.drone("a"), 3, Cell(3, 1, 1), None)
+    f.run(f.state.take())
     assert f.kinds("a") == ["deviation"]
     assert f.replan_asked("a") is not None and f.replan_asked("a").cell == Cell(3, 1, 1)
 
 
 def test_no_deviation_is_judged_while_paused_or_for_a_deviation_pending() -> None:
     f = flight({"a": straight(0, EAST)})
-    f.ctl.paused = True
-    f.drone("a")._check(f.ctl, 3, Cell(3, 1, 1), None)
+    f.state.paused = True
+    f.core.watch._check(f.drone("a"), 3, Cell(3, 1, 1), None)
+    f.run(f.state.take())
     assert f.kinds() == [] and f.replan_asked("a") is None
 
 
@@ -116,25 +118,26 @@ def test_a_confirmed_hold_is_replanned_from_where_it_holds(seen_at, now, holds_a
     f = flight({"a": straight(0, EAST)}, world(closures=(STORM_AT_6,)))
     seen(f, "a", seen_at[0], seen_at[1], 35.0)
     f.clock.at = now
-    f.ctl.on_hold_confirmed(f.drone("a"), None, None, 120.0)
+    f.run(f.core.hold_confirmed("a", None, None, 120.0))
     drone = f.drone("a")
     assert drone.life.phase is Phase.HOLDING and drone.hold_cell == Cell(*holds_at)
     assert f.replan_asked("a") == RouteStep(now, Cell(*holds_at), 35.0)
-    assert f.ctl.command_latency_ms[-1] == 120.0  # it counts in the next hold's timing
+    assert f.state.command_latency_ms[-1] == 120.0  # it counts in the next hold's timing
 
 
 def test_a_hold_seen_elsewhere_is_replanned_from_there() -> None:
     f = flight({"a": straight(0, EAST)}, world(closures=(STORM_AT_6,)))
-    f.ctl.on_hold_confirmed(f.drone("a"), None, None, 100.0)  # assumed at its start cell
+    f.run(f.core.hold_confirmed("a", None, None, 100.0))  # assumed at its start cell
     f.drone("a").deviation = None  # that replan went out
-    f.ctl.held_seen(f.drone("a"), 1, Cell(1, 0, 1))
+    f.core.guard.held_seen(f.drone("a"), 1, Cell(1, 0, 1))
+    f.run(f.state.take())
     assert f.drone("a").hold_cell == Cell(1, 0, 1) and f.replan_asked("a").cell == Cell(1, 0, 1)
 
 
 def test_a_hold_confirmed_after_a_landing_was_ordered_leaves_it_landing() -> None:
     f = flight({"a": straight(0, EAST)})
-    f.ctl.land("a")
-    f.ctl.on_hold_confirmed(f.drone("a"), None, None, 100.0)
+    f.run(f.core.land("a"))
+    f.run(f.core.hold_confirmed("a", None, None, 100.0))
     assert f.drone("a").life.phase is Phase.LANDING and f.replan_asked("a") is None
 
 
@@ -151,8 +154,11 @@ def test_a_route_from_the_hold_on_board(hold_until, now, resume, replan) -> None
     drone.hold_cell, drone.hold_since = Cell(5, 0, 1), 5
     from_hold = straight(0, EAST[:6] + [(5, 0, 1), (5, 1, 1), (6, 1, 1)])
     drone.hold_plan, drone.hold_until = from_hold, hold_until
-    assert f.ctl.on_upload_confirmed(drone, from_hold, drone.flying, False, 12, 300.0) == resume
-    assert drone.flying is from_hold and f.ctl.upload_latency_ms[-1] == 300.0
+    drone.uploading, drone.upload_serial = True, 1
+    f.run(f.core.upload_confirmed("a", from_hold, 1, False, 12, 300.0))
+    assert (f.effects == ["resume a"]) == resume
+    assert drone.uploading == resume  # until its AUTO is answered the route counts as on its way
+    assert drone.flying is from_hold and f.state.upload_latency_ms[-1] == 300.0
     assert (f.replan_asked("a") is not None) == replan
 
 
@@ -161,8 +167,26 @@ def test_a_new_route_on_board_ends_the_deviation() -> None:
     drone = f.drone("a")
     drone.replan_from(RouteStep(3, Cell(3, 1, 1), 37.0))
     new = straight(0, EAST[:3] + [(3, 1, 1), (4, 0, 1)])
-    assert not f.ctl.on_upload_confirmed(drone, new, drone.flying, False, 8, 200.0)
+    f.run(f.core.upload_confirmed("a", new, 0, False, 8, 200.0))
+    assert f.effects == [] and not drone.uploading
     assert drone.deviation is None and drone.flying is new and f.kinds("a") == ["upload"]
+
+
+def test_a_newer_plan_waits_for_the_upload_in_flight_and_a_deviation_replaces_it() -> None:
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    first, second, third = (straight(0, EAST[:n]) for n in (9, 10, 11))
+    f.state.start_upload(drone, first)
+    f.state.start_upload(drone, second)  # queued behind the one in flight, not cancelling it
+    f.run(f.state.take())
+    assert f.effects == ["upload a"] and drone.queued is second and drone.route is second
+    f.run(f.core.upload_confirmed("a", first, 1, False, 10, 500.0))
+    assert f.effects == ["upload a", "upload a"] and drone.queued is None and drone.uploading  # the queued one
+    f.state.start_upload(drone, third, fresh=True)  # after a deviation: the one in flight starts wrong
+    actions = f.state.take()
+    assert [(a.serial, a.replace) for a in actions] == [(3, True)]
+    f.run(f.core.upload_failed("a", second, 2, False, "timed out"))  # the replaced one's outcome: stale
+    assert drone.uploading and drone.unsent is second
 
 
 # --- meetings sooner than an upload ------------------------------------------------------------------------
@@ -191,21 +215,19 @@ PAD = Cell(11, 5, 1)
 """Nine cells from (2, 0, 1): the pad reserve there is 2.0 + 1.5 * 9 = 15.5."""
 
 
-@pytest.mark.parametrize(("fuel", "planner_state", "effects", "rescued"), [
-    (10.0, "restarting", [], True),  # below the pad reserve, the replanner down: the rescue planner
-    (20.0, "restarting", [], False),  # enough for the pad: it waits for its replan
-    (10.0, "ok", [], False),  # the replanner answers soon: no second search
-    (1.5, "restarting", ["land a"], False),  # below the landing reserve: it lands where it is
+@pytest.mark.parametrize(("fuel", "planner_state", "effects"), [
+    (10.0, "restarting", ["rescue a"]),  # below the pad reserve, the replanner down: the rescue planner
+    (20.0, "restarting", []),  # enough for the pad: it waits for its replan
+    (10.0, "ok", []),  # the replanner answers soon: no second search
+    (1.5, "restarting", ["land a"]),  # below the landing reserve: it lands where it is
 ])
-def test_low_fuel(fuel, planner_state, effects, rescued) -> None:
+def test_low_fuel(fuel, planner_state, effects) -> None:
     f = flight({"a": straight(0, EAST)}, world(stations=frozenset({PAD})))
-    f.ctl.planner_state = planner_state
-    f.ctl._rescue_task = SimpleNamespace(done=lambda: False)  # a rescue worker is running: jobs queue for it
+    f.state.planner_state = planner_state
     seen(f, "a", 2, (2, 1, 1), fuel)
     f.drone("a").replan_from(RouteStep(2, Cell(2, 1, 1), fuel))  # off its plan, no route yet
     f.step(2)
     assert f.effects == effects
-    assert (f.ctl._rescue_queue == [f.drone("a")]) == rescued
 
 
 @pytest.mark.parametrize(("found", "effects", "said"), [
@@ -221,9 +243,10 @@ def test_the_rescue_search_result(found, effects, said) -> None:
     to_pad = straight(3, [(2, 1, 1), (3, 2, 1), (4, 3, 1)], 9.0)
     result = None if found is None else SimpleNamespace(
         plan=SimpleNamespace(routes={"a": to_pad}, parked={"a": to_pad.end.cell}), failed=set())
-    f.ctl._take_rescue(drone, result, prefix, 800.0)
+    f.core.low_fuel.take_rescue(drone, result, prefix, 800.0)
+    f.run(f.state.take())
     assert f.effects == effects and said in f.kinds("a")
-    assert ("a" in f.ctl.rescued) == (found is not None)
+    assert ("a" in f.state.rescued) == (found is not None)
 
 
 # --- link loss ---------------------------------------------------------------------------------------------
@@ -234,17 +257,17 @@ def test_link_loss_and_rejoin() -> None:
     f.drone("a").link.is_up = False
     f.step(2)
     assert f.kinds("a") == ["link-lost"]
-    assert f.ctl.pinned_drones() == frozenset({"a"})  # its uploaded route stays reserved as it is
+    assert f.state.pinned_drones() == frozenset({"a"})  # its uploaded route stays reserved as it is
     f.drone("a").link.is_up = True
     f.step(3)
-    assert f.kinds("a") == ["link-lost", "link-restored"] and f.ctl.pinned_drones() == frozenset()
+    assert f.kinds("a") == ["link-lost", "link-restored"] and f.state.pinned_drones() == frozenset()
 
 
 @pytest.mark.parametrize(("step", "lost"), [(18, True), (17, False)])
 def test_a_silent_drone_is_given_up_past_its_planned_landing(step, lost) -> None:
     f = flight({"a": straight(0, EAST)})  # lands at step 11; given up more than 6 steps later
     f.drone("a").link.is_up = False
-    f.ctl._all_done(step)
+    f.run(f.core.give_up_silent(step))
     assert (f.drone("a").life.phase is Phase.LOST) == lost
 
 
@@ -254,19 +277,78 @@ def test_a_silent_drone_is_given_up_past_its_planned_landing(step, lost) -> None
 def test_a_dead_planner_is_restarted_and_its_job_kept() -> None:
     f = flight({"a": straight(0, EAST)})
     batch = [("closure", ClosureChange(STORM_AT_6), "storm")]
-    f.ctl._replan_failed(batch, BrokenProcessPool("killed"))
-    assert f.ctl.planner_state == "restarting"
-    assert f.kinds() == ["planner", "error"] and f.ctl._changes == batch  # tried again from the last plan
+    f.core.replanning.failed(batch, BrokenProcessPool("killed"))
+    f.run(f.state.take())
+    assert f.state.planner_state == "restarting"
+    assert f.kinds() == ["planner", "error"] and f.state.changes == batch  # tried again from the last plan
     assert f.effects == ["wake in 1 s"]  # a step later
 
 
 def test_a_planner_that_keeps_dying_is_down_and_the_changes_are_dropped() -> None:
     f = flight({"a": straight(0, EAST)})
     for _ in range(4):
-        f.ctl._replan_failed([], BrokenProcessPool("killed"))
-    assert f.ctl.planner_state == "down"
+        f.core.replanning.failed([], BrokenProcessPool("killed"))
+    f.run(f.state.take())
+    assert f.state.planner_state == "down"
     assert "changes dropped" in f.events[-1].message
     assert f.effects[-1] == "wake in 2 s"  # drones still waiting for a route ask again later
+
+
+# --- a launch that did not take -------------------------------------------------------------------------------
+
+ON_GROUND = 1  # MAV_LANDED_STATE_ON_GROUND
+
+
+@pytest.mark.parametrize(("after_auto", "armed", "airborne", "landed_state", "rearms", "effects", "phase"), [
+    (2, False, False, ON_GROUND, 0, ["re-arm a"], Phase.FLYING),  # disarmed on the ground after its AUTO
+    (2, False, False, None, 0, ["re-arm a"], Phase.FLYING),  # no EXTENDED_SYS_STATE yet: the heartbeat says it
+    (1, False, False, ON_GROUND, 0, [], Phase.FLYING),  # one heartbeat may have been sent before the arm
+    (2, True, False, ON_GROUND, 0, [], Phase.FLYING),  # armed: it is taking off
+    (2, False, True, ON_GROUND, 0, [], Phase.LANDED),  # it has flown: a landing, not a launch to retry
+    (2, False, False, 2, 0, [], Phase.FLYING),  # in the air
+    (2, False, False, ON_GROUND, 3, [], Phase.FAILED),  # re-armed three times already: not launched
+])
+def test_a_launch_that_did_not_take_is_armed_again(after_auto, armed, airborne, landed_state, rearms, effects,
+                                                    phase) -> None:
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    drone.was_airborne = airborne
+    drone.telemetry.heartbeats = 5
+    drone.life = DroneLife(Phase.TAKEOFF)
+    f.run(f.core.auto_confirmed("a", 80.0))
+    assert drone.life.phase is Phase.FLYING and f.state.command_latency_ms[-1] == 80.0
+    drone.rearms = rearms
+    drone.telemetry.heartbeats += after_auto
+    drone.telemetry.armed, drone.telemetry.landed_state = armed, landed_state
+    f.step(1)
+    assert f.effects == effects and drone.life.phase is phase
+
+
+def test_a_re_arm_is_sent_once_and_judged_again_from_its_answer() -> None:
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    drone.was_airborne, drone.auto_heartbeats = False, 5
+    drone.telemetry.heartbeats = 7
+    f.step(1)
+    f.step(2)  # on its way: not sent twice
+    assert f.effects == ["re-arm a"] and drone.rearms == 1
+    f.run(f.core.rearm_done("a", None))
+    drone.telemetry.heartbeats += 1
+    f.step(3)  # one heartbeat since the answer: not yet
+    assert f.effects == ["re-arm a"]
+    drone.telemetry.heartbeats += 1
+    f.step(4)
+    assert f.effects == ["re-arm a", "re-arm a"] and drone.rearms == 2
+
+
+def test_a_drone_launched_elsewhere_is_not_re_armed() -> None:
+    """No AUTO answered through the core (a real vehicle's own launch): the rule does not judge it."""
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    drone.was_airborne = False
+    drone.telemetry.heartbeats = 9
+    f.step(1)
+    assert f.effects == []
 
 
 # --- the drone's life ----------------------------------------------------------------------------------------
@@ -280,8 +362,6 @@ def test_a_planner_that_keeps_dying_is_down_and_the_changes_are_dropped() -> Non
     ([Phase.READY, Phase.UPLOADING, Phase.TAKEOFF, Phase.LANDING, Phase.HOLDING], False),
 ])
 def test_drone_life_transitions(path, legal) -> None:
-    from groundctl.drone_life import DroneLife
-
     life = DroneLife()
     if legal:
         for phase in path:

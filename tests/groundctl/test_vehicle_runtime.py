@@ -125,13 +125,16 @@ def test_fly_bad_input_is_one_line_and_exit_2(args: list[str], needle: str) -> N
 ])
 def test_a_drone_off_its_plan_with_a_dry_tank_lands_instead_of_falling(fuel: float, deviating: bool, state: str,
                                                                         lands: bool) -> None:
-    from types import SimpleNamespace
+    from groundctl.drone_life import Phase
+    from tests.groundctl.flight_harness import flight, straight
 
-    from groundctl.vehicle_runtime import DroneRuntime
-
-    landed: list[str] = []
-    ctl = SimpleNamespace(land_now=lambda drone_id, kind, why: landed.append(drone_id))
-    drone = SimpleNamespace(id="d1", ended=False, state=state, track=SimpleNamespace(last_fuel=fuel),
-                            deviation=RouteStep(3, Cell(1, 1, 1), fuel) if deviating else None)
-    DroneRuntime._land_before_fuel_out(drone, ctl)  # type: ignore[arg-type]
-    assert landed == (["d1"] if lands else [])
+    f = flight({"d1": straight(0, [(x, 0, 1) for x in range(8)])})
+    drone = f.drone("d1")
+    drone.track.record(3, Cell(1, 1, 1), fuel)
+    if deviating:
+        drone.replan_from(RouteStep(3, Cell(1, 1, 1), fuel))
+    if state == "landing":
+        drone.life.to(Phase.LANDING)
+    f.core.watch._land_before_fuel_out(drone)
+    f.run(f.state.take())
+    assert f.effects == (["land d1"] if lands else [])
