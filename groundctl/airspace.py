@@ -50,8 +50,8 @@ fleet within the traffic horizon it is predicted over before newer reports come)
 
 WIND_INFER_RADIUS = 0
 """A WIND report that contradicts the belief may be assumed to hold this far around (Chebyshev, horizontally).
-0: only the measured cell. Measured: with 2, the planner exploits inferred tailwinds that are not there and
-drones deviate more, not less; the deviation check is the better teacher (docs/flight.md)."""
+0: only the measured cell: with 2, the planner exploits inferred tailwinds that are not there and drones
+deviate more, not less; the deviation check is the better teacher (docs/flight.md)."""
 WIND_INFER_RADIUS_UP = 0
 """... and this far up and down (wind varies with altitude band)."""
 

@@ -43,12 +43,12 @@ STREAM_ATTEMPTS = 4
 LOOPBACK_TIMEOUTS = {"timeout_s": 0.4, "item_timeout_s": 0.1, "retries": 40}
 """Mission protocol timeouts towards the bundled emulator (loopback, sub-millisecond round trips): a lost
 datagram costs 0.1 s instead of the spec's 0.25 s (1.5 s for COUNT and ACK). 40 consecutive silences end an
-upload: at 50% loss each way 16 ended one item wait in 100 (measured: a 44-item route failed to upload),
-41 end one in 130,000. Real endpoints get the spec's defaults (groundctl.mission)."""
+upload: at 50% loss each way 16 end one item wait in 100 (a 44-item route then rarely uploads), 41 end one
+in 130,000. Real endpoints get the spec's defaults (groundctl.mission)."""
 LOOPBACK_COMMAND = {"timeout_s": 0.3, "retries": 25}
 """COMMAND_LONG retry timing towards the emulator (real endpoints: 1 s, 3 retries). At 50% loss each way a
-round trip succeeds one time in four: 11 sends failed a launch command one time in 24 (measured: a drone in
-AUTO 15 steps late after two failed launch attempts), 26 fail one in 1,800."""
+round trip succeeds one time in four: 11 sends fail a launch command one time in 24 (a drone then reaches
+AUTO after its start step, behind its plan), 26 fail one in 1,800."""
 
 
 async def set_mode(drone: DroneRuntime, mode: str) -> None:
