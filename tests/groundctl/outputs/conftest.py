@@ -1,14 +1,16 @@
-"""One fleet5 flight for the tests of its outputs: the README's own `groundctl fly` line, run as written."""
+"""The README's "After the flight" commands, run as written from the root of the fresh clone where the README's
+headless fly line flew (tests/conftest.py `readme_flight`: one flight serves both)."""
 
 from __future__ import annotations
 
-import os
 import re
 import shlex
 import subprocess
 from pathlib import Path
 
 import pytest
+
+from tests.fresh_clone import ReadmeFlight, clone_env
 
 REPO = Path(__file__).resolve().parents[3]
 MARKER = "<!-- outputs:commands -->"
@@ -41,19 +43,19 @@ def option_value(command: str, option: str) -> str:
     return words[words.index(option) + 1]
 
 
-def run_readme(command: str, timeout_s: float = 240.0) -> subprocess.CompletedProcess[str]:
-    """Run a README line with bash from the repository root, as a reader would paste it."""
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run(["bash", "-c", command], cwd=REPO, env=env, capture_output=True, text=True,
-                          timeout=timeout_s)
+def run_readme(flight: ReadmeFlight, command: str, timeout_s: float = 240.0) -> subprocess.CompletedProcess[str]:
+    """Run a README line with bash from the clone's root, as a reader would paste it after the flight."""
+    return subprocess.run(["bash", "-c", command], cwd=flight.clone, env=clone_env(flight.clone), capture_output=True,
+                          text=True, timeout=timeout_s)
 
 
 @pytest.fixture(scope="session")
-def fleet5_out() -> Path:
-    """The folder the README's fly line wrote (it is flown once per test session)."""
+def fleet5_out(readme_flight: ReadmeFlight) -> Path:
+    """The folder the README's fly line wrote (flown once per test session)."""
     command = readme_command("groundctl fly")
-    done = run_readme(command)
+    assert command == readme_flight.command, "the outputs block starts with the README's headless fly line"
+    done = readme_flight.run
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    out = Path(option_value(command, "--out"))
+    out = readme_flight.clone / option_value(command, "--out")
     assert (out / "report.json").is_file(), done.stdout[-2000:]
     return out

@@ -1,6 +1,6 @@
 """``python -m tests.groundctl.outputs.make_docs_pictures [OUT_DIR [DYNAMIC_OUT_DIR]]``: docs/outputs.md's pictures.
 
-From a recorded fleet5 flight (default /tmp/fleet5, the README's `groundctl fly ... --out /tmp/fleet5`): the
+From a recorded fleet5 flight (default out/, the README's `groundctl fly ... --out out/`): the
 five pictures as small PNGs (the fuel chart also as SVG), a short GIF, the replay screen (SVG), the top of
 report.html as Chromium shows it, and the exported GeoJSON routes drawn from the file as a map tool would.
 With a second folder (a flight of missions/dynamic.yaml), its top view, fuel chart and timeline too.
@@ -77,7 +77,7 @@ def geojson_map(routes: Path) -> None:
 
 
 def main() -> int:
-    out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("/tmp/fleet5")
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("out")
     flight = load_flight(out)
     DOCS.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as scratch:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import pytest
 from PIL import Image
 
 from groundctl.pictures import FORMATS, PICTURES
+from tests.fresh_clone import ReadmeFlight
 from tests.groundctl.outputs.conftest import REPO, option_value, readme_command, readme_output_commands, run_readme
 from tests.groundctl.tui.test_tmux import Tmux
 
@@ -31,10 +33,10 @@ def test_fly_ends_by_writing_the_mission_copy_pictures_and_report(fleet5_out: Pa
     assert "<title>groundctl flight report: fleet5</title>" in (fleet5_out / "report.html").read_text()
 
 
-def test_report_redraws_a_recorded_flight(fleet5_out: Path) -> None:
+def test_report_redraws_a_recorded_flight(fleet5_out: Path, readme_flight: ReadmeFlight) -> None:
     shutil.rmtree(fleet5_out / "pictures")
     (fleet5_out / "report.html").unlink()
-    done = run_readme(readme_command("groundctl report"), timeout_s=120)
+    done = run_readme(readme_flight, readme_command("groundctl report"), timeout_s=120)
     assert done.returncode == 0, done.stderr
     assert "Wrote 10 pictures" in done.stdout
     assert sorted(p.name for p in (fleet5_out / "pictures").iterdir()) == sorted(
@@ -42,11 +44,11 @@ def test_report_redraws_a_recorded_flight(fleet5_out: Path) -> None:
     assert (fleet5_out / "report.html").stat().st_size > 50_000
 
 
-def test_animate_writes_a_gif_at_the_asked_rate_and_length(fleet5_out: Path) -> None:
+def test_animate_writes_a_gif_at_the_asked_rate_and_length(fleet5_out: Path, readme_flight: ReadmeFlight) -> None:
     command = readme_command("groundctl animate")
     gif = fleet5_out / "flight.gif"
     gif.unlink(missing_ok=True)
-    done = run_readme(command, timeout_s=180)
+    done = run_readme(readme_flight, command, timeout_s=180)
     assert done.returncode == 0, done.stderr
     fps, duration_s = int(option_value(command, "--fps")), float(option_value(command, "--duration-s"))
     with Image.open(gif) as image:
@@ -58,11 +60,11 @@ def test_animate_writes_a_gif_at_the_asked_rate_and_length(fleet5_out: Path) -> 
     assert first != middle  # the drones moved
 
 
-def test_plan_export_writes_every_exchange_file() -> None:
+def test_plan_export_writes_every_exchange_file(readme_flight: ReadmeFlight) -> None:
     command = readme_command("groundctl plan")
-    out = Path(option_value(command, "--export"))
+    out = readme_flight.clone / option_value(command, "--export")
     shutil.rmtree(out, ignore_errors=True)
-    done = run_readme(command, timeout_s=180)
+    done = run_readme(readme_flight, command, timeout_s=180)
     assert done.returncode == 0, done.stderr
     ids = [f"d{i}" for i in range(1, 6)]
     assert sorted(p.name for p in out.iterdir()) == sorted(
@@ -71,23 +73,24 @@ def test_plan_export_writes_every_exchange_file() -> None:
     assert (out / "d1.waypoints").read_text().startswith("QGC WPL 110\n")
 
 
-def test_export_writes_the_flown_routes(fleet5_out: Path) -> None:
+def test_export_writes_the_flown_routes(fleet5_out: Path, readme_flight: ReadmeFlight) -> None:
     command = readme_command("groundctl export")
-    out = Path(option_value(command, "--to"))
+    out = readme_flight.clone / option_value(command, "--to")
     shutil.rmtree(out, ignore_errors=True)
-    done = run_readme(command, timeout_s=120)
+    done = run_readme(readme_flight, command, timeout_s=120)
     assert done.returncode == 0, done.stderr
     assert "exported 5 routes" in done.stdout
     doc = json.loads((out / "fleet5.geojson").read_text())
     assert sum(1 for f in doc["features"] if f["geometry"]["type"] == "LineString") == 5
 
 
-def test_replay_runs_in_a_real_terminal_and_quits(fleet5_out: Path, tmp_path: Path) -> None:
+def test_replay_runs_in_a_real_terminal_and_quits(fleet5_out: Path, readme_flight: ReadmeFlight,
+                                                  tmp_path: Path) -> None:
     command = readme_command("groundctl replay")
     tmux = Tmux(tmp_path)
     env = {"PATH": os.environ.get("PATH", ""), "TERM": "xterm-256color", "HOME": os.environ.get("HOME", "/tmp"),
-           "PYTHONPATH": str(REPO), "LANG": "C.UTF-8"}
-    tmux.start(["bash", "-c", command], env)
+           "PYTHONPATH": str(readme_flight.clone), "LANG": "C.UTF-8"}
+    tmux.start(["bash", "-c", f"cd {shlex.quote(str(readme_flight.clone))} && {command}"], env)
     try:
         tmux.wait(lambda: "REPLAY PLAYING" in tmux.screen() and "d5" in tmux.screen(), 30, "the replay playing")
         tmux.keys("Space")
