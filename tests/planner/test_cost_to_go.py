@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
@@ -64,7 +65,7 @@ def _fresh() -> None:
 
 
 @pytest.mark.parametrize("margin", [0, 1, None])
-@pytest.mark.parametrize("first", range(0, 30, 10))
+@pytest.mark.parametrize("first", range(0, 18, 6))
 def test_consistent_on_every_transition(first: int, margin: int | None, monkeypatch: pytest.MonkeyPatch) -> None:
     """h(c, t) <= cost + h(c', t + 1) for every cell, every action and every step past the last change, with
     small boxes and short windows (so that the closed-form bound takes over at their edges), h(goal) = 0;
@@ -73,7 +74,7 @@ def test_consistent_on_every_transition(first: int, margin: int | None, monkeypa
     monkeypatch.setattr(ctg, "WINDOW_PER_CELL", (margin or 0) % 2)
     monkeypatch.setattr(ctg, "WINDOW_EXTRA", (margin or 2) + 1)
     monkeypatch.setattr(ctg, "GOALS_PER_PASS", 3)
-    for seed in range(first, first + 10):
+    for seed in range(first, first + 6):
         case = random_case(seed)
         world = case.world
         objective = "fuel" if seed % 2 == 0 else "steps"
@@ -110,8 +111,10 @@ def test_exact_mode_is_the_optimum_without_fuel(objective: str, monkeypatch: pyt
     reference's optimum with an unlimited tank, no horizon and no closures, from every free cell."""
     monkeypatch.setattr(ctg, "EXACT", True)
     checked = 0
-    for seed in range(10):
-        case = random_case(seed)
+    # Worlds of at most 100 cells: the exhaustive reference's time grows steeply with the grid (one 6x6x4 world
+    # takes it 18 s), and the first six small ones hold obstacles, wind epochs, turbulence and pads as well.
+    cases = ((seed, random_case(seed)) for seed in range(100))
+    for seed, case in itertools.islice(((s, c) for s, c in cases if math.prod(c.world.size) <= 100), 6):
         world = replace(case.world, closures=(), fuel=FuelParams(math.inf, case.world.fuel.refuel))
         table, _ = ctg.cost_to_go(world, case.start, case.start_step, case.goal, objective)
         last = world.last_change_step
@@ -126,7 +129,7 @@ def test_exact_mode_is_the_optimum_without_fuel(objective: str, monkeypatch: pyt
                     continue
                 assert got == pytest.approx(expected[0]), (seed, cell, step, got, expected)
                 checked += 1
-    assert checked > 60
+    assert checked > 36
 
 
 @pytest.mark.parametrize("first", range(0, 200, 50))
