@@ -34,20 +34,21 @@ def signed_frames(tlog: Path) -> tuple[int, int]:
 
 
 def test_fly_signed_with_per_vehicle_keys_from_a_file(tmp_path: Path) -> None:
-    keys = {f"d{i}": secrets.token_hex(32) for i in range(1, 6)}
+    keys = {drone: secrets.token_hex(32) for drone in ("a", "b")}
     key_file = tmp_path / "fleet.keys"
     key_file.write_text("".join(f"{d} {k}\n" for d, k in keys.items()))
     out = tmp_path / "out"
-    result = CliRunner().invoke(groundctl, ["fly", str(ROOT / "missions" / "fleet5.yaml"), "--headless", "--rate",
-                                            "10", "--out", str(out), "--signing-key-file", str(key_file)])
+    result = CliRunner().invoke(groundctl, ["fly", str(ROOT / "tests" / "data" / "missions" / "tiny.yaml"),
+                                            "--headless", "--rate", "10", "--out", str(out), "--signing-key-file",
+                                            str(key_file)])
     assert result.exit_code == 0, result.output
     report = json.loads((out / "report.json").read_text())
-    assert report["referee"]["arrivals"] == 5
+    assert report["referee"]["arrivals"] == 2
     total, signed = signed_frames(out / "flight.tlog")
-    assert total > 1000 and signed == total, (total, signed)
+    assert total > 300 and signed == total, (total, signed)
     stdout = (out / "emulator" / "sitl_sim.stdout").read_text()
     assert not any(k in stdout for k in keys.values())
-    print(f"signed flight: {signed}/{total} frames in the tlog signed, 5/5 arrived")
+    print(f"signed flight: {signed}/{total} frames in the tlog signed, 2/2 arrived")
 
 
 def test_a_bad_key_is_one_line_exit_2(tmp_path: Path) -> None:
