@@ -1,25 +1,19 @@
 """End to end: the controller flies missions against the emulator over loopback UDP (marked sitl).
 
-fleet5 goes through the real command line (`groundctl fly ... --headless`); the dynamic scenario runs the
-FleetController with 20% packet loss and a vehicle that stops answering, and checks that the expected
-replans happened for the expected reasons.
+The dynamic scenario runs the FleetController with 20% packet loss and a vehicle that stops answering, and
+checks that the expected replans happened for the expected reasons. fleet5 through the real command line is
+tests/test_readme_fly.py (the README's own line).
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
-import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
 
-from groundctl.cli import groundctl
 from groundctl.controller import FleetController
-from groundctl.event_recorder import read_events
 from planner.missionfile.loader import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -32,35 +26,6 @@ pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(240)]
 def assert_clean_referee(referee: dict[str, object]) -> None:
     for key in FAILURE_COUNTS:
         assert referee[key] == 0, (key, referee)
-
-
-def test_fleet5_headless_cli_flies_every_drone_to_its_goal(tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    result = CliRunner().invoke(groundctl, ["fly", str(ROOT / "missions" / "fleet5.yaml"), "--headless",
-                                            "--rate", "20", "--out", str(out), "--timeout-s", "200"])
-    assert result.exit_code == 0, result.output
-    assert "Table 1 (as flown)" in result.output
-    assert "Referee: arrivals 5" in result.output
-    report = json.loads((out / "report.json").read_text())
-    assert report["exit_code"] == 0
-    assert [d["status"] for d in report["drones"]] == ["arrived"] * 5
-    assert report["referee"]["arrivals"] == 5
-    assert_clean_referee(report["referee"])
-    table = report["table1"]
-    assert table["average_path_length_steps"] >= table["average_optimal_length_steps"] > 0
-    assert table["optimality_ratio"] >= 1.0
-    assert report["timing"]["stale_plan_steps"] == 0
-    events = read_events(out / "events.jsonl")
-    kinds = [e["kind"] for e in events]
-    assert kinds.count("plan") == 6 and kinds.count("arrival") == 5
-    assert kinds.count("upload") >= 5
-    mavlogdump = shutil.which("mavlogdump.py")
-    assert mavlogdump is not None
-    dump = subprocess.run([mavlogdump, "--types", "MISSION_ITEM_INT,GLOBAL_POSITION_INT", str(out / "flight.tlog")],
-                          capture_output=True, text=True, timeout=60, env={**os.environ, "MAVLINK20": "1"})
-    assert dump.returncode == 0, dump.stderr
-    assert dump.stdout.count("MISSION_ITEM_INT") >= sum(d["path_length_steps"] for d in report["drones"])
-    assert "GLOBAL_POSITION_INT" in dump.stdout
 
 
 def test_dynamic_scenario_under_loss_and_a_silent_vehicle(tmp_path: Path) -> None:
