@@ -119,16 +119,15 @@ class ActionRunner:
             if isinstance(result, BaseException) and not isinstance(result, GroundctlError):
                 raise result
 
-    async def arm_and_auto(self, drone: DroneRuntime) -> float | None:
+    async def arm_and_auto(self, drone: DroneRuntime) -> None:
         """GUIDED, arm, AUTO (on the emulator: it takes off by item 1 when AUTO comes while armed on the
-        ground, so it never hovers in GUIDED burning fuel the plan does not know of). Returns the GUIDED
-        command's round trip in ms."""
+        ground, so it never hovers in GUIDED burning fuel the plan does not know of). The GUIDED command's
+        round trip is measured for the safety commands' timing."""
         began = self._wall()
         await links.set_mode(drone, "GUIDED")
-        took_ms = (self._wall() - began) * 1000.0
+        self.run(self.core.mode_command_measured((self._wall() - began) * 1000.0))
         await links.arm(drone)
         await links.set_mode(drone, "AUTO")
-        return took_ms
 
     async def _rearm(self, action: Rearm) -> None:
         drone = self._drone(action.drone)

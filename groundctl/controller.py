@@ -116,11 +116,11 @@ class FleetController:
 
     @property
     def world(self) -> World:
-        return self.mission.world
+        return self.core.state.world
 
     @property
     def step_s(self) -> float:
-        return self.mission.options.step_s
+        return self.core.state.step_s
 
     @property
     def step(self) -> int:
@@ -276,15 +276,14 @@ class FleetController:
         self.runner.run(self.core.launching(drone.id))
         for attempt in range(1, LAUNCH_ATTEMPTS + 1):
             try:
-                took_ms: float | None = None
                 if drone.spec.endpoint is None:
-                    took_ms = await self.runner.arm_and_auto(drone)
+                    await self.runner.arm_and_auto(drone)
                 else:
                     await bringup.launch(drone.link, drone.telemetry, alt_m)
                     if isinstance(self.clock, WallClock):
                         await asyncio.sleep(max(0.0, self.clock.wall_time_of_step(0) - self._clock()))
                     await links.set_mode(drone, "AUTO")
-                self.runner.run(self.core.auto_confirmed(drone.id, took_ms))
+                self.runner.run(self.core.auto_confirmed(drone.id))
                 self.runner.spawn(links.change_speed(drone, speed), f"{drone.id} speed")
                 return
             except (LinkError, CommandFailed) as exc:

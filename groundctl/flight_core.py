@@ -115,11 +115,14 @@ class FlightCore:
         self._drone(drone_id).life.to(Phase.TAKEOFF)
         return self.state.take()
 
-    def auto_confirmed(self, drone_id: str, took_ms: float | None = None) -> list[Action]:
-        """Its launch's AUTO is acknowledged (``took_ms``: the mode command's round trip, when measured)."""
+    def mode_command_measured(self, took_ms: float) -> list[Action]:
+        """A launch mode command's round trip (it counts in the safety commands' timing from the start)."""
+        self.state.command_latency_ms.append(took_ms)
+        return self.state.take()
+
+    def auto_confirmed(self, drone_id: str) -> list[Action]:
+        """Its launch's AUTO is acknowledged."""
         s, drone = self.state, self._drone(drone_id)
-        if took_ms is not None:
-            s.command_latency_ms.append(took_ms)
         if drone.life.phase is Phase.TAKEOFF:  # not if it was told to land meanwhile
             drone.life.to(Phase.FLYING)
         drone.auto_heartbeats = drone.telemetry.heartbeats

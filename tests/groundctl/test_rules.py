@@ -315,7 +315,8 @@ def test_a_launch_that_did_not_take_is_armed_again(after_auto, armed, airborne, 
     drone.was_airborne = airborne
     drone.telemetry.heartbeats = 5
     drone.life = DroneLife(Phase.TAKEOFF)
-    f.run(f.core.auto_confirmed("a", 80.0))
+    f.run(f.core.mode_command_measured(80.0))
+    f.run(f.core.auto_confirmed("a"))
     assert drone.life.phase is Phase.FLYING and f.state.command_latency_ms[-1] == 80.0
     drone.rearms = rearms
     drone.telemetry.heartbeats += after_auto
