@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from groundctl.separation import separation_problem
 from groundctl.tracking import DroneTrack
 from planner.world.route import Route
 from planner.world.types import Cell
@@ -111,7 +112,8 @@ class FlightReport:
 
     def verdict(self) -> tuple[int, str]:
         """(exit code, one line why): 0 only if every drone of the mission arrived or parked safely and the
-        referee (when the emulator flew it) answered and saw nothing wrong."""
+        referee (when the emulator flew it) answered and saw nothing wrong, or (real vehicles) the measured
+        separation was kept (groundctl.separation.separation_problem)."""
         if self.failure:
             return 1, self.failure
         if self.timed_out:
@@ -133,6 +135,11 @@ class FlightReport:
         problems = self.referee_problems()
         if problems:
             return 1, "referee: " + ", ".join(f"{k} {v}" for k, v in sorted(problems.items()))
+        if self.real is not None:
+            too_close = separation_problem(self.real.get("separation"), len(expected))
+            if too_close:
+                return 1, too_close
+            return 0, "every drone arrived or parked, separation kept"
         return 0, "every drone arrived or parked, referee clean" if self.referee is not None else \
             "every drone arrived or parked"
 

@@ -6,6 +6,9 @@ SITL, the simulator's own true position (SIMSTATE), so that the judge of a fligh
 estimate. A pair is measured whenever one of the two reports, against the other's latest report if that
 is at most ``MAX_AGE_S`` old, moved on by nothing (the age bounds the error: at 10 m/s closing speed, 0.2 s
 is 2 m). Obstacles are the world's blocked cells as boxes: the distance to the nearest face.
+
+The verdict of a real flight (docs/links.md, "Separation"): a pair closer than ``separation_limit_m`` of the
+world fails it, judged on SIM_STATE where the simulator sent it, else on telemetry.
 """
 
 from __future__ import annotations
@@ -15,10 +18,54 @@ import math
 
 import numpy as np
 
+from groundctl.conformance import HORIZONTAL_TOLERANCE_M, VERTICAL_TOLERANCE_M
 from planner.world.grid import World
 
 MAX_AGE_S = 0.25
 Vec = tuple[float, float, float]
+CONTACT_M = 1.0
+"""The least separation limit: two copters closer than this have as good as touched, whatever the plan."""
+
+
+def separation_limit_m(world: World) -> float:
+    """The closest two drones of this world may come in a real flight before it fails.
+
+    At every step the plan puts two drones ``separation + 1`` cells apart along some axis; each drone may be
+    off its trajectory by the conformance tolerance (4.0 m horizontally, 2.5 m vertically) without being
+    called deviating, so two of them may close by twice it. The limit is the smaller of the two axes' planned
+    distance minus that, and never below ``CONTACT_M``.
+    """
+    cells = world.separation + 1
+    frame = world.frame
+    horizontal_m = cells * frame.cell_m - 2 * HORIZONTAL_TOLERANCE_M
+    vertical_m = cells * frame.cell_up_m - 2 * VERTICAL_TOLERANCE_M
+    return round(max(CONTACT_M, min(horizontal_m, vertical_m)), 2)
+
+
+def separation_problem(measured: object, drones: int) -> str:
+    """Why a real flight's measured separation fails it, in one line ("" if it does not).
+
+    Args:
+        measured: ``SeparationMonitor.report()`` as report.json holds it (``real.separation``).
+        drones: how many drones the fleet has (one drone has no pair to measure).
+    """
+    if not isinstance(measured, dict):
+        return "no separation was measured for a real fleet"
+    source = "simstate" if isinstance(measured.get("simstate"), dict) else "telemetry"
+    figures = measured.get(source)
+    if not isinstance(figures, dict) or not figures.get("samples"):
+        return "no separation was measured for a real fleet (no position report)"
+    pairs = figures.get("pairs_min_m")
+    if not isinstance(pairs, dict) or (drones > 1 and not pairs):
+        return f"no separation was measured for a real fleet of {drones} (no two {source} reports in time)"
+    limit = measured.get("limit_m")
+    if not isinstance(limit, (int, float)):
+        return "no separation limit in the report"
+    name, closest = min(pairs.items(), key=lambda item: float(item[1]), default=("", math.inf))
+    if float(closest) < limit:
+        label = "SIM_STATE" if source == "simstate" else "telemetry"
+        return f"separation: {name} came {float(closest):.2f} m apart ({label}), below the {limit:g} m limit"
+    return ""
 
 
 class _Source:
@@ -72,7 +119,7 @@ class SeparationMonitor:
         return float(np.sqrt((gap * gap).sum(axis=1)).min())
 
     def report(self) -> dict[str, object]:
-        out: dict[str, object] = {}
+        out: dict[str, object] = {"limit_m": separation_limit_m(self.world)}
         for name, src in self._sources.items():
             if not src.samples:
                 continue

@@ -47,8 +47,60 @@ def test_success_needs_every_drone_and_a_clean_referee(statuses: tuple[str, ...]
     assert format_table1(flight).splitlines()[-1] == "Result: OK"
 
 
-def test_real_vehicles_need_no_referee() -> None:
-    assert report([outcome("a")], expected=["a"], referee=None, emulator=False).verdict()[0] == 0
+def measured(pairs: dict[str, float], *, source: str = "simstate", limit_m: float = 5.0) -> dict:
+    return {"separation": {"limit_m": limit_m, source: {"pairs_min_m": pairs, "samples": 40,
+                                                        "min_pair_m": min(pairs.values(), default=None)}}}
+
+
+def real_flight(real: dict | None, drones: tuple[str, ...] = ("a", "b")) -> FlightReport:
+    flight = report([outcome(d) for d in drones], expected=list(drones), referee=None, emulator=False)
+    flight.real = real
+    return flight
+
+
+def test_real_vehicles_need_no_referee_but_their_separation_kept() -> None:
+    flight = real_flight(measured({"a-b": 29.46}))
+    assert flight.verdict() == (0, "every drone arrived or parked, separation kept")
+
+
+@pytest.mark.parametrize("real,why", [
+    (measured({"a-b": 3.21}), "separation: a-b came 3.21 m apart (SIM_STATE), below the 5 m limit"),
+    (measured({"a-b": 4.0}, source="telemetry"), "separation: a-b came 4.00 m apart (telemetry), below"),
+    (measured({}), "no separation was measured for a real fleet of 2"),
+    ({"separation": {"limit_m": 5.0}}, "no separation was measured for a real fleet (no position report)"),
+    ({}, "no separation was measured for a real fleet"),
+])
+def test_a_real_flight_fails_on_its_measured_separation(real: dict, why: str) -> None:
+    code, reason = real_flight(real).verdict()
+    assert code == 1 and reason.startswith(why) and "\n" not in reason
+
+
+def test_the_simulators_truth_judges_before_the_stations_estimate() -> None:
+    real = measured({"a-b": 2.0}, source="telemetry")
+    real["separation"]["simstate"] = {"pairs_min_m": {"a-b": 12.0}, "samples": 40}
+    assert real_flight(real).verdict()[0] == 0
+
+
+def test_one_real_drone_has_no_pair_to_measure() -> None:
+    assert real_flight(measured({}), drones=("a",)).verdict()[0] == 0
+
+
+@pytest.mark.parametrize("separation,cell_m,cell_up_m,limit_m", [
+    (1, 10.0, 5.0, 5.0),    # missions/sitl2.yaml: 2 x 5 m up, less twice the 2.5 m vertical tolerance
+    (1, 10.0, 10.0, 12.0),  # 2 x 10 m across, less twice the 4 m horizontal tolerance
+    (0, 10.0, 5.0, 1.0),    # the tolerance eats the plan: only contact is judged
+])
+def test_the_separation_limit_follows_the_mission(separation: int, cell_m: float, cell_up_m: float,
+                                                  limit_m: float) -> None:
+    import dataclasses
+
+    from groundctl.separation import SeparationMonitor, separation_limit_m
+    from planner.world.grid import Frame, empty_world
+
+    world = dataclasses.replace(empty_world((4, 4, 3), frame=Frame(cell_m=cell_m, cell_up_m=cell_up_m)),
+                                separation=separation)
+    assert separation_limit_m(world) == limit_m
+    assert SeparationMonitor(world).report()["limit_m"] == limit_m
 
 
 def test_an_emulator_that_could_not_keep_the_rate_fails_the_flight(tmp_path) -> None:
