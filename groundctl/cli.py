@@ -247,7 +247,7 @@ def resume(mission: str, timeout_s: float, signing_key_file: Path | None) -> Non
     finishes it, any other airborne one lands where it is; exit 0 once all are on the ground."""
     import asyncio
 
-    from groundctl.headless import printable
+    from groundctl.printable import printable
     from groundctl.resume import resume_fleet
     from groundctl.signing import SigningKeyError, resolve_keys
 

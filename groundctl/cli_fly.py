@@ -42,7 +42,7 @@ def _fail(message: str) -> None:
 @click.option("--kill", multiple=True, metavar="ID@STEP",
               help="Emulator only: drone ID stops answering from mission step STEP (fault injection).")
 @click.option("--on-signal", "safe_mode", type=click.Choice(["land", "loiter"]), default="land", show_default=True,
-              help="Headless: what every airborne drone is told on SIGINT or SIGTERM before the flight ends.")
+              help="What every airborne drone is told on SIGINT or SIGTERM before the flight ends.")
 @click.option("--signing-key-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Sign every link (MAVLink 2): one KEY line (fleet-wide) or ID KEY lines (* for the rest). "
                    "Also $GROUNDCTL_SIGNING_KEY_FILE, or a fleet-wide key (64 hex) in $GROUNDCTL_SIGNING_KEY.")
@@ -118,14 +118,12 @@ def fly(mission_path: Path, headless: bool, rate: float | None, out_dir: Path | 
                             timeout_s=timeout_s, emulator_args=emulator_args, safe_mode=safe_mode,
                             signing_keys=keys)
     else:
-        if keys:
-            _fail("signing works with --headless only in this build")
         try:
             from groundctl.tui.app import run_app
         except ImportError:
             _fail("the Textual UI (groundctl.tui) is not available in this build; use --headless")
         code = run_app(mission, out_dir=out, rate=rate, lead_steps=lead_steps, loss=loss, timeout_s=timeout_s,
-                       emulator_args=emulator_args)
+                       emulator_args=emulator_args, safe_mode=safe_mode, signing_keys=keys)
     from groundctl.flight_outputs import write_after_flight
 
     write_after_flight(mission_path, out)

@@ -10,17 +10,11 @@ from pathlib import Path
 from typing import TextIO
 
 from groundctl.fleet_state import EventRecord, FleetSnapshot
+from groundctl.printable import printable
 from planner.missionfile.model import Mission
 
 PROGRESS_PERIOD_S = 2.0
 """Without a TTY, a progress line is printed at most this often (logs stay readable)."""
-
-
-def printable(text: str) -> str:
-    """``text`` with control characters (from the wire or a file) shown as escapes, never sent to a terminal."""
-    if text.isprintable():
-        return text
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def format_event(record: EventRecord) -> str:

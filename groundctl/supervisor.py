@@ -62,14 +62,16 @@ def _emulator_of(ctl: FleetController) -> EmulatorProcess | None:
     return emulator if isinstance(emulator, EmulatorProcess) else None
 
 
-async def supervise(ctl: FleetController, *, safe_mode: str = "land", handle_signals: bool = True
-                    ) -> FlightReport:
+async def supervise(ctl: FleetController, *, safe_mode: str = "land", handle_signals: bool = True,
+                    on_signal: Callable[[str], None] | None = None) -> FlightReport:
     """Run ``ctl.run()`` under the signal handlers and the emulator watch; returns the final report.
 
     Args:
         ctl: the controller (not started).
         safe_mode: ``land`` or ``loiter``, sent to every airborne drone on SIGINT or SIGTERM.
         handle_signals: install the SIGINT/SIGTERM handlers (the main thread's loop only).
+        on_signal: told the signal's name (``SIGTERM``) when one arrives, before the safe command goes out
+            (the UI shows it and leaves once the flight has ended).
     """
     if safe_mode not in SAFE_MODES:
         raise ValueError(f"safe_mode must be one of {SAFE_MODES}, not {safe_mode!r}")
@@ -85,11 +87,13 @@ async def supervise(ctl: FleetController, *, safe_mode: str = "land", handle_sig
         ctl._emit("operator", None, f"{name}: {acked} drone(s) acknowledged {safe_mode.upper()}")
         flight.cancel()
 
-    def on_signal(signum: int) -> None:
+    def signalled(signum: int) -> None:
         if outcome.signal_name or flight.done():
             return  # one shutdown at a time; a second signal does not cut the report short
         outcome.signal_name = signal.Signals(signum).name
         outcome.failure = f"stopped by {outcome.signal_name}"
+        if on_signal is not None:
+            on_signal(outcome.signal_name)
         stopping.append(loop.create_task(stop_on_signal(outcome.signal_name)))
 
     async def watch_emulator() -> None:
@@ -110,7 +114,7 @@ async def supervise(ctl: FleetController, *, safe_mode: str = "land", handle_sig
     if handle_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(sig, on_signal, int(sig))
+                loop.add_signal_handler(sig, signalled, int(sig))
                 installed.append(int(sig))
     watcher = loop.create_task(watch_emulator())
     try:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import logging
+import signal
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
@@ -13,6 +16,7 @@ from textual.binding import Binding
 from textual.worker import Worker, WorkerState
 
 from groundctl.fleet_state import EventRecord, FleetSnapshot, OperatorCommands
+from groundctl.printable import printable
 from groundctl.tui.messages import EventsArrived, SnapshotArrived
 from groundctl.tui.screens.main_screen import MainScreen
 from groundctl.tui.screens.quit_dialog import QuitChoice, QuitDialog
@@ -82,19 +86,23 @@ class GroundctlApp(App[int]):
     ]
 
     def __init__(self, engine: FleetEngine, *, refresh_hz: float = REFRESH_HZ, fly: bool = True,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 flight: Callable[[], Awaitable[object]] | None = None) -> None:
         """Build the app around a controller; nothing runs until the app is.
 
         Args:
             engine: The controller to drive.
             refresh_hz: Redraw rate cap.
-            fly: Start ``engine.run()`` on mount (False: only show ``engine.snapshot()``).
+            fly: Start the flight on mount (False: only show ``engine.snapshot()``).
             clock: Monotonic seconds, for the quiet-controller poll.
+            flight: What flies it (default ``engine.run``; ``run_app`` runs it under groundctl.supervisor,
+                which handles SIGINT/SIGTERM and writes report.json).
         """
         super().__init__()
         if fly:
             prepare_child_processes()
         self.engine = engine
+        self._flight = flight if flight is not None else engine.run
         self._clock = clock
         self.refresh_hz = refresh_hz
         self._fly = fly
@@ -108,6 +116,8 @@ class GroundctlApp(App[int]):
         """The controller's run() has returned (or failed)."""
         self.quit_choice: QuitChoice | None = None
         """What the operator chose in the quit dialog (None until then)."""
+        self.leave_when_done = False
+        """A signal ended the flight: leave as soon as it has ended, without waiting for q."""
         self.flight_exit_code = 1
         self.frames = 0
         """Snapshots pushed to the screen (the benchmark reads it)."""
@@ -162,23 +172,30 @@ class GroundctlApp(App[int]):
 
     async def _run_flight(self) -> None:
         try:
-            self.report = await self.engine.run()
+            self.report = await self._flight()
             self.flight_exit_code = report_exit_code(self.report)
         except Exception as exc:  # the UI edge: show the failure, keep the screen, exit non-zero
             log.exception("the flight controller failed")
             self.flight_exit_code = 1
             self._pending.append(EventRecord(step=self._step, kind="error", drone=None,
                                              message=f"controller failed: {exc!r}"))
-            self.notify(f"controller failed: {exc}", severity="error", timeout=30)
+            self.notify(printable(f"controller failed: {exc}"), severity="error", timeout=30, markup=False)
         finally:
             self.flight_done = True
             self._latest = self.engine.snapshot()
             self.flush()
-        if self.quit_choice is not None:
+        if self.quit_choice is not None or self.leave_when_done:
             self.exit(self.flight_exit_code, return_code=self.flight_exit_code)
             return
         self.main.header.status = f"FINISHED (exit {self.flight_exit_code}): press q to quit"
         self.notify("flight finished: press q to quit", timeout=30)
+        if self._fly:
+            # The supervisor's handlers are gone with the flight: a signal now leaves as q would (the report
+            # is written), and gives the terminal back instead of killing the process in raw mode.
+            loop = asyncio.get_running_loop()
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                    loop.add_signal_handler(sig, self.exit, self.flight_exit_code, self.flight_exit_code)
 
     @property
     def _step(self) -> int:
@@ -191,6 +208,12 @@ class GroundctlApp(App[int]):
             self.flight_exit_code = 1
 
     # --- quitting ------------------------------------------------------------------------------------------
+
+    def signalled(self, name: str, safe_mode: str) -> None:
+        """SIGINT or SIGTERM reached the station: the supervisor sends ``safe_mode`` to every airborne drone
+        and ends the flight; the app shows it and leaves once the report is written."""
+        self.leave_when_done = True
+        self.main.header.status = f"{name}: {safe_mode.upper()} for every airborne drone, then stop"
 
     def action_quit(self) -> None:  # type: ignore[override]
         self.action_request_quit()
@@ -223,11 +246,13 @@ class GroundctlApp(App[int]):
         try:
             self.engine.shutdown(land_all)
         except Exception as exc:  # the UI edge: a failed shutdown must still let the operator out
-            self.notify(f"shutdown failed: {exc}; press q again to leave", severity="error", timeout=30)
+            self.notify(printable(f"shutdown failed: {exc}; press q again to leave"), severity="error",
+                        timeout=30, markup=False)
 
 
 def run_app(mission: Mission, *, out_dir: Path, rate: float | None, lead_steps: int | None,
-            loss: float, timeout_s: float | None = None, emulator_args: Sequence[str] = ()) -> int:
+            loss: float, timeout_s: float | None = None, emulator_args: Sequence[str] = (),
+            safe_mode: str = "land", signing_keys: dict[str, bytes] | None = None) -> int:
     """Fly a mission with the terminal UI (``groundctl fly MISSION`` without ``--headless``).
 
     The same FleetController as headless mode does the flying and writes the same tlog, events.jsonl and
@@ -241,16 +266,24 @@ def run_app(mission: Mission, *, out_dir: Path, rate: float | None, lead_steps: 
         loss: Simulated packet loss on the emulator links, 0..1.
         timeout_s: Wall-clock limit of the whole flight (None: the controller's default).
         emulator_args: Extra sitl_sim arguments (fault injection such as ``--kill d3@20``).
+        safe_mode: ``land`` or ``loiter``: what SIGINT or SIGTERM sends every airborne drone (as headless).
+        signing_keys: MAVLink 2 signing keys by drone id (``*`` for the rest; groundctl.signing).
 
     Returns:
         The process exit code: the flight report's (0 when every drone arrived or parked safely and the
         referee saw no incident), 1 when the flight failed or was cut short.
     """
     from groundctl.controller import FleetController
+    from groundctl.supervisor import supervise
 
     controller = FleetController(mission, out_dir=out_dir, rate=rate, lead_steps=lead_steps, loss=loss,
-                                 timeout_s=timeout_s, emulator_args=emulator_args)
-    app = GroundctlApp(controller)
+                                 timeout_s=timeout_s, emulator_args=emulator_args, signing_keys=signing_keys)
+
+    def fly() -> Awaitable[object]:
+        return supervise(controller, safe_mode=safe_mode,
+                         on_signal=lambda name: app.signalled(name, safe_mode))
+
+    app = GroundctlApp(controller, flight=fly)
     app.run()
     code = app.return_code
     return app.flight_exit_code if code is None else code

@@ -6,6 +6,7 @@ import re
 from collections.abc import Sequence
 
 from groundctl.fleet_state import EventRecord
+from groundctl.printable import printable
 from planner.world.types import Cell
 
 NONE_TEXT = "—"
@@ -191,9 +192,9 @@ def link_text(link_up: bool) -> str:
 
 
 def fmt_event(event: EventRecord) -> str:
-    """One event-log line: step, kind, drone, message."""
+    """One event-log line: step, kind, drone, message (control characters from the wire shown as escapes)."""
     who = event.drone if event.drone is not None else "fleet"
-    return f"[{event.step:>4}] {event.kind:<13} {who:<5} {event.message}"
+    return printable(f"[{event.step:>4}] {event.kind:<13} {who:<5} {event.message}")
 
 
 def event_style(kind: str) -> str:

@@ -6,7 +6,8 @@ import io
 
 from groundctl.airspace import Airspace
 from groundctl.fleet_state import EventRecord
-from groundctl.headless import HeadlessPrinter, printable
+from groundctl.headless import HeadlessPrinter
+from groundctl.printable import printable
 from planner.world.types import Cell
 from tests.groundctl.test_airspace import mission
 

@@ -11,6 +11,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Button, Input, Label, Static
 
+from groundctl.printable import printable
 from groundctl.tui.format import fmt_cell, parse_cell
 from planner.world.types import Cell
 
@@ -47,8 +48,8 @@ class GoalDialog(ModalScreen[GoalResult | None]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="goal-box", classes="dialog"):
-            yield Label(f"New goal for {self._goal_drone} (now {fmt_cell(self._goal_now)})",
-                        classes="dialog-title")
+            yield Label(printable(f"New goal for {self._goal_drone} (now {fmt_cell(self._goal_now)})"),
+                        classes="dialog-title", markup=False)
             yield Input(value=fmt_cell(self._goal_now), placeholder="x,y,z", id="goal-input")
             yield Static("", id="goal-error", classes="dialog-error")
             with Horizontal(classes="dialog-buttons"):

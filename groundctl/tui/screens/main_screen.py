@@ -13,6 +13,7 @@ from textual.screen import Screen
 from textual.widgets import Footer
 
 from groundctl.fleet_state import DroneView, FleetSnapshot, OperatorCommands
+from groundctl.printable import printable
 from groundctl.tui.format import fmt_cell
 from groundctl.tui.messages import DroneSelected, EventsArrived, SnapshotArrived
 from groundctl.tui.screens.goal_dialog import GoalDialog, GoalResult
@@ -113,7 +114,7 @@ class MainScreen(Screen[None]):
         try:
             call()
         except Exception as exc:  # the UI edge: report any controller fault and keep the screen alive
-            self.notify(f"{what} failed: {exc}", severity="error")
+            self.notify(printable(f"{what} failed: {exc}"), severity="error", markup=False)
             self.event_log.note(f"{what} failed: {exc}", kind="error", step=self._step)
             return False
         self.event_log.note(what, step=self._step)
@@ -172,7 +173,7 @@ class MainScreen(Screen[None]):
         poll = getattr(self.app, "poll_engine", None)
         if callable(poll):
             poll()
-        self.notify(message)
+        self.notify(printable(message), markup=False)
 
     def action_altitude(self, delta: int) -> None:
         if self.follow:

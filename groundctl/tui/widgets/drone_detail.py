@@ -9,6 +9,7 @@ from textual.reactive import reactive
 from textual.widget import Widget
 
 from groundctl.fleet_state import DroneView
+from groundctl.printable import printable
 from groundctl.tui.format import (
     NONE_TEXT,
     fmt_cell,
@@ -29,7 +30,7 @@ def detail_text(drone: DroneView) -> Text:
     """Everything the panel says about one drone, below its gauge: one fact per line, never wrapped, so the
     panel keeps its height."""
     text = Text(no_wrap=True, overflow="ellipsis")
-    text.append(f"{drone.id}", style="bold")
+    text.append(printable(drone.id), style="bold")
     text.append(f"  {drone.state}", style=state_style(drone.state))
     text.append(f"  link {link_text(drone.link_up)}", style="green" if drone.link_up else "bold red")
     text.append(f"\ncell {fmt_cell(drone.cell)}  goal {fmt_cell(drone.goal)}"
@@ -40,7 +41,7 @@ def detail_text(drone: DroneView) -> Text:
     text.append("\nfuel   ")
     text.append(history or NONE_TEXT, style="green")
     text.append(f"  now {fmt_fuel(drone.fuel)} / {drone.fuel_capacity:g}")
-    text.append(f"\ntelem  {drone.last_telemetry or NONE_TEXT}", style="dim")
+    text.append(f"\ntelem  {printable(drone.last_telemetry) or NONE_TEXT}", style="dim")
     return text
 
 

@@ -18,6 +18,7 @@ from textual.scroll_view import ScrollView
 from textual.strip import Strip
 
 from groundctl.fleet_state import DroneView, FleetSnapshot
+from groundctl.printable import printable
 from groundctl.tui.format import fmt_cell, fmt_eta, fmt_fuel, fuel_bar, fuel_style, link_text, state_style
 from groundctl.tui.messages import DroneSelected
 
@@ -53,7 +54,7 @@ def row_parts(drone: DroneView) -> RowParts:
     bar = fuel_bar(drone.fuel, drone.fuel_capacity, FUEL_BAR_CHARS)
     fuel = ((bar, fuel_style(drone.fuel, drone.fuel_capacity)), (f" {fmt_fuel(drone.fuel):>4}", ""))
     return (
-        ((drone.id, "bold"),),
+        ((printable(drone.id), "bold"),),
         ((drone.state, state_style(drone.state)),),
         ((fmt_cell(drone.cell), ""),),
         ((fmt_cell(drone.goal), ""),),

@@ -7,6 +7,7 @@ from textual.reactive import reactive
 from textual.widget import Widget
 
 from groundctl.fleet_state import FleetSnapshot
+from groundctl.printable import printable
 from groundctl.tui.format import fmt_mission_time
 
 
@@ -31,7 +32,7 @@ class HeaderBar(Widget):
             text.append("  waiting for the controller…", style="dim")
             return text
         links_style = "green" if snap.links_up == snap.links_total else "bold red"
-        text.append(f" {snap.mission} ", style="bold")
+        text.append(f" {printable(snap.mission)} ", style="bold")
         text.append(f"│ step {snap.step:>4} │ T+{fmt_mission_time(snap.mission_time_s)} "
                     f"│ wind epoch {snap.wind_epoch} │ ")
         text.append(f"links {snap.links_up}/{snap.links_total}", style=links_style)

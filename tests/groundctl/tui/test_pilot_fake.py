@@ -292,3 +292,24 @@ def test_the_controller_can_spawn_processes_inside_the_app() -> None:
         assert fake.child_result == 7
         assert app.flight_exit_code == 0
     run(scenario())
+
+
+def test_wire_strings_reach_the_screen_with_their_control_characters_escaped() -> None:
+    from tests.groundctl.tui.fake_controller import with_drone
+
+    async def scenario() -> None:
+        fake = FakeController(5, step_interval_s=None)
+        app = GroundctlApp(fake)
+        async with app.run_test(size=SIZE) as pilot:
+            screen = app.main
+            await wait_until(pilot, lambda: screen.fleet_table.row_count == 5, what="rows")
+            fake._emit("airspace", "d1", "Obstacle at \x1b[2J\x07 holding")  # a spoofed STATUSTEXT
+            app._on_snapshot(with_drone(fake.snapshot(), "d1", last_telemetry="ADSB \x1b]0;owned\x07"))
+            log = screen.event_log
+            await wait_until(pilot, lambda: any("Obstacle" in line for line in log.lines_text()), what="the event")
+            await wait_until(pilot, lambda: "ADSB" in screen.detail.body.render().plain,  # type: ignore[union-attr]
+                             what="the detail panel")
+            shown = "\n".join(log.lines_text()) + screen.detail.body.render().plain  # type: ignore[union-attr]
+            assert "Obstacle at \\x1b[2J\\x07 holding" in shown and "ADSB \\x1b]0;owned\\x07" in shown
+            assert not any(c in shown for c in "\x1b\x07")
+    run(scenario())

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -49,6 +49,10 @@ class Tmux:
                 f"; echo $? > {shlex.quote(str(self.exit_file))}; sleep 60")
         self._run("-f", "/dev/null", "new-session", "-d", "-s", self.session, "-x", str(COLUMNS),
                   "-y", str(LINES), "-c", str(REPO), line)
+
+    def pane_pid(self) -> str:
+        """The pid of the shell in the pane (the command runs as its child)."""
+        return self._run("display-message", "-p", "-t", self.session, "#{pane_pid}").strip()
 
     def screen(self) -> str:
         return self._run("capture-pane", "-p", "-t", self.session)
@@ -105,32 +109,47 @@ def test_app_starts_draws_and_quits_in_a_real_terminal(tmux: Tmux) -> None:
 
 
 @pytest.mark.sitl
-def test_groundctl_fly_in_a_real_terminal(tmux: Tmux, tmp_path: Path) -> None:
-    """`groundctl fly missions/fleet5.yaml` itself: the real controller and emulator, drawn in tmux; q, then
-    land all, ends the flight, writes the records and gives the terminal back."""
+def test_groundctl_fly_in_a_real_terminal_signed_and_ended_by_sigterm(tmux: Tmux, tmp_path: Path) -> None:
+    """`groundctl fly missions/fleet5.yaml` itself, in the UI: the real controller and emulator, signed with a
+    fleet-wide key from the environment and drawn in tmux; SIGTERM lands every airborne drone, writes the
+    records and the report, leaves no emulator behind, exits 1 and gives the terminal back."""
+    from groundctl.event_recorder import read_events
+    from tests.groundctl.test_signals import children, wait_gone
+    from tests.groundctl.test_signed_flight import signed_frames
+
     out = tmp_path / "flight"
     env = {"TERM": "xterm-256color", "PYTHONPATH": str(REPO), "PATH": os.environ.get("PATH", ""),
-           "HOME": os.environ.get("HOME", "/tmp"), "LANG": "C.UTF-8"}
+           "HOME": os.environ.get("HOME", "/tmp"), "LANG": "C.UTF-8", "GROUNDCTL_SIGNING_KEY": "ab" * 32}
     tmux.start([sys.executable, "-m", "groundctl.cli", "fly", "missions/fleet5.yaml", "--rate", "4",
                 "--out", str(out)], env)
 
-    def flying() -> bool:
-        screen = tmux.screen()
-        step = re.search(r"│ step +(\d+) │", screen)
-        return "fleet5" in screen and "links 5/5" in screen and step is not None and int(step.group(1)) >= 2
+    def airborne() -> bool:
+        path = out / "events.jsonl"
+        if not path.is_file():
+            return False
+        events = read_events(path)
+        steps = [int(e["step"]) for e in events]  # type: ignore[call-overload]
+        return len({e["drone"] for e in events if e["kind"] == "upload"}) == 5 and bool(steps) and max(steps) >= 3
 
-    tmux.wait(flying, 60, "fleet5 flying on screen")
-    tmux.keys("q")
-    tmux.wait(lambda: "Quit groundctl?" in tmux.screen(), 10, "the quit dialog")
-    tmux.keys("l")
+    tmux.wait(lambda: "links 5/5" in tmux.screen() and airborne(), 90, "fleet5 flying on screen")
+    app = int(tmux.pane_pid())
+    family = children(app)
+    (station,) = [p for p in family if Path(f"/proc/{p}/cmdline").read_bytes().count(b"groundctl.cli")]
+    os.kill(station, signal.SIGTERM)
     tmux.wait(tmux.exit_file.exists, 60, "the app to exit")
     time.sleep(0.2)
     after = tmux.screen()
     assert "Traceback" not in after
     assert "links 5/5" not in after  # the alternate screen is gone
+    assert tmux.exit_file.read_text().strip() == "1"
     report = json.loads((out / "report.json").read_text())
-    assert tmux.exit_file.read_text().strip() == str(report["exit_code"])
-    assert (out / "flight.tlog").stat().st_size > 0
-    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
-    assert max(e["step"] for e in events) >= 1  # it flew
-    assert any(e["kind"] == "finish" for e in events)  # and the controller finished its run (report written)
+    assert report["exit_code"] == 1 and report["verdict"] == "stopped by SIGTERM"
+    events = read_events(out / "events.jsonl")
+    acked = [e["message"] for e in events if "acknowledged LAND" in str(e["message"])]
+    assert acked == ["SIGTERM: 5 drone(s) acknowledged LAND"], acked
+    assert events[-1]["kind"] == "finish"
+    assert wait_gone(family, 5.0) == []
+    total, signed = signed_frames(out / "flight.tlog")
+    assert total > 100 and signed == total, (total, signed)
+    print(f"UI SIGTERM: 5/5 LAND acknowledged, report written, {len(family)} children none left, "
+          f"{signed}/{total} tlog frames signed")
