@@ -20,6 +20,7 @@ from groundctl.emulator import EmulatorProcess
 from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.link import VehicleLink
 from groundctl.mission import MissionItem
+from groundctl.position_filter import PositionFilter
 from groundctl.report import referee_counts
 from groundctl.signing import key_for
 from groundctl.telemetry import VehicleTelemetry
@@ -110,6 +111,7 @@ async def open_links(ctl: FleetController) -> None:
                            tlog=ctl._tlog, signing_key=key_for(ctl.signing_keys, spec.id))
         telemetry = VehicleTelemetry()
         telemetry.attach(link)
+        PositionFilter.for_world(ctl.world.frame, ctl.step_s).attach(link)
         drone = DroneRuntime(spec, link, telemetry, Cell(*spec.goal), DroneTrack(spec.id))
         link.add_listener(partial(drone.on_message, ctl))
         ctl.drones[spec.id] = drone

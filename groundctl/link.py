@@ -160,6 +160,10 @@ class VehicleLink:
         self._next_heartbeat_s = 0.0
         self._lost_since_s: float | None = None
         self._listeners: list[tuple[Callable[[Message], bool], Callable[[Message], None]]] = []
+        self.message_filters: list[Callable[[Message], bool]] = []
+        """Checks every message passes before listeners and subscriptions see it (groundctl.position_filter);
+        one that fails is dropped (the tlog keeps it) and counted in ``filtered_messages``."""
+        self.filtered_messages = 0
         self._state_listeners: list[Callable[[str, str], None]] = []
         self._subscriptions: set[Subscription] = set()
         self._timer: asyncio.Task[None] | None = None
@@ -368,6 +372,9 @@ class VehicleLink:
             if self.transport.reopen_when_silent:
                 self._reopen_at_s = None
             self._set_state("up")
+        if not all(check(msg) for check in self.message_filters):
+            self.filtered_messages += 1
+            return
         for match, callback in list(self._listeners):
             if match(msg):
                 callback(msg)

@@ -81,6 +81,8 @@ class FlightReport:
     word cannot be trusted; any text here fails the flight."""
     real: dict[str, object] | None = None
     """Real vehicles (groundctl.ardupilot_flight): tolerances, worst errors, limits set, measured separation."""
+    rejected_positions: dict[str, int] = field(default_factory=dict)
+    """Per drone, positions not believed: farther than it can have flown (groundctl.position_filter)."""
 
     def metrics(self) -> dict[str, float]:
         """The paper's Table 1, from what was flown (averages over drones that have figures)."""
@@ -280,7 +282,9 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
                           {k: ctl.events.count(k) for k in ("deviation", "replan", "upload", "conflict", "refuel",
                                                             "arrival", "parked", "link-lost", "airspace")},
                           ctl.referee, timed_out, ctl._message, ctl.loop_figures(),
-                          real=ctl.ardupilot.report() if ctl.ardupilot is not None else None)
+                          real=ctl.ardupilot.report() if ctl.ardupilot is not None else None,
+                          rejected_positions={d.id: d.link.filtered_messages for d in ctl.drones.values()
+                                              if d.link.filtered_messages})
     return report
 
 
