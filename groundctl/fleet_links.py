@@ -20,6 +20,7 @@ from groundctl.emulator import EmulatorProcess
 from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.link import VehicleLink
 from groundctl.mission import MissionItem
+from groundctl.missionclock import TelemetryClock, one_way_latency_s
 from groundctl.position_filter import PositionFilter
 from groundctl.report import referee_counts
 from groundctl.signing import key_for
@@ -104,6 +105,8 @@ async def open_links(ctl: FleetController) -> None:
         await emulator.wait_heard()
         endpoints = [e or emulator.endpoints[i] for i, e in enumerate(endpoints)]
         ctl._emit("info", None, f"emulator up on {emulator.endpoints[0]} (+{len(endpoints) - 1})")
+    if isinstance(ctl.clock, TelemetryClock):
+        ctl.clock.use_latency(lambda: one_way_latency_s(d.link.rtt_s for d in ctl.drones.values()))
     for index, spec in enumerate(mission.drones):
         endpoint = endpoints[index]
         assert endpoint is not None

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Protocol
 
 MAX_JUMP_STEPS = 50
@@ -14,6 +15,12 @@ MAX_JUMP_WALL_S = 30.0
 
 class MissionClockError(RuntimeError):
     """The mission clock was asked for a step before it knew the time."""
+
+
+def one_way_latency_s(round_trips_s: Iterable[float | None]) -> float:
+    """Half the median of the measured round trips (links that measured none are left out; 0 with none)."""
+    measured = [rtt for rtt in round_trips_s if rtt is not None]
+    return statistics.median(measured) / 2.0 if measured else 0.0
 
 
 class MissionClock(Protocol):
@@ -40,7 +47,10 @@ class TelemetryClock:
 
     The newest stamp seen on any link is the anchor; between stamps the time is extrapolated at the
     emulator's rate so that the loop can tell a step has begun even when a packet is lost. The clock never
-    runs backwards: a late, older stamp (another link, latency) does not move it.
+    runs backwards: a late, older stamp (another link, latency) does not move it. A stamp is the sender's
+    time when it sent; it is read as that plus the measured one-way latency (``use_latency``: half the
+    links' round trip), so the clock tells the vehicles' time now, not their time a trip ago (300 ms one
+    way at 10 steps/s is 3 steps). ``step_of`` maps a stamp to the step it describes, uncorrected.
     """
 
     def __init__(self, step_s: float, rate: float, clock: Callable[[], float] = time.monotonic) -> None:
@@ -57,9 +67,18 @@ class TelemetryClock:
         """The emulator step that is mission step 0 (SIM_T0); None until launch is decided."""
         self.implausible = 0
         """Stamps ignored for leading the clock by more than ``max_jump_s``."""
+        self._one_way_s: Callable[[], float] = lambda: 0.0
+
+    def use_latency(self, one_way_s: Callable[[], float]) -> None:
+        """Where the measured one-way latency (wall seconds) comes from (``one_way_latency_s`` of the links)."""
+        self._one_way_s = one_way_s
+
+    def latency_s(self) -> float:
+        """The one-way latency in sim seconds (the wall seconds at the emulator's rate)."""
+        return max(0.0, self._one_way_s()) * self.rate * self.step_s
 
     def observe(self, time_boot_ms: int) -> None:
-        sim_s = time_boot_ms / 1000.0
+        sim_s = time_boot_ms / 1000.0 + self.latency_s()
         if self._anchor_sim_s is not None and sim_s - self._extrapolate() > self.max_jump_s():
             self.implausible += 1  # a stamp far ahead of every other: garbage or spoofed, never the time
             return
@@ -187,7 +206,7 @@ class VehicleClock(TelemetryClock):
                 self._reference = source
             self._observe_reference(stamp_s)
             return
-        reference_now = self._extrapolate()
+        reference_now = self._extrapolate() - self.latency_s()  # stamp against stamp: both a trip old
         sample = reference_now - stamp_s
         if source not in self._offsets_s:
             self._offsets_s[source] = sample

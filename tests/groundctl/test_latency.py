@@ -24,7 +24,9 @@ def test_fleet5_at_300_ms_latency_each_way(tmp_path: Path) -> None:
     rtts = [d.link.rtt_s for d in ctl.drones.values()]
     assert report.referee is not None
     print(f"300 ms latency: measured round trips {[round(r or 0, 3) for r in rtts]} s; verdict {report.verdict()}; "
-          f"fuel-outs {report.referee['fuel_outs']}, arrivals {report.referee['arrivals']}")
+          f"fuel-outs {report.referee['fuel_outs']}, arrivals {report.referee['arrivals']}; "
+          f"deviations {report.events['deviation']}, replans {report.events['replan']}, "
+          f"{report.wall_time_s:.1f} s of flight, last step {report.final_step}")
     assert all(r is not None and 0.6 <= r < 0.8 for r in rtts), rtts
     assert report.referee["fuel_outs"] == 0
     assert report.exit_code() == 0, report.verdict()

@@ -70,3 +70,23 @@ def test_wall_clock_counts_steps_from_t0() -> None:
 def test_bad_parameters_are_refused(step_s: float, rate: float) -> None:
     with pytest.raises(ValueError):
         TelemetryClock(step_s=step_s, rate=rate)
+
+
+def test_stamps_are_read_a_one_way_trip_late() -> None:
+    from groundctl.missionclock import VehicleClock, one_way_latency_s
+
+    wall = FakeClock()
+    clock = TelemetryClock(step_s=1.0, rate=10.0, clock=wall)
+    clock.use_latency(lambda: one_way_latency_s([0.602, None, 0.606, 0.598]))  # 300 ms each way, one unmeasured
+    clock.observe(42_000)  # sent at emulator step 42; 0.3 s later, at 10 steps/s, the emulator is at 45
+    assert clock.emulator_step() == 45
+    clock.set_t0(45)
+    assert clock.step_of(47_000) == 2  # a stamp still describes its own step
+    # Real vehicles: the reference's clock is corrected, and another vehicle's offset is stamp against stamp.
+    vehicles = VehicleClock(step_s=1.0, speedup=1.0, clock=wall)
+    vehicles.use_latency(lambda: 0.3)
+    vehicles.observe(10_000, "a")
+    vehicles.observe(70_000, "b")  # b booted a minute before a
+    assert vehicles.sim_time_s() == pytest.approx(10.3)
+    assert vehicles.offset_s("b") == pytest.approx(-60.0)
+    assert one_way_latency_s([None]) == 0.0
