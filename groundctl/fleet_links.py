@@ -23,7 +23,7 @@ from groundctl.emulator import EmulatorProcess
 from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.link import Message, VehicleLink
 from groundctl.mission import MissionItem
-from groundctl.missionclock import TelemetryClock, one_way_latency_s
+from groundctl.missionclock import MissionClock, TelemetryClock, one_way_latency_s
 from groundctl.position_filter import PositionFilter
 from groundctl.report import referee_counts
 from groundctl.signing import key_for
@@ -32,6 +32,7 @@ from groundctl.tlog import TlogWriter
 from groundctl.tracking import DroneTrack
 from groundctl.vehicle_runtime import DroneRuntime
 from planner.missionfile.model import Mission
+from planner.world.grid import World
 from planner.world.types import Cell
 
 READY_TIMEOUT_S = 60.0
@@ -133,6 +134,12 @@ class LinkHost(Protocol):
 
     @property
     def step_s(self) -> float: ...
+
+    @property
+    def world(self) -> World: ...
+
+    @property
+    def clock(self) -> MissionClock: ...
 
     def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None: ...
 
