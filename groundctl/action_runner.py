@@ -12,7 +12,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Awaitable, Callable
 
-from groundctl import commands
+from groundctl import bringup, commands
 from groundctl import fleet_links as links
 from groundctl import mission as mission_client
 from groundctl.errors import CommandFailed, GroundctlError, LinkError, MissionRejected
@@ -130,9 +130,17 @@ class ActionRunner:
         await links.set_mode(drone, "AUTO")
 
     async def _rearm(self, action: Rearm) -> None:
+        """The launch again: on the emulator GUIDED, arm, AUTO; a real endpoint takes off first (bringup)."""
         drone = self._drone(action.drone)
         try:
-            await self.arm_and_auto(drone)
+            if drone.spec.endpoint is None:
+                await self.arm_and_auto(drone)
+            else:
+                route = drone.route
+                assert route is not None  # launched only with a route
+                alt_m = self.core.state.world.frame.cell_to_local_m(route.start.cell)[2]
+                await bringup.launch(drone.link, drone.telemetry, alt_m)
+                await links.set_mode(drone, "AUTO")
         except (LinkError, CommandFailed, GroundctlError) as exc:
             self.run(self.core.rearm_done(drone.id, str(exc)))
             return
