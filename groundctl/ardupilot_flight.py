@@ -33,7 +33,7 @@ from groundctl.errors import GroundctlError, LinkError
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import MissionClock, VehicleClock
 from groundctl.separation import SeparationMonitor
-from groundctl.sitl_launcher import SitlFleet, SitlOptions, home_of_cell
+from groundctl.sitl_launcher import SitlFleet, SitlOptions, home_of_cell, wind_params
 from groundctl.telemetry import VehicleTelemetry
 from groundctl.tracking import DroneTrack
 from groundctl.trajectory import ACC_BUDGET_M_S2, Trajectory
@@ -100,6 +100,22 @@ T0_MARGIN_STEPS = 2
 PSC_JERK_XY = 20.0
 """Horizontal jerk limit (m/s^3) set on the vehicle: with ArduCopter's default 5 the copter overshoots a 90
 degree corner of the trajectory by 5.9 m; with 20 by 2.1 m (SITL, measured)."""
+
+FAILSAFE_PARAMS: dict[str, float] = {"FS_GCS_ENABLE": 5.0}
+"""Set on every vehicle once the launch knows its speedup: a copter that hears no station HEARTBEAT for
+FS_GCS_TIMEOUT lands where it is (5: "Enabled always Land"). With ArduCopter's default 0 it brakes when the
+guided timeout stops its last target and hovers there for good (SITL, measured, docs/links.md); RTL (1) would
+fly straight home across the others' routes at RTL_ALT, while landing keeps the copter in its own column."""
+FS_GCS_TIMEOUT_HEARTBEATS = 3
+"""FS_GCS_TIMEOUT is this many of the station's heartbeat periods in vehicle time (at least ArduCopter's default
+5 s, at most its 120 s): only a HEARTBEAT resets ArduCopter's GCS timer, and at speedup 5 the station's 1 s
+heartbeats are 5 vehicle seconds apart."""
+
+
+def failsafe_params(heartbeat_period_s: float, speedup: float) -> dict[str, float]:
+    """The GCS failsafe set on a vehicle whose clock runs ``speedup`` times the station's."""
+    timeout_s = min(120.0, max(5.0, math.ceil(FS_GCS_TIMEOUT_HEARTBEATS * heartbeat_period_s * speedup)))
+    return {**FAILSAFE_PARAMS, "FS_GCS_TIMEOUT": float(timeout_s)}
 
 SPEED_MARGIN = 1.2
 """Speed limits are set 20 % above the route's need, so that a copter behind its target can catch up."""
@@ -192,9 +208,11 @@ class ArdupilotFleet:
         self.sitl_options = sitl
         self.battery: BatteryMap | None = mission.battery
         self.sitl: SitlFleet | None = None
+        self.sitl_wind = wind_params(mission.world, mission.options.step_s)
+        """The mission's wind as SITL's SIM_WIND_* parameters; None: SITL cannot simulate it and flies in calm air."""
         if sitl is not None:
             homes = [home_of_cell(mission.world.frame, Cell(*d.start)) for d in mission.drones]
-            self.sitl = SitlFleet(sitl, homes, workdir=out_dir / "sitl")
+            self.sitl = SitlFleet(sitl, homes, workdir=out_dir / "sitl", params=self.sitl_wind or {})
         self.tracked: dict[str, Tracked] = {d.id: Tracked() for d in mission.drones}
         self.separation = SeparationMonitor(mission.world)
         self._tasks: list[asyncio.Task[None]] = []
@@ -284,12 +302,24 @@ class ArdupilotFleet:
                 break
             await asyncio.sleep(0.05)
         self.speedup_s = clock.speedup
+        await asyncio.gather(*(self._set_failsafe(ctl, d) for d in ready))
         t0 = clock.emulator_step() + T0_MARGIN_STEPS
         clock.set_t0(t0)
         for drone in ready:
             drone.life.to(Phase.FLYING)
             task = asyncio.get_running_loop().create_task(self._steer(ctl, drone))
             self._tasks.append(task)
+
+    async def _set_failsafe(self, ctl: FlightHost, drone: FlownDrone) -> None:
+        wanted = failsafe_params(drone.link.heartbeat_period_s, self.speedup_s)
+        try:
+            for name, value in wanted.items():
+                await commands.param_set(drone.link, name, value)
+        except (LinkError, GroundctlError) as exc:
+            ctl._emit("error", drone.id, f"GCS failsafe not set ({exc}): a copter that loses the station hovers")
+            return
+        self.tracked[drone.id].limits.update(wanted)
+        ctl._emit("info", drone.id, "failsafe " + ", ".join(f"{k} {v:g}" for k, v in wanted.items()))
 
     async def _climb(self, ctl: FlightHost, drone: FlownDrone) -> None:
         route = drone.route
@@ -417,6 +447,10 @@ class ArdupilotFleet:
     def on_message(self, ctl: FlightHost, drone: FlownDrone, msg: Message) -> bool:
         """Handle what a real vehicle's telemetry means; True when the controller's own handling is to be skipped."""
         kind = msg.get_type()
+        if kind == "WIND" and msg.speed == 0 and msg.direction == -180:
+            # ArduCopter without a wind estimate (no EK3 drag fusion) reports this in any wind (SITL, measured):
+            # it is not calm air, and learning it as calm replans routes into the real wind.
+            return True
         clock = ctl.clock
         if not isinstance(clock, VehicleClock) or clock.t0_step is None:
             return kind in ("GLOBAL_POSITION_INT", "BATTERY_STATUS")
@@ -533,6 +567,8 @@ class ArdupilotFleet:
         for name, tracked in self.tracked.items():
             judge = tracked.judge
             per_drone[name] = {"worst_horizontal_m": round(judge.worst_horizontal_m, 2),
+                               "median_horizontal_m": round(judge.percentile_horizontal_m(0.5), 2),
+                               "p90_horizontal_m": round(judge.percentile_horizontal_m(0.9), 2),
                                "worst_vertical_m": round(judge.worst_vertical_m, 2),
                                "worst_lateness_s": round(judge.worst_lateness_s, 2),
                                "worst_fuel_error": round(tracked.worst_fuel_error, 3),
@@ -544,4 +580,4 @@ class ArdupilotFleet:
                               "vertical_m": conformance.VERTICAL_TOLERANCE_M, "raise_s": conformance.RAISE_S},
                 "speedup": round(self.speedup_s, 3), "vehicles": per_drone, "separation": self.separation.report(),
                 "sitl": {"endpoints": self.sitl.endpoints, "pids": self.sitl.pids(), "cpu_s": self.sitl.cpu_s(),
-                         "workdir": str(self.sitl.workdir)} if self.sitl is not None else None}
+                         "workdir": str(self.sitl.workdir), "wind": self.sitl_wind} if self.sitl is not None else None}

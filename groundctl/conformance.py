@@ -63,10 +63,13 @@ class Conformance:
         self.worst_vertical_m = 0.0
         self.worst_lateness_s = 0.0
         self.samples = 0
+        self.horizontal_m: list[float] = []
+        """Every horizontal error judged (the statistics the emulator's kinematics are tuned to, docs/emulator.md)."""
 
     def observe(self, time_s: float, err: Error) -> bool:
         """Feed one sample at vehicle mission time ``time_s``; True exactly when a deviation begins."""
         self.samples += 1
+        self.horizontal_m.append(err.horizontal_m)
         self.worst_horizontal_m = max(self.worst_horizontal_m, err.horizontal_m)
         self.worst_vertical_m = max(self.worst_vertical_m, err.vertical_m)
         self.worst_lateness_s = max(self.worst_lateness_s, abs(err.lateness_s))
@@ -87,6 +90,13 @@ class Conformance:
         elif time_s - self._within_since >= self.raise_s:
             self.deviating, self._beyond_since = False, None
         return False
+
+    def percentile_horizontal_m(self, fraction: float) -> float:
+        """The horizontal error below which ``fraction`` of the samples lie (0 without samples)."""
+        if not self.horizontal_m:
+            return 0.0
+        ordered = sorted(self.horizontal_m)
+        return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
 
     def reset(self) -> None:
         """A new schedule is on board: judge it afresh."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import math
 import os
 import shutil
 import signal
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from groundctl.errors import GroundctlError
-from planner.world.grid import Frame
+from planner.world.grid import Frame, World
 from planner.world.types import Cell
 
 HOST = "127.0.0.1"
@@ -86,6 +87,26 @@ def free_instances(count: int, limit: int = 200) -> list[int]:
     return found
 
 
+def wind_params(world: World, step_s: float) -> dict[str, float] | None:
+    """SITL's wind parameters for the mission's true wind, when SITL can simulate it: one horizontal wind, the same
+    in every cell, from the first step on. SIM_WIND_SPD in m/s (a cell per step is ``cell_m / step_s``),
+    SIM_WIND_DIR the degrees it blows from, clockwise from north (as the emulator's WIND message). Calm air: {}
+    (SITL's default). None: a wind SITL cannot simulate (it then flies in calm air)."""
+    schedule = world.wind
+    if schedule.is_calm():
+        return {}
+    if len(schedule.epochs) != 1 or schedule.epochs[0].from_step > 0:
+        return None
+    field = schedule.epochs[0].field
+    wx, wy, wz = (int(v) for v in field[0, 0, 0])
+    if wz != 0 or not bool((field == field[0, 0, 0]).all()):
+        return None
+    east_m_s, north_m_s = wx * world.frame.cell_m / step_s, wy * world.frame.cell_m / step_s
+    return {"SIM_WIND_SPD": round(math.hypot(east_m_s, north_m_s), 3),
+            "SIM_WIND_DIR": round((math.degrees(math.atan2(-east_m_s, -north_m_s)) + 360.0) % 360.0, 3),
+            "SIM_WIND_TURB": 0.0}
+
+
 def home_of_cell(frame: Frame, cell: Cell) -> tuple[float, float, float]:
     """The ground below a cell: its centre's lat/lon at the frame's origin altitude (AMSL)."""
     lat_deg, lon_deg, _ = frame.cell_to_geo(cell)
@@ -96,13 +117,16 @@ class SitlFleet:
     """One ArduCopter SITL process per drone, started together, stopped together (SIGTERM, then SIGKILL)."""
 
     def __init__(self, options: SitlOptions, homes: Sequence[tuple[float, float, float]], *,
-                 workdir: Path | None = None, instances: Sequence[int] | None = None) -> None:
+                 workdir: Path | None = None, instances: Sequence[int] | None = None,
+                 params: dict[str, float] | None = None) -> None:
         if not options.binary.is_file() or not os.access(options.binary, os.X_OK):
             raise SitlError(f"ArduCopter SITL binary {options.binary}: not an executable file")
         if not options.speedup > 0:
             raise SitlError(f"SITL speedup must be > 0, not {options.speedup}")
         self.options = options
         self.homes = list(homes)
+        self.params = dict(params or {})
+        """Parameters every instance boots with (after the defaults), e.g. the mission's wind."""
         self.instances = list(instances) if instances is not None else free_instances(len(self.homes))
         self._own_dir = workdir is None
         # Absolute: each instance runs in a directory of its own, and reads its parameter files from there.
@@ -130,7 +154,8 @@ class SitlFleet:
                 run_dir = self.workdir / f"sitl{index + 1}"
                 run_dir.mkdir(parents=True, exist_ok=True)
                 own = run_dir / "groundctl.parm"
-                own.write_text(f"SYSID_THISMAV {index + 1}\n", encoding="utf-8")
+                own.write_text(f"SYSID_THISMAV {index + 1}\n" + "".join(f"{k} {v:g}\n" for k, v in self.params.items()),
+                               encoding="utf-8")
                 defaults = f"{base},{own}" if base is not None else str(own)
                 log = open(run_dir / "sitl.log", "wb")  # noqa: SIM115 (closed with the process)
                 try:

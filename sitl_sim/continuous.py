@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
+from planner.world.cost import burn
 from planner.world.grid import World
 from planner.world.types import Cell
 from sitl_sim.kinematics import Kinematics, Limits, Vec
@@ -38,8 +39,6 @@ class ContinuousVehicle(Protocol):
 
     def fuel_out(self, notes: list[Any]) -> None: ...
 
-MOVE_BURN = 1.0
-"""A move's burn in calm air (planner.world.cost: 1, plus 1 when it climbs or descends), times alpha."""
 CONTINUOUS_MODES = (GUIDED, LAND)
 """Flown continuously; LOITER, BRAKE, ALT_HOLD, STABILIZE hover where they are (continuously too)."""
 GRID_MODES = (AUTO, RTL)
@@ -57,7 +56,7 @@ def continuous_flight(world: World, start: Cell, params: ParamTable) -> Kinemati
 
         return Limits(get("WPNAV_SPEED", 1000) / 100, get("WPNAV_SPEED_UP", 250) / 100,
                       get("WPNAV_SPEED_DN", 150) / 100, get("WPNAV_ACCEL", 250) / 100,
-                      get("WPNAV_ACCEL_Z", 100) / 100, get("PSC_JERK_XY", 5))
+                      get("WPNAV_ACCEL_Z", 100) / 100, get("PSC_JERK_XY", 5), get("GUID_TIMEOUT", 3))
 
     return Kinematics((east, north, 0.0), 0.0, limits)
 
@@ -73,6 +72,8 @@ def fly_step(v: ContinuousVehicle, truth: TrueWorld, step: int, sim_step: int, n
     assert kin is not None
     world = truth.world
     end_s = (sim_step + 1) * v.step_s
+    wind = world.wind_at(v.cell, step)
+    kin.wind = (wind[0] * world.frame.cell_m / v.step_s, wind[1] * world.frame.cell_m / v.step_s, 0.0)
     if v.mode not in CONTINUOUS_MODES:
         kin.hover(min(end_s, v.clock_s() if v.clock_s else end_s))  # LOITER, BRAKE, ALT_HOLD: it holds
     if v.mode == LAND and kin.phase not in ("land", "ground"):
@@ -95,11 +96,13 @@ def fly_step(v: ContinuousVehicle, truth: TrueWorld, step: int, sim_step: int, n
     if move == (0, 0, 0):
         v.hold_in_place(world, step, notes)
         return
-    burn = (MOVE_BURN + (1.0 if move[2] != 0 else 0.0)) * world.alpha_at(new)
-    if v.fuel - burn < 0:
+    # The planner's burn for the move the vehicle made through the air: its displacement less the wind's.
+    own = (max(-1, min(1, move[0] - wind[0])), max(-1, min(1, move[1] - wind[1])), max(-1, min(1, move[2] - wind[2])))
+    burned = burn(own, wind, world.alpha_at(new))
+    if v.fuel - burned < 0:
         v.fuel_out(notes)
         return
-    v.fuel = round(v.fuel - burn, 9)
+    v.fuel = round(v.fuel - burned, 9)
     v.last_move = (max(-1, min(1, move[0])), max(-1, min(1, move[1])), max(-1, min(1, move[2])))
     v.cell = new
     if world.is_station(new):

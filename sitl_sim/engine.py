@@ -92,7 +92,7 @@ class Simulation:
             )
             if options.kinematics == "ardupilot":
                 v.kin = continuous_flight(world, start, self.links[-1].params)
-                v.clock_s = self._sim_now_s
+                v.clock_s = self.sim_now_s
             self.referee.vehicles[drone.id] = VehicleRecord(
                 drone.id, v.sysid, start, v.fuel, goal=Cell(*drone.goal)
             )
@@ -109,7 +109,7 @@ class Simulation:
         the ArduPilot kinematics the sim's own speed (ArduCopter's intervals are in its own time)."""
         return self.rate * self.step_s if self.options.kinematics == "ardupilot" else 1.0
 
-    def _sim_now_s(self) -> float:
+    def sim_now_s(self) -> float:
         """Sim time now (continuous kinematics integrate up to it between ticks)."""
         return self.time_boot_ms(time.monotonic()) / 1000.0
 
@@ -172,6 +172,8 @@ class Simulation:
                 for link in self.links:
                     link.text("Event: " + event_summary(event))
         self._auto_disarm()
+        for link in self.links:
+            link.gcs_failsafe(now)
         for index, v in enumerate(self.vehicles):
             for note in notes[index]:
                 if note.kind == "fuel_out":

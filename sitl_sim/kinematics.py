@@ -4,15 +4,20 @@ The grid emulator moves a vehicle one cell per step. With this model a vehicle i
 position, velocity and acceleration targets it is sent (SET_POSITION_TARGET_GLOBAL_INT) as ArduCopter does:
 the target runs on by its velocity and acceleration between messages, the vehicle's acceleration is the
 target's plus a correction of its position and velocity error, limited by WPNAV_ACCEL / WPNAV_ACCEL_Z and
-reached with a lag (ArduCopter's jerk limit, PSC_JERK_XY), its speed limited by WPNAV_SPEED, _UP and _DN.
-A take-off spools up, then climbs at ArduCopter SITL's measured rate; LAND descends at LAND_SPEED. Numbers
-from ArduCopter 4.5.6 SITL, measured (docs/emulator.md). Positions are metres east, north, up from the
+reached after a delay and with a lag (ArduCopter's jerk limit, PSC_JERK_XY), its speed limited by
+WPNAV_SPEED, _UP and _DN.
+The air drags the copter (quadratic in its airspeed, so the true wind pushes it and flying costs lean
+that no feedforward supplies); ArduCopter's velocity integrator (PSC_VELXY_I) learns that push, so a
+copter lags its target when it changes speed and drifts when the wind changes, as SITL's does. A take-off
+spools up, then climbs at ArduCopter SITL's measured rate; LAND descends at LAND_SPEED. Numbers from
+ArduCopter 4.5.6 SITL, measured (docs/emulator.md). Positions are metres east, north, up from the
 mission frame's origin; times are mission seconds (the emulator's sim time).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -28,6 +33,18 @@ POS_GAIN = 1.0
 """1/s: PSC_POSXY_P's default."""
 VEL_GAIN = 2.0
 """1/s: the velocity loop's (PSC_VELXY_P 2.0)."""
+VEL_I_GAIN = 1.0
+"""1/s^2: the velocity loop's integrator (PSC_VELXY_I 1.0)."""
+VEL_I_MAX_M_S2 = 10.0
+"""The integrator's bound (PSC_VELXY_IMAX 1000 cm/s^2)."""
+DRAG_PER_M = 0.043
+"""1/m: drag acceleration = DRAG_PER_M * airspeed^2 against the airspeed. SITL's multicopter frame needs 45
+degrees of lean (9.8 m/s^2) at 15 m/s; the tracking errors it gives are fitted to SITL's (docs/emulator.md)."""
+ACC_DELAY_S = 0.3
+"""Seconds from the controller's acceleration demand to the lean that starts to give it (a pure delay: target
+shaping, the attitude loops and the motors). Fitted to SITL's tracking of groundctl's trajectories: SITL lags
+1.1 m one second after a start from rest and 2.3 m at its peak, then holds the straight legs within 0.1 m
+(docs/emulator.md)."""
 DT_S = 0.02
 """Integration step (ArduCopter's position controller runs at 50 Hz or more)."""
 
@@ -42,6 +59,8 @@ class Limits:
     acc_xy_m_s2: float = 2.5
     acc_z_m_s2: float = 1.0
     jerk_xy_m_s3: float = 5.0
+    guided_timeout_s: float = 3.0
+    """GUID_TIMEOUT: a target that has not been renewed for this long stops running on (the copter brakes)."""
 
 
 @dataclass
@@ -73,6 +92,11 @@ class Kinematics:
         self._climb_to_m = 0.0
         self._spool_until_s = 0.0
         self.ground_m = pos_m[2]
+        self.wind: Vec = (0.0, 0.0, 0.0)
+        """The true wind at the vehicle (m/s east, north, up; the vertical part is not simulated)."""
+        self._integ: tuple[float, float] = (0.0, 0.0)
+        self._demands: deque[tuple[float, float, float]] = deque()
+        """The controller's acceleration demands of the last ACC_DELAY_S, oldest first (what the lean reaches next)."""
 
     # --- commands ------------------------------------------------------------------------------------
 
@@ -128,6 +152,11 @@ class Kinematics:
             if up >= self._climb_to_m - 1e-6:
                 self.phase, self.vel = "hold", (0.0, 0.0, 0.0)
                 self._target = _Target(self.pos, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), self.t_s)
+                # The climb is flown in place: the integrator holds the wind's push by then (SITL drifts a
+                # little while it climbs and is back over its take-off point at the top).
+                push = drag((0.0, 0.0), self.wind)
+                self._integ = (-push[0], -push[1])
+                self.acc = (self._integ[0], self._integ[1], 0.0)
             return
         if self.phase == "land":
             down = max(self.ground_m, self.pos[2] - LAND_SPEED_M_S * dt)
@@ -139,17 +168,31 @@ class Kinematics:
         target = self._target
         if target is None:
             return
+        if self.t_s - target.t_s > lim.guided_timeout_s and any(target.vel + target.acc):
+            target = self._target = stop_target(target, lim)
         t_pos, t_vel = target.at(self.t_s)
-        want = [target.acc[j] + VEL_GAIN * (t_vel[j] + POS_GAIN * (t_pos[j] - self.pos[j]) - self.vel[j])
-                for j in range(3)]
+        off = (t_pos[0] - self.pos[0], t_pos[1] - self.pos[1])
+        gain = sqrt_gain(math.hypot(*off), lim.acc_xy_m_s2)
+        vel_error = [t_vel[0] + gain * off[0] - self.vel[0], t_vel[1] + gain * off[1] - self.vel[1],
+                     t_vel[2] + POS_GAIN * (t_pos[2] - self.pos[2]) - self.vel[2]]
+        want = [target.acc[j] + VEL_GAIN * vel_error[j] + (self._integ[j] if j < 2 else 0.0) for j in range(3)]
         horizontal = math.hypot(want[0], want[1])
         if horizontal > lim.acc_xy_m_s2:
             want[0], want[1] = want[0] * lim.acc_xy_m_s2 / horizontal, want[1] * lim.acc_xy_m_s2 / horizontal
+        else:  # the integrator holds still while the demand is limited (ArduCopter's limit flags: no wind-up)
+            self._integ = (max(-VEL_I_MAX_M_S2, min(VEL_I_MAX_M_S2, self._integ[0] + VEL_I_GAIN * vel_error[0] * dt)),
+                           max(-VEL_I_MAX_M_S2, min(VEL_I_MAX_M_S2, self._integ[1] + VEL_I_GAIN * vel_error[1] * dt)))
         want[2] = max(-lim.acc_z_m_s2, min(lim.acc_z_m_s2, want[2]))
         # The lean angle follows with a lag: the jerk limit's time constant (acceleration / jerk).
         lag_s = max(DT_S, lim.acc_xy_m_s2 / max(lim.jerk_xy_m_s3, 1e-3) / 4.0)
-        acc = tuple(self.acc[j] + (want[j] - self.acc[j]) * min(1.0, dt / lag_s) for j in range(3))
-        vel = [self.vel[j] + acc[j] * dt for j in range(3)]
+        self._demands.append((want[0], want[1], want[2]))
+        delayed = self._demands[0]
+        while len(self._demands) > max(1, round(ACC_DELAY_S / DT_S)):
+            delayed = self._demands.popleft()
+        acc = tuple(self.acc[j] + (delayed[j] - self.acc[j]) * min(1.0, dt / lag_s) for j in range(3))
+        push = drag((self.vel[0], self.vel[1]), self.wind)
+        vel = [self.vel[0] + (acc[0] + push[0]) * dt, self.vel[1] + (acc[1] + push[1]) * dt,
+               self.vel[2] + acc[2] * dt]
         speed = math.hypot(vel[0], vel[1])
         if speed > lim.speed_xy_m_s:
             vel[0], vel[1] = vel[0] * lim.speed_xy_m_s / speed, vel[1] * lim.speed_xy_m_s / speed
@@ -158,3 +201,29 @@ class Kinematics:
         self.vel = (vel[0], vel[1], vel[2])
         self.pos = (self.pos[0] + vel[0] * dt, self.pos[1] + vel[1] * dt,
                     max(self.ground_m, self.pos[2] + vel[2] * dt))
+
+
+def drag(vel_m_s: tuple[float, float], wind_m_s: Vec) -> tuple[float, float]:
+    """The air's horizontal acceleration on a copter flying at ``vel_m_s`` (ground) in ``wind_m_s``."""
+    air = (vel_m_s[0] - wind_m_s[0], vel_m_s[1] - wind_m_s[1])
+    speed = math.hypot(*air)
+    return -DRAG_PER_M * speed * air[0], -DRAG_PER_M * speed * air[1]
+
+
+def stop_target(target: _Target, lim: Limits) -> _Target:
+    """ArduCopter's guided timeout: the target's velocity and acceleration are zeroed where it has run to; the
+    copter brakes past it and comes back (SITL at 5 m/s: below 0.3 m/s 5.1 s after the last target, 21.7 m on,
+    then holding 15.0 m on: three seconds of run-on)."""
+    when = target.t_s + lim.guided_timeout_s
+    pos, _ = target.at(when)
+    return _Target(pos, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), when)
+
+
+def sqrt_gain(distance_m: float, acc_m_s2: float) -> float:
+    """The position loop's gain at ``distance_m`` off: POS_GAIN close in, then ArduCopter's sqrt controller (the
+    correction speed a copter can still stop from at ``acc_m_s2``), so a far target is approached without
+    overshoot."""
+    linear_m = acc_m_s2 / (POS_GAIN * POS_GAIN)
+    if distance_m <= linear_m:
+        return POS_GAIN
+    return math.sqrt(2.0 * acc_m_s2 * (distance_m - linear_m / 2.0)) / distance_m

@@ -123,6 +123,11 @@ def vehicle_params(
             Param("WPNAV_ACCEL_Z", 100, REAL32),
             Param("PSC_JERK_XY", 5, REAL32),
             Param("RTL_ALT", 1500, INT32),
+            # The GCS failsafe (0 off, 1 RTL, 5 LAND; others: LAND) after FS_GCS_TIMEOUT s without a GCS
+            # HEARTBEAT, and the guided timeout (s) after which a stale GUIDED target stops: ArduCopter's defaults.
+            Param("FS_GCS_ENABLE", 0, INT8),
+            Param("FS_GCS_TIMEOUT", 5, REAL32),
+            Param("GUID_TIMEOUT", 3, REAL32),
             Param("FENCE_ENABLE", 0, INT8, read_only=True),
             Param("BATT_MONITOR", 4, INT8, read_only=True),
             Param("BATT_CAPACITY", capacity_mah, INT32, read_only=True),

@@ -107,6 +107,8 @@ class VehicleEndpoint:
         self.params = vehicle_params(
             vehicle.sysid, vehicle.capacity * MAH_PER_FUEL_UNIT, sim.step_s, sim.rate, sim.get_t0, sim.set_t0
         )
+        self.gcs_seen_s: float | None = None
+        """Sim time of the last HEARTBEAT from the GCS (SYSID_MYGCS): the GCS failsafe counts from it."""
         self.missions = MissionServer(
             home=lambda: home_item(world.frame, vehicle.home_cell),
             on_commit=self._mission_committed,
@@ -170,7 +172,10 @@ class VehicleEndpoint:
         target = getattr(msg, "target_system", None)
         if target is not None and target not in (0, self.v.sysid):
             return
-        if kind == "COMMAND_LONG":
+        if kind == "HEARTBEAT":
+            if msg.get_srcSystem() == self.params.get("SYSID_MYGCS"):
+                self.gcs_seen_s = self.sim.time_boot_ms(now) / 1000.0
+        elif kind == "COMMAND_LONG":
             self._command(
                 msg,
                 [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7],
@@ -324,6 +329,19 @@ class VehicleEndpoint:
         if v.mode == AUTO and not v.airborne:
             self._auto_takeoff(now)
         return ACCEPTED
+
+    def gcs_failsafe(self, now: float) -> None:
+        """ArduCopter's GCS failsafe: armed in the air and no GCS HEARTBEAT for FS_GCS_TIMEOUT (sim) seconds since
+        the last one: RTL for FS_GCS_ENABLE 1, LAND for the others (FS_GCS_ENABLE 0: nothing, the default)."""
+        v = self.v
+        enable = int(self.params.get("FS_GCS_ENABLE") or 0)
+        if not enable or self.gcs_seen_s is None or not (v.armed and v.airborne) or v.mode in (LAND, RTL):
+            return
+        if self.sim.time_boot_ms(now) / 1000.0 - self.gcs_seen_s <= (self.params.get("FS_GCS_TIMEOUT") or 5.0):
+            return
+        action = RTL if enable == 1 else LAND
+        self.set_mode(action)
+        self.text("GCS Failsafe", S.MAV_SEVERITY_CRITICAL)
 
     def set_mode(self, mode: int) -> bool:
         """Change flight mode as ArduCopter would; False when refused."""

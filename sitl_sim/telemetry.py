@@ -260,6 +260,10 @@ class Telemetry:
         )
 
     def _wind(self, now: float) -> Any:
+        if self.v.kin is not None:
+            # ArduCopter 4.5.6 estimates no wind on a copter without EK3 drag fusion: its WIND reads speed 0 from
+            # -180 degrees in any wind (SITL with SIM_WIND_SPD 5, measured); the continuous mode says the same.
+            return S.MAVLink_wind_message(-180.0, 0.0, 0.0)
         east, north, up = self.wind_m_s()
         speed = math.hypot(east, north)
         # Meteorological: the direction the wind blows FROM, clockwise from north.

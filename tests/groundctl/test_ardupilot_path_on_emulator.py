@@ -1,6 +1,10 @@
 """The ground station's ArduPilot path (limits, GUIDED take-off and climb, steering on the vehicles' clocks,
 conformance, LAND) against the emulator in its ArduCopter-like continuous mode (``--kinematics ardupilot``):
-the code that flies real SITL, exercised in seconds (tests/ardupilot flies the real binary)."""
+the code that flies real SITL, exercised in seconds (tests/ardupilot flies the real binary).
+
+The emulator's tracking errors are held to a band around ArduCopter 4.5.6 SITL's, measured flying the same
+missions (docs/emulator.md): median 0.06-0.47 m, 90th percentile 1.24-1.54 m, worst 2.04-2.33 m, in calm air
+and in a 5 m/s wind."""
 
 from __future__ import annotations
 
@@ -16,13 +20,42 @@ from groundctl import conformance
 from groundctl.controller import FleetController
 from groundctl.emulator import EmulatorProcess
 from planner.missionfile.loader import load_mission
+from tests.groundctl.kinematics_tracking import fly_route, routes_of
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.sitl
 
+MEDIAN_BAND_M = (0.0, 0.6)
+P90_BAND_M = (0.5, 2.5)
+WORST_BAND_M = (1.0, 3.5)
+"""The band the emulator's horizontal errors must land in (SITL's, widened for the emulator's run-to-run spread
+on a loaded machine: a real copter's lag, never the 0.4-0.7 m of a copter without drag or delay)."""
 
-def test_two_copters_fly_the_ardupilot_path_on_the_continuous_emulator(tmp_path: Path) -> None:
-    mission = load_mission(ROOT / "missions" / "sitl2.yaml")
+
+IN_PROCESS_WORST_FLOOR_M = 0.7
+"""In process the station's own latency (sockets, its clock estimate, its 20 Hz wall-clock loop at speedup 5)
+is absent, so the worst error is lower (0.85-2.2 m); without drag or delay it was 0.39-0.49 m."""
+
+
+def in_band(median_m: float, p90_m: float, worst_m: float, worst_floor_m: float = WORST_BAND_M[0]) -> bool:
+    return (MEDIAN_BAND_M[0] <= median_m <= MEDIAN_BAND_M[1] and P90_BAND_M[0] <= p90_m <= P90_BAND_M[1]
+            and worst_floor_m <= worst_m <= WORST_BAND_M[1])
+
+
+@pytest.mark.parametrize("name", ["sitl2", "sitl2_wind", "sitl5"])
+def test_the_kinematics_track_the_stations_trajectories_as_sitl_does(name: str) -> None:
+    """In-process (no sockets): every route of the mission steered as the station steers, in its true wind."""
+    mission = load_mission(ROOT / "missions" / f"{name}.yaml")
+    for drone, route in routes_of(mission).items():
+        got = fly_route(mission, route, drone)
+        assert in_band(got.median_m, got.p90_m, got.worst_m, IN_PROCESS_WORST_FLOOR_M), \
+            (drone, got.median_m, got.p90_m, got.worst_m)
+
+
+def test_two_copters_fly_the_ardupilot_path_on_the_continuous_emulator_in_wind(tmp_path: Path) -> None:
+    """missions/sitl2_wind.yaml (5 m/s blowing north): the copters drift and lag as SITL's do, stay within the
+    tolerance, and their WIND (no estimate, as ArduCopter's) is not learnt as calm air."""
+    mission = load_mission(ROOT / "missions" / "sitl2_wind.yaml")
 
     async def fly() -> tuple[object, FleetController]:
         async with EmulatorProcess(mission.path, len(mission.drones), rate=2.5, boot_s=0.5,
@@ -38,6 +71,7 @@ def test_two_copters_fly_the_ardupilot_path_on_the_continuous_emulator(tmp_path:
     assert report.exit_code() == 0, ctl.events.records[-5:]  # type: ignore[attr-defined]
     assert {d.id: d.status for d in report.drones} == {"d1": "arrived", "d2": "arrived"}  # type: ignore[attr-defined]
     assert ctl.events.count("deviation") == 0
+    assert ctl.events.count("replan") == 0  # the copter's "no wind estimate" is not calm air
     texts = [r.message for r in ctl.events.records]
     # The launch waited for the climb (ArduCopter SITL's: about 8 vehicle seconds to 7.5 m).
     climbs = [float(t.split("after a ")[1].split(" s")[0]) for t in texts if "at its start cell" in t]
@@ -45,6 +79,8 @@ def test_two_copters_fly_the_ardupilot_path_on_the_continuous_emulator(tmp_path:
     real = report.real  # type: ignore[attr-defined]
     for figures in real["vehicles"].values():
         assert figures["worst_horizontal_m"] < conformance.HORIZONTAL_TOLERANCE_M
+        assert in_band(figures["median_horizontal_m"], figures["p90_horizontal_m"], figures["worst_horizontal_m"]), \
+            figures
         assert abs(figures["arrival_s"] - figures["planned_arrival_s"]) < 1.0  # on the vehicle clock
     # Positions between cells: the emulator reports where the copter is, not the cell centre.
     frame = mission.world.frame

@@ -333,3 +333,39 @@ def test_auto_after_a_loiter_pause_resumes_the_active_item(tmp_path):
     trace = run_steps(sim, 2)
     assert trace[0][0] == Cell(4, 1, 1) and trace[1][0] is None  # the last waypoint, then it lands there
     assert sim.vehicles[0].cell == Cell(5, 1, 1)
+
+
+def gcs_heartbeat() -> Any:
+    msg = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+    msg._header = mavlink.MAVLink_header(msg.id, srcSystem=255, srcComponent=190)
+    return msg
+
+
+def test_gcs_failsafe_lands_a_copter_that_hears_no_station(tmp_path):
+    """As ArduCopter 4.5.6 SITL with FS_GCS_ENABLE 5: FS_GCS_TIMEOUT vehicle seconds after the last GCS HEARTBEAT it
+    switches to LAND and says "GCS Failsafe"; with the default FS_GCS_ENABLE 0 it hovers on (docs/links.md)."""
+    for enable, timeout_s in ((5, 4.0), (0, 4.0)):
+        sim = connected_sim(tmp_path)
+        link, v = sim.links[0], sim.vehicles[0]
+        frame = sim.truth.world.frame
+        for name, value in (("FS_GCS_ENABLE", enable), ("FS_GCS_TIMEOUT", timeout_s)):
+            set_msg = mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
+            link.params.handle(set_msg)
+        assert link.params.get("FS_GCS_ENABLE") == enable
+        assert link.set_mode(GUIDED)
+        link.run_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0], NOW)
+        link.run_command(mavlink.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, 1.5 * frame.cell_up_m], NOW)
+        heard_s = sim.time_boot_ms(NOW) / 1000.0
+        link.handle(gcs_heartbeat(), NOW)
+        sent(link)
+        modes = []
+        for _ in range(8):
+            sim.tick(NOW)
+            modes.append((sim.time_boot_ms(NOW) / 1000.0 - heard_s, v.mode))
+        texts = [m.text for m in of(sent(link), "STATUSTEXT")]
+        if enable:
+            first_land = next(t for t, mode in modes if mode == LAND)
+            assert timeout_s < first_land <= timeout_s + sim.step_s
+            assert "GCS Failsafe" in texts
+        else:
+            assert {mode for _, mode in modes} == {GUIDED} and "GCS Failsafe" not in texts
