@@ -196,6 +196,11 @@ class VehicleEndpoint:
         elif kind.startswith("PARAM_"):
             for reply in self.params.handle(msg):
                 self.send(reply)
+        elif kind == "MISSION_COUNT" and not self.sim.ready(now):
+            # ArduCopter 4.5.6 SITL before its EKF and pre-arm checks are good: MISSION_ACK NO_SPACE at once, no
+            # request (measured, ../shared/ardupilot/README.md); the same upload once ready is accepted.
+            self.send(mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                          mavlink.MAV_MISSION_NO_SPACE, msg.mission_type))
         elif kind.startswith("MISSION_"):
             for reply in self.missions.handle(msg, now):
                 self.send(reply)

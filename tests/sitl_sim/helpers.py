@@ -218,11 +218,13 @@ class Client:
 
 
 def upload_mission(
-    client: Client, sysid: int, items: list[Any], timeout: float = 20.0, mission_type: int = 0
+    client: Client, sysid: int, items: list[Any], timeout: float = 20.0, mission_type: int = 0,
+    retry_until_ready: bool = True,
 ) -> int | None:
     """Upload MISSION_ITEM_INT messages as a ground station would (retrying on its side); the ACK type.
 
-    On silence it repeats what it sent last (the count, or the last item, so a lost ACK is sent again).
+    On silence it repeats what it sent last (the count, or the last item, so a lost ACK is sent again). A
+    NO_SPACE answer (the vehicle is still booting) is retried until ready unless ``retry_until_ready`` is off.
     """
     deadline = time.monotonic() + timeout
     last: Any = mavlink.MAVLink_mission_count_message(sysid, 1, len(items), mission_type)
@@ -236,6 +238,13 @@ def upload_mission(
                 last_sent = time.monotonic()
             continue
         if msg.get_type() == "MISSION_ACK":
+            if msg.type == mavlink.MAV_MISSION_NO_SPACE and retry_until_ready:
+                # Not ready yet (ArduCopter answers an upload during boot so): try again, as a GCS waits for it.
+                time.sleep(0.1)
+                last = mavlink.MAVLink_mission_count_message(sysid, 1, len(items), mission_type)
+                client.send(last)
+                last_sent = time.monotonic()
+                continue
             return int(msg.type)
         last = items[msg.seq]
         client.send(last)

@@ -271,3 +271,13 @@ def test_latency_delays_both_ways(tmp_path):
         rtt = time.monotonic() - start
         assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
         assert rtt >= 0.3  # 150 ms in, 150 ms out
+
+
+def test_an_upload_before_the_vehicle_is_ready_gets_no_space(tmp_path):
+    """As ArduCopter 4.5.6 SITL: MISSION_ACK NO_SPACE at once, no request, during boot; accepted once ready."""
+    mission = make_mission([DroneSpec("a", Cell(1, 1, 1), Cell(4, 1, 1))])
+    with running_emulator(mission, tmp_path, boot_s=3.0) as run, Client(run.base_port) as client:
+        client.heartbeat()
+        items = route_items(1, mission.world.frame, Cell(1, 1, 1), [Cell(2, 1, 1)], Cell(2, 1, 1))
+        assert upload_mission(client, 1, items, timeout=1.0, retry_until_ready=False) == mavlink.MAV_MISSION_NO_SPACE
+        assert upload_mission(client, 1, items, timeout=10.0) == mavlink.MAV_MISSION_ACCEPTED
