@@ -306,9 +306,18 @@ class ArdupilotFleet:
         t0 = clock.emulator_step() + T0_MARGIN_STEPS
         clock.set_t0(t0)
         for drone in ready:
+            # The emulator's truth (events, goals, wind) counts mission steps from its SIM_T0, on the same step
+            # numbering as the vehicles' clocks; ArduCopter has no such parameter and ignores it (no answer).
+            self._tasks.append(asyncio.get_running_loop().create_task(self._tell_t0(drone, t0)))
+        for drone in ready:
             drone.life.to(Phase.FLYING)
             task = asyncio.get_running_loop().create_task(self._steer(ctl, drone))
             self._tasks.append(task)
+
+    @staticmethod
+    async def _tell_t0(drone: FlownDrone, t0: int) -> None:
+        with contextlib.suppress(LinkError, GroundctlError):
+            await commands.param_set(drone.link, "SIM_T0", float(t0))
 
     async def _set_failsafe(self, ctl: FlightHost, drone: FlownDrone) -> None:
         wanted = failsafe_params(drone.link.heartbeat_period_s, self.speedup_s)

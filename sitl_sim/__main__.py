@@ -13,6 +13,7 @@ from types import FrameType
 import click
 
 from planner.missionfile.model import Mission
+from sitl_sim.command_line import read_command_line
 from sitl_sim.engine import SimOptions, Simulation
 from sitl_sim.faults import FaultModel
 from sitl_sim.signing import KEY_ENV, env_keys, load_keys
@@ -114,17 +115,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> CommandLine:
                            signing_key_env, kill, log, summary, boot_s, kinematics, upload_brake_s, stream_defaults,
                            duration)
 
-    prog = "sitl-sim"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, CommandLine):
-        raise SystemExit(result or 0)
-    return result
+    return read_command_line(read, argv, "sitl-sim", CommandLine)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -72,7 +72,8 @@ def fly_step(v: ContinuousVehicle, truth: TrueWorld, step: int, sim_step: int, n
     assert kin is not None
     world = truth.world
     end_s = (sim_step + 1) * v.step_s
-    wind = world.wind_at(v.cell, step)
+    # The weather is there before the launch: a vehicle waiting for T0 already hangs in step 0's wind.
+    wind = world.wind_at(v.cell, max(0, step))
     kin.wind = (wind[0] * world.frame.cell_m / v.step_s, wind[1] * world.frame.cell_m / v.step_s, 0.0)
     if v.mode not in CONTINUOUS_MODES:
         kin.hover(min(end_s, v.clock_s() if v.clock_s else end_s))  # LOITER, BRAKE, ALT_HOLD: it holds

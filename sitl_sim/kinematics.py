@@ -37,10 +37,11 @@ VEL_I_GAIN = 1.0
 """1/s^2: the velocity loop's integrator (PSC_VELXY_I 1.0)."""
 VEL_I_MAX_M_S2 = 10.0
 """The integrator's bound (PSC_VELXY_IMAX 1000 cm/s^2)."""
-DRAG_PER_M = 0.043
-"""1/m: drag acceleration = DRAG_PER_M * airspeed^2 against the airspeed. SITL's multicopter frame needs 45
-degrees of lean (9.8 m/s^2) at 15 m/s; the tracking errors it gives are fitted to SITL's (docs/emulator.md)."""
-ACC_DELAY_S = 0.3
+DRAG_PER_M = 0.02
+"""1/m: drag acceleration = DRAG_PER_M * airspeed^2 against the airspeed. Fitted with ACC_DELAY_S to SITL's
+tracking errors in calm air and in a 5 m/s wind (SITL's frame model itself needs 45 degrees of lean at 15 m/s,
+0.043 / m, but with that the emulator lagged less in a tailwind than SITL does; docs/emulator.md)."""
+ACC_DELAY_S = 0.35
 """Seconds from the controller's acceleration demand to the lean that starts to give it (a pure delay: target
 shaping, the attitude loops and the motors). Fitted to SITL's tracking of groundctl's trajectories: SITL lags
 1.1 m one second after a start from rest and 2.3 m at its peak, then holds the straight legs within 0.1 m

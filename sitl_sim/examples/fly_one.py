@@ -31,6 +31,7 @@ from planner.missionfile.loader import load_mission  # noqa: E402
 from planner.search.astar import plan_route  # noqa: E402
 from planner.world.route import Route, RouteQuery  # noqa: E402
 from planner.world.types import WAIT, Cell  # noqa: E402
+from sitl_sim.command_line import read_command_line
 
 GUIDED, AUTO = 4, 3
 mavlink = mavutil.mavlink
@@ -201,17 +202,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FlyOneOptions:
     def read(mission: str, port: int, summary: Path) -> FlyOneOptions:
         return FlyOneOptions(mission, port, summary)
 
-    prog = "python -m sitl_sim.examples.fly_one"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, FlyOneOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_command_line(read, argv, "python -m sitl_sim.examples.fly_one", FlyOneOptions)
 
 
 def main(argv: list[str] | None = None) -> int:
