@@ -3,8 +3,8 @@
 The grid emulator moves a vehicle one cell per step. With this model a vehicle in GUIDED follows the
 position, velocity and acceleration targets it is sent (SET_POSITION_TARGET_GLOBAL_INT) as ArduCopter does:
 the target runs on by its velocity and acceleration between messages, the vehicle's acceleration is the
-target's plus a correction of its position and velocity error, limited by WPNAV_ACCEL / WPNAV_ACCEL_Z and
-reached after a delay and with a lag (ArduCopter's jerk limit, PSC_JERK_XY), its speed limited by
+target's (taken up with ArduCopter's jerk limit, PSC_JERK_XY) plus a correction of its position and
+velocity error, limited by WPNAV_ACCEL / WPNAV_ACCEL_Z and reached after a delay, its speed limited by
 WPNAV_SPEED, _UP and _DN.
 The air drags the copter (quadratic in its airspeed, so the true wind pushes it and flying costs lean
 that no feedforward supplies); ArduCopter's velocity integrator (PSC_VELXY_I) learns that push, so a
@@ -41,7 +41,7 @@ DRAG_PER_M = 0.02
 """1/m: drag acceleration = DRAG_PER_M * airspeed^2 against the airspeed. Fitted with ACC_DELAY_S to SITL's
 tracking errors in calm air and in a 5 m/s wind (SITL's frame model itself needs 45 degrees of lean at 15 m/s,
 0.043 / m, but with that the emulator lagged less in a tailwind than SITL does; docs/emulator.md)."""
-ACC_DELAY_S = 0.35
+ACC_DELAY_S = 0.4
 """Seconds from the controller's acceleration demand to the lean that starts to give it (a pure delay: target
 shaping, the attitude loops and the motors). Fitted to SITL's tracking of groundctl's trajectories: SITL lags
 1.1 m one second after a start from rest and 2.3 m at its peak, then holds the straight legs within 0.1 m
@@ -96,6 +96,8 @@ class Kinematics:
         self.wind: Vec = (0.0, 0.0, 0.0)
         """The true wind at the vehicle (m/s east, north, up; the vertical part is not simulated)."""
         self._integ: tuple[float, float] = (0.0, 0.0)
+        self._ff: Vec = (0.0, 0.0, 0.0)
+        """The target's acceleration as the jerk limit lets it through (the feedforward)."""
         self._demands: deque[tuple[float, float, float]] = deque()
         """The controller's acceleration demands of the last ACC_DELAY_S, oldest first (what the lean reaches next)."""
 
@@ -176,7 +178,12 @@ class Kinematics:
         gain = sqrt_gain(math.hypot(*off), lim.acc_xy_m_s2)
         vel_error = [t_vel[0] + gain * off[0] - self.vel[0], t_vel[1] + gain * off[1] - self.vel[1],
                      t_vel[2] + POS_GAIN * (t_pos[2] - self.pos[2]) - self.vel[2]]
-        want = [target.acc[j] + VEL_GAIN * vel_error[j] + (self._integ[j] if j < 2 else 0.0) for j in range(3)]
+        # The target's acceleration is taken up with the jerk limit's lag (acceleration / jerk): it shapes the
+        # feedforward; the feedback below is not lagged by it (a lagged feedback loop would oscillate).
+        lag_s = max(DT_S, lim.acc_xy_m_s2 / max(lim.jerk_xy_m_s3, 1e-3) / 4.0)
+        self._ff = tuple(self._ff[j] + (target.acc[j] - self._ff[j]) * min(1.0, dt / lag_s)  # type: ignore[assignment]
+                         for j in range(3))
+        want = [self._ff[j] + VEL_GAIN * vel_error[j] + (self._integ[j] if j < 2 else 0.0) for j in range(3)]
         horizontal = math.hypot(want[0], want[1])
         if horizontal > lim.acc_xy_m_s2:
             want[0], want[1] = want[0] * lim.acc_xy_m_s2 / horizontal, want[1] * lim.acc_xy_m_s2 / horizontal
@@ -184,13 +191,11 @@ class Kinematics:
             self._integ = (max(-VEL_I_MAX_M_S2, min(VEL_I_MAX_M_S2, self._integ[0] + VEL_I_GAIN * vel_error[0] * dt)),
                            max(-VEL_I_MAX_M_S2, min(VEL_I_MAX_M_S2, self._integ[1] + VEL_I_GAIN * vel_error[1] * dt)))
         want[2] = max(-lim.acc_z_m_s2, min(lim.acc_z_m_s2, want[2]))
-        # The lean angle follows with a lag: the jerk limit's time constant (acceleration / jerk).
-        lag_s = max(DT_S, lim.acc_xy_m_s2 / max(lim.jerk_xy_m_s3, 1e-3) / 4.0)
+        # The lean gives the demand ACC_DELAY_S later.
         self._demands.append((want[0], want[1], want[2]))
-        delayed = self._demands[0]
+        acc = self._demands[0]
         while len(self._demands) > max(1, round(ACC_DELAY_S / DT_S)):
-            delayed = self._demands.popleft()
-        acc = tuple(self.acc[j] + (delayed[j] - self.acc[j]) * min(1.0, dt / lag_s) for j in range(3))
+            acc = self._demands.popleft()
         push = drag((self.vel[0], self.vel[1]), self.wind)
         vel = [self.vel[0] + (acc[0] + push[0]) * dt, self.vel[1] + (acc[1] + push[1]) * dt,
                self.vel[2] + acc[2] * dt]
@@ -198,7 +203,7 @@ class Kinematics:
         if speed > lim.speed_xy_m_s:
             vel[0], vel[1] = vel[0] * lim.speed_xy_m_s / speed, vel[1] * lim.speed_xy_m_s / speed
         vel[2] = max(-lim.speed_dn_m_s, min(lim.speed_up_m_s, vel[2]))
-        self.acc = acc  # type: ignore[assignment]
+        self.acc = acc
         self.vel = (vel[0], vel[1], vel[2])
         self.pos = (self.pos[0] + vel[0] * dt, self.pos[1] + vel[1] * dt,
                     max(self.ground_m, self.pos[2] + vel[2] * dt))

@@ -88,8 +88,6 @@ def test_two_copters_fly_the_ardupilot_path_on_the_continuous_emulator_in_wind(t
     climbs = [float(t.split("after a ")[1].split(" s")[0]) for t in texts if "at its start cell" in t]
     assert len(climbs) == 2 and all(6.0 <= c <= 9.0 for c in climbs)
     real = report.real
-    print("figures", {k: (v["median_horizontal_m"], v["p90_horizontal_m"], v["worst_horizontal_m"])
-                      for k, v in real["vehicles"].items()})
     for figures in real["vehicles"].values():
         assert figures["worst_horizontal_m"] < conformance.HORIZONTAL_TOLERANCE_M
         assert in_band(figures["median_horizontal_m"], figures["p90_horizontal_m"], figures["worst_horizontal_m"]), \

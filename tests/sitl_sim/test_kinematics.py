@@ -81,12 +81,12 @@ def test_wind_pushes_a_hovering_copter_until_the_integrator_holds_it() -> None:
     kin = Kinematics((0.0, 0.0, 10.0), 0.0, Limits)
     kin.phase = "hold"
     kin.hover(0.0)
-    kin.wind = (0.0, 5.0, 0.0)  # a gust of 5 m/s blowing north
+    kin.wind = (0.0, 10.0, 0.0)  # a gust of 10 m/s blowing north
     worst = 0.0
     for k in range(1, 101):
         kin.advance(k * 0.1)
         worst = max(worst, kin.pos[1])
-    assert worst > 0.3  # it drifts with the wind at first
+    assert worst > 0.5  # it drifts with the wind at first
     assert abs(kin.pos[1]) < 0.1  # and is back over its target once the integrator holds the push
 
 
