@@ -3,7 +3,7 @@ conformance, LAND) against the emulator in its ArduCopter-like continuous mode (
 the code that flies real SITL, exercised in seconds (tests/ardupilot flies the real binary).
 
 The emulator's tracking errors are held to a band around ArduCopter 4.5.6 SITL's, measured flying the same
-missions (docs/emulator.md): median 0.06-0.47 m, 90th percentile 1.24-1.54 m, worst 2.04-2.33 m, in calm air
+missions (docs/emulator.md): median 0.06-0.47 m, 90th percentile 1.18-1.54 m, worst 1.92-2.33 m, in calm air
 and in a 5 m/s wind."""
 
 from __future__ import annotations
