@@ -80,13 +80,14 @@ def main(argv: list[str] | None = None) -> int:
           f"{wall_s:.1f} s wall, exit code {report.exit_code()}")
     vehicles = real.get("vehicles", {})
     assert isinstance(vehicles, dict)
-    print("drone  status    arrival_s  planned_s  late_s  worst_m  worst_late_s  fuel_burned")
+    print("drone  status    arrival_s  planned_s  late_s  median_m  p90_m  worst_m  worst_late_s  fuel_burned")
     for drone in report.drones:
         fig = vehicles.get(drone.id, {})
         arrival, planned = fig.get("arrival_s"), fig.get("planned_arrival_s")
         late = f"{arrival - planned:+7.2f}" if arrival is not None and planned is not None else "      -"
         print(f"{drone.id:6} {drone.status:9} {arrival if arrival is not None else '-':>9}  "
-              f"{planned if planned is not None else '-':>9}  {late}  {fig.get('worst_horizontal_m', '-'):>7}  "
+              f"{planned if planned is not None else '-':>9}  {late}  {fig.get('median_horizontal_m', '-'):>8}  "
+              f"{fig.get('p90_horizontal_m', '-'):>5}  {fig.get('worst_horizontal_m', '-'):>7}  "
               f"{fig.get('worst_lateness_s', '-'):>12}  {drone.fuel_burned:11.2f}")
     deviations = report.events.get("deviation", 0)
     print(f"deviation replans: {report.replans_by_reason.get('deviation', 0)} ({deviations} deviations), "
