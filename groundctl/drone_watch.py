@@ -14,17 +14,22 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from groundctl.core_state import CoreState
 from groundctl.deviation import Observation
 from groundctl.drone_life import Phase
+from groundctl.flight_actions import Hold
 from groundctl.guard import Guard
 from groundctl.link import Message
 from groundctl.low_fuel import LowFuelRule
 from groundctl.missionclock import TelemetryClock
 from groundctl.replanning import Replanning
-from groundctl.tracking import snap_position
+from groundctl.tracking import route_step_at, snap_position, wind_from_deviation
 from groundctl.vehicle_runtime import DroneRuntime, current_item
-from planner.world.route import RouteStep
-from planner.world.types import Cell
+from planner.world.route import Route, RouteStep
+from planner.world.types import WAIT, Cell
 
 ADSB_VELOCITY_FLAGS = mavlink2.ADSB_FLAGS_VALID_HEADING | mavlink2.ADSB_FLAGS_VALID_VELOCITY
+
+LIVELOCK_DEVIATIONS = 3
+"""This many deviations in a row, each before the end of the prefix the previous replan kept, and the drone is
+held (LOITER) and replanned from the hold instead (docs/flight.md, Deviation livelock)."""
 
 
 class DroneWatch:
@@ -101,9 +106,55 @@ class DroneWatch:
             return
         flight.emit("deviation", drone.id, deviation.describe(), what=deviation.kind,
                   observed=deviation.observed_cell, planned=deviation.planned_cell)
-        flight.replan_from(drone, RouteStep(step, deviation.observed_cell, deviation.observed_fuel
-                                        if deviation.observed_fuel is not None else deviation.planned_fuel),
-                        current_item(drone.telemetry))
+        if deviation.kind == "position":
+            self._learn_wind(drone, route, step, deviation.observed_cell)
+        observed = RouteStep(step, deviation.observed_cell, deviation.observed_fuel
+                             if deviation.observed_fuel is not None else deviation.planned_fuel)
+        within = drone.kept_until is not None and step <= drone.kept_until
+        drone.deviation_streak = drone.deviation_streak + 1 if within else 1
+        if drone.deviation_streak >= LIVELOCK_DEVIATIONS and self._hold_out_of_livelock(drone, observed):
+            return
+        flight.replan_from(drone, observed, current_item(drone.telemetry))
+
+    def _learn_wind(self, drone: DroneRuntime, route: Route, step: int, observed: Cell) -> None:
+        """The wind of the cell its autopilot's move entered, from where it was seen a step before (on route).
+
+        A cell whose wind carries every drone on (or pushes it out) is never a cell a WIND report is taken in:
+        without this the belief there stays wrong, and every replan routes through it again.
+        """
+        flight = self.flight
+        before = drone.track.cells.get(step - 1)
+        planned_before, planned = route_step_at(route, step - 1), route_step_at(route, step)
+        if before is None or planned_before is None or planned is None \
+                or tuple(before) != tuple(planned_before.cell):
+            return  # not seen on its route a step before: its waypoint then is not known
+        learnt = wind_from_deviation(flight.airspace.world, before, step - 1, planned.cell, planned.action == WAIT,
+                                     observed)
+        if learnt is None:
+            return
+        cell, wind = learnt
+        if flight.airspace.report_wind(cell, step - 1, wind):
+            flight.emit("airspace", drone.id, f"wind {wind} at {tuple(cell)} learnt from its deviation",
+                        cell=cell, wind=wind)
+
+    def _hold_out_of_livelock(self, drone: DroneRuntime, observed: RouteStep) -> bool:
+        """Deviations in a row inside the prefixes kept for it: LOITER, and the replan starts from the hold.
+
+        Each deviation replan keeps a prefix of its old mission (the lead) predicted by the model; when the
+        model keeps mispredicting it (a cell whose wind is not known), the prefix runs through the same place
+        every time and the replans never converge. A hold is a prefix the model predicts exactly.
+        """
+        flight = self.flight
+        if drone.state != "flying" or drone.guard_busy or not drone.link.is_up or not self.guard.hold_clear_now(drone):
+            return False
+        flight.emit("safety", drone.id, f"{drone.deviation_streak} deviations in a row inside the prefixes kept for "
+                    "it: holding (LOITER), to be replanned from the hold")
+        drone.deviation_streak, drone.kept_until = 0, None
+        drone.replan_from(observed)
+        drone.deviation_sent = True  # the replan starts from the hold, once it is confirmed
+        drone.guard_busy = True
+        flight.act(Hold(drone.id, None, None))
+        return True
 
     def _on_wind(self, drone: DroneRuntime, step: int) -> None:
         flight = self.flight

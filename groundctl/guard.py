@@ -221,6 +221,8 @@ class Guard:
         """Its LOITER was not confirmed: the next step tries again (or lands it when it is too late)."""
         self.flight.emit("error", drone.id, f"hold (LOITER) not confirmed: {error}")
         drone.guard_busy = False
+        if drone.state == "flying" and drone.deviation is not None:
+            drone.deviation_sent = False  # the replan the hold was to start is asked for from where it flies
 
     def on_hold_confirmed(self, drone: DroneRuntime, threat: ClosureThreat | None, awaiting: Route | None,
                           took_ms: float) -> None:

@@ -130,6 +130,7 @@ class Replanning:
                                     (0, 0, 0), burn))
         drone.prefix = prefix
         end = prefix[-1]
+        drone.kept_until = end.step
         flight.emit("info", drone.id, f"replanning from {tuple(end.cell)} with fuel {end.fuel:.2f} at step {end.step}"
                   f" (seen at {tuple(observed.cell)} at step {observed.step})")
         # Its flight until then is held for it: the replanner moves whoever it would meet.

@@ -7,11 +7,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from planner.world.autopilot import choose_move
 from planner.world.cost import fuel_after, outcome
 from planner.world.grid import Frame, World
 from planner.world.route import Route, RouteStep
-from planner.world.types import WAIT, Action, Cell
+from planner.world.types import WAIT, Action, Cell, Wind
+from planner.world.wind import WindEpoch
 
 SNAP_TOLERANCE_FRACTION = 0.35
 """A position snaps to the cell containing it when it lies within this fraction of the (horizontal) cell
@@ -147,6 +150,42 @@ def autopilot_action(world: World, cell: Cell, step: int, target: Cell, hold: bo
         return WAIT if hold and world.is_pad(cell) else None
     choice = choose_move(world, cell, target, step)
     return None if choice.outcome is None else choice.outcome.action
+
+
+def wind_from_deviation(world: World, before: Cell, step: int, target: Cell, hold: bool, observed: Cell
+                        ) -> tuple[Cell, Wind] | None:
+    """The wind a deviation reveals: the vehicle flew from ``before`` at ``step`` towards ``target`` and was seen
+    at ``observed`` at ``step + 1``.
+
+    Its autopilot's move is the model's (`autopilot_action`), not the route's planned action: after a fresh
+    upload the two differ, and the route's would blame the wrong cell. The move enters c'; the wind there
+    is ``observed - c'``. It is believed only when it is a wind (each component within [-1, 1]), differs from
+    the believed one, and is self-consistent: in the world with that wind at c', the model still takes the
+    same move and lands at ``observed``. Otherwise the deviation came from something else (another cell's
+    wind the model ranks by, a late upload, a stall) and nothing is learnt.
+
+    Returns:
+        (c', its wind), or None when the deviation reveals no wind.
+    """
+    action = autopilot_action(world, before, step, target, hold)
+    if action is None or action == WAIT:
+        return None
+    entered = Cell(before[0] + action[0], before[1] + action[1], before[2] + action[2])
+    wind = (observed[0] - entered[0], observed[1] - entered[1], observed[2] - entered[2])
+    if not world.in_bounds(entered) or any(abs(w) > 1 for w in wind) \
+            or tuple(world.wind_at(entered, step)) == wind:
+        return None
+    index = world.wind.epoch_index(step)
+    field = (world.wind.epochs[index].field.copy() if index >= 0
+             else np.zeros((*world.size, 3), dtype=np.int8))
+    field[entered] = wind
+    told = world.with_wind(world.wind.with_epoch(WindEpoch(step, field)))
+    if autopilot_action(told, before, step, target, hold) != action:
+        return None
+    result = outcome(told, before, action, step)
+    if isinstance(result, str) or tuple(result.landing) != tuple(observed):
+        return None
+    return entered, wind
 
 
 def remaining_waypoints(route: Route, seq: int | None, seen_step: int) -> list[tuple[Cell, bool]]:

@@ -95,6 +95,10 @@ class DroneRuntime:
     deviation_sent: bool = False
     deviation_seq: int | None = None
     prefix: list[RouteStep] | None = None
+    kept_until: int | None = None
+    """The last step of the prefix kept by its latest deviation replan (its old mission flown until then)."""
+    deviation_streak: int = 0
+    """Deviations in a row, each before the end of the prefix kept by the replan of the one before."""
     optimal: Route | None = None
     planning_ms: float = 0.0
     was_airborne: bool = False

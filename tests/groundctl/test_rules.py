@@ -8,17 +8,21 @@ real-time flights over UDP stay in test_controller_e2e.py, test_safety.py and te
 from __future__ import annotations
 
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import replace
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from groundctl.deviation import GridDeviation, Observation
 from groundctl.drone_life import DroneLife, IllegalTransition, Phase
+from groundctl.tracking import wind_from_deviation
 from planner.replan.replanner import ClosureChange
-from planner.world.grid import Closure
-from planner.world.route import RouteStep
+from planner.world.grid import Closure, World
+from planner.world.route import Route, RouteStep
 from planner.world.types import Cell
-from tests.groundctl.flight_harness import flight, seen, straight, world
+from planner.world.wind import WindEpoch, WindSchedule
+from tests.groundctl.flight_harness import SIZE, flight, seen, straight, world
 
 EAST = [(x, 0, 1) for x in range(12)]
 """A route flying east along y = 0, one cell a step from step 0."""
@@ -386,3 +390,101 @@ def test_the_documented_table_is_the_code_s() -> None:
         if line.startswith("| ") and len(cells) == 2 and cells[0] in {p.value for p in Phase}:
             rows[Phase(cells[0])] = {Phase(v.strip()) for v in cells[1].split(",")}
     assert rows == {phase: set(to) for phase, to in TRANSITIONS.items() if to}
+
+
+# --- a deviation's wind, and the deviation livelock --------------------------------------------------------
+
+def believed_world(winds: dict[tuple[int, int, int], tuple[int, int, int]]) -> World:
+    field = np.zeros((*SIZE, 3), dtype=np.int8)
+    for cell, wind in winds.items():
+        field[cell] = wind
+    return world().with_wind(WindSchedule(SIZE, (WindEpoch(0, field),)))
+
+
+@pytest.mark.parametrize(("winds", "before", "target", "observed", "learnt"), [
+    ({}, (3, 0, 1), (4, 0, 1), (4, 1, 1), ((4, 0, 1), (0, 1, 0))),  # blown north out of the cell it entered
+    ({}, (3, 0, 1), (4, 0, 1), (5, 0, 1), ((4, 0, 1), (1, 0, 0))),  # a tailwind carried it on
+    # (1, 1, 1) at (4, 0, 1) would explain it, but an autopilot measuring that wind would not go east there (a
+    # move landing nearer the waypoint exists): not believed.
+    ({}, (3, 0, 1), (4, 0, 1), (5, 1, 2), None),
+    ({}, (3, 0, 1), (4, 0, 1), (4, 0, 1), None),  # where the model has it: nothing new
+    ({}, (3, 0, 1), (4, 0, 1), (6, 0, 1), None),  # two cells on: no wind does that
+    ({}, (3, 0, 1), (4, 0, 1), (3, 0, 1), None),  # a stall: with a headwind there the model would not go east
+    ({}, (3, 0, 1), (3, 0, 1), (4, 0, 1), None),  # holding at its waypoint: no move to blame
+    # East is the model's move (least burn), but the diagonal through (4, 1, 1) lands there too: an autopilot
+    # measuring north at (4, 0, 1) would have taken the diagonal, so that wind alone does not explain it.
+    ({(4, 1, 1): (0, -1, 0)}, (3, 0, 1), (4, 0, 1), (4, 1, 1), None),
+    ({(4, 0, 1): (0, 1, 0)}, (3, 0, 1), (4, 0, 1), (4, 1, 1), None),  # its wind is believed already
+])
+def test_the_wind_a_deviation_reveals(winds, before, target, observed, learnt) -> None:
+    got = wind_from_deviation(believed_world(winds), Cell(*before), 3, Cell(*target), False, Cell(*observed))
+    assert got == (None if learnt is None else (Cell(*learnt[0]), learnt[1]))
+
+
+@pytest.mark.parametrize(("route_action", "before", "observed", "learnt"), [
+    ((1, 0, 0), (3, 0, 1), (4, 1, 1), {(4, 0, 1): (0, 1, 0)}),  # seen on its route a step before
+    # The route's action says diagonal (it would blame (4, 1, 1), calm as believed): the move is the model's.
+    ((1, 1, 0), (3, 0, 1), (4, 1, 1), {(4, 0, 1): (0, 1, 0)}),
+    ((1, 0, 0), (3, 1, 1), (4, 1, 1), {}),  # off its route a step before: its waypoint then is not known
+    ((1, 0, 0), None, (4, 1, 1), {}),  # not seen a step before (a lost report, a stalled link)
+])
+def test_a_deviation_teaches_the_airspace_the_wind_of_the_cell_it_entered(route_action, before, observed,
+                                                                          learnt) -> None:
+    route = straight(0, EAST)
+    steps = list(route.steps)
+    steps[4] = replace(steps[4], action=route_action)
+    f = flight({"a": Route(tuple(steps))})
+    if before is not None:
+        seen(f, "a", 3, before)
+    seen(f, "a", 4, observed)
+    f.clock.at = 4
+    f.core.watch._check(f.drone("a"), 4, Cell(*observed), None)
+    f.run(f.state.take())
+    changes = [c for kind, c, _ in f.state.airspace.take_changes() if kind == "wind"]
+    told = {tuple(c): tuple(map(int, changes[0].epoch.field[c])) for c in map(Cell._make, learnt)} if changes else {}
+    assert told == learnt
+    assert (changes[0].epoch.from_step if changes else 3) == 3  # the wind of the move from step 3
+    assert ("airspace" in f.kinds("a")) == bool(learnt) and f.replan_asked("a") is not None
+
+
+@pytest.mark.parametrize(("deviation_steps", "effects", "held_at"), [
+    ([4, 5, 6], ["hold a"], 6),  # three in a row, each inside the prefix the last replan kept
+    ([4, 5], [], None),  # two: replanned as usual
+    ([4, 5, 20], [], None),  # the third after the kept prefix ended: a new deviation, counted from 1
+    ([4, 20, 21, 22], ["hold a"], 22),
+])
+def test_deviations_in_a_row_inside_the_kept_prefix_hold_it(deviation_steps, effects, held_at) -> None:
+    f = flight({"a": straight(0, EAST * 3)})
+    drone = f.drone("a")
+    for step in deviation_steps:
+        drone.deviation = None  # the last replan's route is on board
+        f.clock.at = step
+        seen(f, "a", step, (step % 12, 1, 1))
+        f.core.watch._check(drone, step, Cell(step % 12, 1, 1), None)
+        f.run(f.state.take())
+        f.core.replanning.deviation_change(drone, step)  # the replan job: it keeps a prefix of `lead` steps
+    assert f.effects == effects
+    held = [e for e in f.events if e.kind == "safety" and "deviations in a row" in e.message]
+    assert len(held) == len(effects)
+    if held_at is not None:
+        # The deviation waits for the hold: the replan starts from where it holds once LOITER is confirmed.
+        assert f.replan_asked("a") is None and drone.guard_busy
+        f.core.hold_confirmed("a", None, None, 100.0)
+        f.run(f.state.take())
+        asked = f.replan_asked("a")
+        assert drone.state == "holding" and asked is not None and asked.cell == Cell(held_at % 12, 1, 1)
+
+
+def test_a_livelock_hold_that_is_not_confirmed_asks_the_replan_from_where_it_flies() -> None:
+    f = flight({"a": straight(0, EAST * 3)})
+    drone = f.drone("a")
+    for step in (4, 5, 6):
+        drone.deviation = None
+        f.clock.at = step
+        seen(f, "a", step, (step, 1, 1))
+        f.core.watch._check(drone, step, Cell(step, 1, 1), None)
+        f.run(f.state.take())
+        f.core.replanning.deviation_change(drone, step)
+    assert f.effects == ["hold a"] and f.replan_asked("a") is None
+    f.core.guard.hold_failed(drone, "timeout")
+    assert f.replan_asked("a") == drone.deviation and drone.deviation.cell == Cell(6, 1, 1)
