@@ -135,7 +135,7 @@ class DroneWatch:
         cell, wind = learnt
         if flight.airspace.report_wind(cell, step - 1, wind):
             flight.emit("airspace", drone.id, f"wind {wind} at {tuple(cell)} learnt from its deviation",
-                        cell=cell, wind=wind)
+                        cell=cell, wind=wind, from_step=step - 1)
 
     def _hold_out_of_livelock(self, drone: DroneRuntime, observed: RouteStep) -> bool:
         """Deviations in a row inside the prefixes kept for it: LOITER, and the replan starts from the hold.

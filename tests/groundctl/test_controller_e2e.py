@@ -15,6 +15,8 @@ import pytest
 
 from groundctl.controller import FleetController
 from planner.missionfile.loader import load_mission
+from planner.world.types import Cell
+from sitl_sim.world_truth import TrueWorld
 
 ROOT = Path(__file__).resolve().parents[2]
 FAILURE_COUNTS = ("collisions", "vertex_collisions", "swap_collisions", "traffic_collisions", "obstacle_crashes",
@@ -52,4 +54,10 @@ def test_dynamic_scenario_under_loss_and_a_silent_vehicle(tmp_path: Path) -> Non
     lost = [r for r in controller.events.records if r.kind == "link-lost" and r.drone == "e"]
     assert lost, summary
     assert controller.drones["c"].goal == (13, 12, 2)
+    # Every wind learnt from a deviation is the true wind of that cell (TrueWorld: the emulator's world).
+    learnt = [(tuple(r.data["cell"]), tuple(r.data["wind"]), r.data["from_step"]) for r in controller.events.records
+              if r.kind == "airspace" and "learnt from its deviation" in r.message]
+    print("winds learnt from deviations (cell, wind, step):", learnt)
+    truth = TrueWorld(mission).world
+    assert [w for w in learnt if tuple(truth.wind_at(Cell(*w[0]), w[2])) != w[1]] == [], summary
     assert json.loads((tmp_path / "report.json").read_text())["exit_code"] == 0
