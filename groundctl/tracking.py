@@ -13,7 +13,7 @@ from planner.world.autopilot import choose_move
 from planner.world.cost import fuel_after, outcome
 from planner.world.grid import Frame, World
 from planner.world.route import Route, RouteStep
-from planner.world.types import WAIT, Action, Cell, Wind
+from planner.world.types import MOVES, WAIT, Action, Cell, Wind
 from planner.world.wind import WindEpoch
 
 SNAP_TOLERANCE_FRACTION = 0.35
@@ -160,9 +160,14 @@ def wind_from_deviation(world: World, before: Cell, step: int, target: Cell, hol
     Its autopilot's move is the model's (`autopilot_action`), not the route's planned action: after a fresh
     upload the two differ, and the route's would blame the wrong cell. The move enters c'; the wind there
     is ``observed - c'``. It is believed only when it is a wind (each component within [-1, 1]), differs from
-    the believed one, and is self-consistent: in the world with that wind at c', the model still takes the
-    same move and lands at ``observed``. Otherwise the deviation came from something else (another cell's
-    wind the model ranks by, a late upload, a stall) and nothing is learnt.
+    the believed one, and explains the deviation alone:
+    - unambiguous: no other move (nor a hold) lands at ``observed`` in the believed world. Otherwise the
+      autopilot, which ranks its moves by the winds it measures, may have taken that one because c' is not
+      as believed, and what c' holds instead is not known;
+    - self-consistent: in the world with that wind at c', the model still takes the same move and lands at
+      ``observed``.
+    Otherwise the deviation came from something else (winds of other cells, a late upload, a stall) and
+    nothing is learnt.
 
     Returns:
         (c', its wind), or None when the deviation reveals no wind.
@@ -175,6 +180,13 @@ def wind_from_deviation(world: World, before: Cell, step: int, target: Cell, hol
     if not world.in_bounds(entered) or any(abs(w) > 1 for w in wind) \
             or tuple(world.wind_at(entered, step)) == wind:
         return None
+    if tuple(observed) == tuple(before):
+        return None
+    for other in MOVES:
+        if other != action:
+            result = outcome(world, before, other, step)
+            if not isinstance(result, str) and tuple(result.landing) == tuple(observed):
+                return None
     index = world.wind.epoch_index(step)
     field = (world.wind.epochs[index].field.copy() if index >= 0
              else np.zeros((*world.size, 3), dtype=np.int8))

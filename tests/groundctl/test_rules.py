@@ -402,19 +402,22 @@ def believed_world(winds: dict[tuple[int, int, int], tuple[int, int, int]]) -> W
 
 
 @pytest.mark.parametrize(("winds", "before", "target", "observed", "learnt"), [
-    ({}, (3, 0, 1), (4, 0, 1), (4, 1, 1), ((4, 0, 1), (0, 1, 0))),  # blown north out of the cell it entered
     ({}, (3, 0, 1), (4, 0, 1), (5, 0, 1), ((4, 0, 1), (1, 0, 0))),  # a tailwind carried it on
+    ({}, (4, 0, 1), (4, 1, 1), (4, 2, 1), ((4, 1, 1), (0, 1, 0))),  # blown north out of the cell it entered
+    # The diagonal lands there in the belief: the autopilot may have taken it because (4, 0, 1) is not calm,
+    # but what its wind is, is not known.
+    ({}, (3, 0, 1), (4, 0, 1), (4, 1, 1), None),
     # (1, 1, 1) at (4, 0, 1) would explain it, but an autopilot measuring that wind would not go east there (a
     # move landing nearer the waypoint exists): not believed.
     ({}, (3, 0, 1), (4, 0, 1), (5, 1, 2), None),
     ({}, (3, 0, 1), (4, 0, 1), (4, 0, 1), None),  # where the model has it: nothing new
     ({}, (3, 0, 1), (4, 0, 1), (6, 0, 1), None),  # two cells on: no wind does that
-    ({}, (3, 0, 1), (4, 0, 1), (3, 0, 1), None),  # a stall: with a headwind there the model would not go east
+    ({}, (3, 0, 1), (4, 0, 1), (3, 0, 1), None),  # a stall (it held): no move to blame
     ({}, (3, 0, 1), (3, 0, 1), (4, 0, 1), None),  # holding at its waypoint: no move to blame
     # East is the model's move (least burn), but the diagonal through (4, 1, 1) lands there too: an autopilot
     # measuring north at (4, 0, 1) would have taken the diagonal, so that wind alone does not explain it.
     ({(4, 1, 1): (0, -1, 0)}, (3, 0, 1), (4, 0, 1), (4, 1, 1), None),
-    ({(4, 0, 1): (0, 1, 0)}, (3, 0, 1), (4, 0, 1), (4, 1, 1), None),  # its wind is believed already
+    ({(4, 0, 1): (1, 0, 0)}, (3, 0, 1), (4, 0, 1), (5, 0, 1), None),  # its wind is believed already
 ])
 def test_the_wind_a_deviation_reveals(winds, before, target, observed, learnt) -> None:
     got = wind_from_deviation(believed_world(winds), Cell(*before), 3, Cell(*target), False, Cell(*observed))
@@ -422,11 +425,11 @@ def test_the_wind_a_deviation_reveals(winds, before, target, observed, learnt) -
 
 
 @pytest.mark.parametrize(("route_action", "before", "observed", "learnt"), [
-    ((1, 0, 0), (3, 0, 1), (4, 1, 1), {(4, 0, 1): (0, 1, 0)}),  # seen on its route a step before
-    # The route's action says diagonal (it would blame (4, 1, 1), calm as believed): the move is the model's.
-    ((1, 1, 0), (3, 0, 1), (4, 1, 1), {(4, 0, 1): (0, 1, 0)}),
-    ((1, 0, 0), (3, 1, 1), (4, 1, 1), {}),  # off its route a step before: its waypoint then is not known
-    ((1, 0, 0), None, (4, 1, 1), {}),  # not seen a step before (a lost report, a stalled link)
+    ((1, 0, 0), (3, 0, 1), (5, 0, 1), {(4, 0, 1): (1, 0, 0)}),  # seen on its route a step before
+    # The route's action says diagonal (it would blame (4, 1, 1)): the move is the model's.
+    ((1, 1, 0), (3, 0, 1), (5, 0, 1), {(4, 0, 1): (1, 0, 0)}),
+    ((1, 0, 0), (3, 1, 1), (5, 0, 1), {}),  # off its route a step before: its waypoint then is not known
+    ((1, 0, 0), None, (5, 0, 1), {}),  # not seen a step before (a lost report, a stalled link)
 ])
 def test_a_deviation_teaches_the_airspace_the_wind_of_the_cell_it_entered(route_action, before, observed,
                                                                           learnt) -> None:
