@@ -32,14 +32,17 @@ def fresh_clone(dest: Path) -> Path:
     the clone then loads the kernel in half a second instead of compiling it for 30-60 s.
     """
     subprocess.run(["git", "clone", "-q", str(ROOT), str(dest)], check=True, timeout=120)
-    cache = ROOT / "planner" / "__pycache__"
-    if cache.is_dir():
-        target = dest / "planner" / "__pycache__"
+    for cache in (ROOT / "planner").rglob("__pycache__"):
+        files = [*cache.glob("*.nbi"), *cache.glob("*.nbc"), *cache.glob("numba-kernel-sources.sha256")]
+        if not files:
+            continue
+        package = cache.parent.relative_to(ROOT)
+        target = dest / package / "__pycache__"
         target.mkdir(exist_ok=True)
-        for path in [*cache.glob("*.nbi"), *cache.glob("*.nbc"), *cache.glob("numba-kernel-sources.sha256")]:
+        for path in files:
             shutil.copy2(path, target / path.name)
-        for source in (ROOT / "planner").glob("*.py"):
-            clone_source = dest / "planner" / source.name
+        for source in cache.parent.glob("*.py"):
+            clone_source = dest / package / source.name
             if clone_source.is_file() and clone_source.read_bytes() == source.read_bytes():
                 stat = source.stat()
                 os.utime(clone_source, ns=(stat.st_atime_ns, stat.st_mtime_ns))
