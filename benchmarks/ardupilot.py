@@ -20,6 +20,7 @@ from pathlib import Path
 
 import click
 
+from benchmarks.command_line import read_options
 from groundctl.controller import FleetController
 from planner.missionfile.loader import load_mission
 
@@ -46,17 +47,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> ArdupilotBenchOptio
     def read(mission: str, speedup: float | None, out: str) -> ArdupilotBenchOptions:
         return ArdupilotBenchOptions(mission, speedup, out)
 
-    prog = "python -m benchmarks.ardupilot"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, ArdupilotBenchOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.ardupilot", ArdupilotBenchOptions)
 
 
 def main(argv: list[str] | None = None) -> int:

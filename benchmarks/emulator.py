@@ -21,6 +21,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from benchmarks.command_line import read_options
 from planner.missionfile.model import DroneSpec, Mission, RunOptions
 from planner.world.grid import FuelParams, World
 from planner.world.types import Cell
@@ -159,17 +160,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> EmulatorOptions:
     def read(vehicles: int, rate: float, seconds: float, hz: float) -> EmulatorOptions:
         return EmulatorOptions(vehicles, rate, seconds, hz)
 
-    prog = "python -m benchmarks.emulator"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, EmulatorOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.emulator", EmulatorOptions)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import pickle
 import statistics
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -15,6 +14,7 @@ from typing import Any
 import click
 import numpy as np
 
+from benchmarks.command_line import read_options
 from benchmarks.fleet_sweep import sweep
 from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
 from planner.fleet.metrics import compute_metrics, format_table1
@@ -279,17 +279,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
         return FleetOptions(cases, missions, scale_drones, scale_size, scale_calm, replans, seed, plans, cost_to_go,
                             sweep_drones, sweep_sizes, sweep_base)
 
-    prog = "python -m benchmarks.fleet"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, FleetOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.fleet", FleetOptions)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

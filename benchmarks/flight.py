@@ -19,6 +19,7 @@ from pathlib import Path
 
 import click
 
+from benchmarks.command_line import read_options
 from groundctl.controller import FleetController
 from groundctl.fleet_state import EventRecord, FleetSnapshot
 from groundctl.report import format_table1, percentile
@@ -112,17 +113,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FlightOptions:
     def read(mission: Path, rate: float, out: Path | None, timeout_s: float, calm: bool) -> FlightOptions:
         return FlightOptions(mission, rate, out, timeout_s, calm)
 
-    prog = "python -m benchmarks.flight"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, FlightOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.flight", FlightOptions)
 
 
 def main(argv: list[str] | None = None) -> int:

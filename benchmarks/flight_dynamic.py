@@ -23,6 +23,7 @@ from typing import Any
 
 import click
 
+from benchmarks.command_line import read_options
 from groundctl.controller import FleetController
 from planner.missionfile.loader import load_mission
 
@@ -88,17 +89,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> DynamicFlightOption
     def read(mission: Path, runs: int, loss: float, parallel: int, one: int | None) -> DynamicFlightOptions:
         return DynamicFlightOptions(mission, runs, loss, parallel, one)
 
-    prog = "python -m benchmarks.flight_dynamic"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, DynamicFlightOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.flight_dynamic", DynamicFlightOptions)
 
 
 def main(argv: list[str] | None = None) -> int:

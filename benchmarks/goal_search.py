@@ -21,6 +21,7 @@ import numba
 import numpy as np
 
 import planner.search.heuristic as heuristic
+from benchmarks.command_line import read_options
 from planner.search.goal_search import GoalState, new_state, new_via_state, settle, settle_all
 from planner.world.grid import World
 from planner.world.types import Cell
@@ -123,17 +124,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> GoalSearchOptions:
     def read(mission: str, goals: int, near: int, repeats: int) -> GoalSearchOptions:
         return GoalSearchOptions(mission, goals, near, repeats)
 
-    prog = "python -m benchmarks.goal_search"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, GoalSearchOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.goal_search", GoalSearchOptions)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

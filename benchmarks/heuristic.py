@@ -9,7 +9,6 @@ issue's peer for "at most 2x the expansions"). Then the cost-to-go build on one 
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ import numba
 
 import planner.search.astar as astar
 import planner.search.cost_to_go as ctg
+from benchmarks.command_line import read_options
 from planner.fleet.plan import DroneTask, task_query
 from planner.missionfile.loader import load_mission
 from planner.search.goal_table import clear_goal_states
@@ -69,17 +69,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> HeuristicOptions:
     def read(mission: str, runs: int) -> HeuristicOptions:
         return HeuristicOptions(mission, runs)
 
-    prog = "python -m benchmarks.search heuristic"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, HeuristicOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.search heuristic", HeuristicOptions)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import click
 
+from benchmarks.command_line import read_options
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -62,17 +64,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> PicturesOptions:
     def read(out_dir: Path | None, runs: int) -> PicturesOptions:
         return PicturesOptions(out_dir, runs)
 
-    prog = "python -m benchmarks.pictures"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, PicturesOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.pictures", PicturesOptions)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 import click
 import numpy as np
 
+from benchmarks.command_line import read_options
 from planner.search.astar import plan_route, warm
 from planner.search.goal_table import clear_goal_caches
 from planner.search.heuristic import goal_table, relaxed_graph
@@ -223,17 +224,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> SearchOptions:
     def read(which: str, rest: tuple[str, ...]) -> SearchOptions:
         return SearchOptions(which, rest)
 
-    prog = "python -m benchmarks.search"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, SearchOptions):
-        raise SystemExit(result or 0)
-    return result
+    return read_options(read, argv, "python -m benchmarks.search", SearchOptions)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
