@@ -6,9 +6,7 @@ The heavier parts (the search, the fleet planner, the mission loader) are import
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import Any
-
+from planner.lazy import lazy_surface
 from planner.search.reservations import Reservations
 from planner.world.cost import Outcome, Transition, burn, outcome, transition
 from planner.world.errors import InfeasiblePlan, MissionError, NoPathError, PlannerError
@@ -43,11 +41,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'planner' has no attribute {name!r}")
-    return getattr(import_module(module), name)
+__getattr__ = lazy_surface(_LAZY, __name__)
 
 
 __all__ = [

@@ -7,8 +7,9 @@ its module on first use, so that importing one module of the package does not lo
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import TYPE_CHECKING
+
+from planner.lazy import lazy_surface
 
 if TYPE_CHECKING:
     from planner.search.astar import lazy_tables as lazy_tables
@@ -58,11 +59,7 @@ _SURFACE = {
 }
 
 
-def __getattr__(name: str) -> object:
-    module = _SURFACE.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(module), name)
+__getattr__ = lazy_surface(_SURFACE, __name__)
 
 
 __all__ = [

@@ -6,8 +6,9 @@ its module on first use, so that importing one module of the package does not lo
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import TYPE_CHECKING
+
+from planner.lazy import lazy_surface
 
 if TYPE_CHECKING:
     from planner.world.autopilot import HOVER_BURN as HOVER_BURN
@@ -105,11 +106,7 @@ _SURFACE = {
 }
 
 
-def __getattr__(name: str) -> object:
-    module = _SURFACE.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(module), name)
+__getattr__ = lazy_surface(_SURFACE, __name__)
 
 
 __all__ = [

@@ -26,3 +26,6 @@ def test_precompile_loads_every_kernel_and_says_so() -> None:
     help_run = subprocess.run([sys.executable, "-m", "planner.search.precompile", "--help"], cwd=ROOT, env=env,
                               capture_output=True, text=True, timeout=60)
     assert help_run.returncode == 0 and "install" in help_run.stdout
+    bad = subprocess.run([sys.executable, "-m", "planner.search.precompile", "--fast"], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--fast" in bad.stderr
