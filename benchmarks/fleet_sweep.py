@@ -8,6 +8,9 @@ from collections.abc import Callable, Sequence
 
 from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
 from planner.search.astar import load_kernels
+from planner.search.cost_to_go import clear as clear_cost_to_go
+from planner.search.goal_table import clear_goal_caches
+from planner.search.heuristic import clear_relaxed_graphs
 from planner.world.grid import World
 
 Case = Callable[[int, tuple[int, int, int], int, bool, tuple[int, int]], tuple[World, list[DroneTask]]]
@@ -17,6 +20,10 @@ Case = Callable[[int, tuple[int, int, int], int, bool, tuple[int, int]], tuple[W
 def _plan_s(case: Case, drones: int, size: tuple[int, int, int], seed: int, calm: bool) -> tuple[float, str]:
     """Plan one sweep point; its wall time and a line of figures (reached, parked, valid)."""
     world, tasks = case(drones, size, seed, calm, (6, 14))
+    # Points of one size share their world's content (the same seed), so nothing an earlier point cached serves.
+    clear_goal_caches()
+    clear_relaxed_graphs()
+    clear_cost_to_go()
     began = time.perf_counter()
     plan: FleetPlan = plan_fleet(world, tasks, horizon=150, seed=seed)
     wall_s = time.perf_counter() - began
