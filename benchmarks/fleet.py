@@ -15,6 +15,7 @@ import click
 import numpy as np
 
 from benchmarks.command_line import read_options
+from benchmarks.fleet_storm import bench_storm
 from benchmarks.fleet_sweep import sweep
 from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
 from planner.fleet.metrics import compute_metrics, format_table1
@@ -326,6 +327,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             line += f" (target <= {TARGETS['scale_total_s']} s)"
         if case != "scale" and args.replans > 0:
             worst = bench_replans(name, world, replace(plan), horizon, args.replans, args.seed)
+            if case == "fleet100":
+                bench_storm(name, world, replace(plan), horizon)
             target = TARGETS["replan_p95_ms"]
             line += f"; replan p95 {worst:.2f} ms (incremental validation; target <= {target} ms)"
         summary.append(line)

@@ -45,9 +45,12 @@ __all__ = [
     "ReplanResult", "StateChange", "TrafficChange", "WindChange", "goal_closed_for_good",
 ]
 
-REPLAN_BUDGET = 20_000
+REPLAN_BUDGET = 40_000
 """Expansions per search while replanning (about a second at worst); past it the drone is parked with the
-reason "search-budget" (planner.search.astar.search_budget)."""
+reason "search-budget" (planner.search.astar.search_budget). A search that gives up costs its parking searches
+too (up to six of PARK_BUDGET), so a budget below their sum saves little; a drone whose goal a storm covers when
+it would land must wait on a pad or fly on tailwinds until it opens, and every airborne step until then is a
+state of its own: on fleet100's storm (benchmarks.flight) two such drones need 28k and 33k expansions."""
 
 
 
