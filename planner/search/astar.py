@@ -9,6 +9,7 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Any
+from weakref import WeakKeyDictionary
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from planner.search.tables import action_row, cell_index, phase_pair, reachable,
 from planner.world.cost import BATCH_ACTIONS, FUEL_DIGITS, burn
 from planner.world.grid import World
 from planner.world.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
-from planner.world.types import WAIT, Action, Cell
+from planner.world.types import WAIT, Action, Cell, Wind
 
 __all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO", "lazy_tables", "load_kernels",
            "plan_route", "prepare_heuristic", "reachable", "search_budget", "warm"]
@@ -154,6 +155,11 @@ def _shared_lists() -> tuple[Any, ...]:
     return _SHARED[0]
 
 
+_UNTABLED: WeakKeyDictionary[World, dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = (
+    WeakKeyDictionary())
+"""Per world and base step: an untabled query's bounds, ready, tslot and vslot (see _Steps)."""
+
+
 class _Steps:
     """Per-query, per step index c (transitions into step base + c, clamped at the last change): the bounds,
     the goal table and the station table, resolved lazily when the kernel first asks (NEED_STEP/NEED_VIA).
@@ -165,6 +171,18 @@ class _Steps:
         start_step, last_change = query.start_step, world.last_change_step
         self.world, self.goal, self.objective, self.tabled = world, query.goal, query.objective, tabled
         self.base = min(start_step + 1, last_change)
+        if not tabled:
+            # Nothing is resolved later (the kernel only reads these): one set per world and base serves every
+            # untabled query from that step (a calm query's set-up is a tenth of its time).
+            per_world = _UNTABLED.get(world)
+            if per_world is None:
+                per_world = _UNTABLED[world] = {}
+            found = per_world.get(self.base)
+            if found is not None:
+                self.bounds, self.ready, self.tslot, self.vslot = found
+                self.goals, self.gptrs, self.gidxs, self.gdatas, self.vias = _shared_lists()
+                self._states: dict[int, Any] = {}
+                return
         count = last_change - self.base + 1
         self.bounds = np.zeros((count, 5))
         self.ready = np.zeros(count, dtype=np.uint8)
@@ -173,7 +191,7 @@ class _Steps:
         # Lists of goal states: fresh per tabled query (it appends to them); one shared pair of placeholder
         # lists for the others, which never append (building typed lists costs ~20 us, a calm query ~100).
         self.goals, self.gptrs, self.gidxs, self.gdatas, self.vias = _goal_lists() if tabled else _shared_lists()
-        self._states: dict[int, Any] = {}
+        self._states = {}
         self._table_done = np.zeros(count, dtype=bool) | (not tabled)
         wind = world.wind
         steps = range(self.base, last_change + 1)
@@ -184,6 +202,8 @@ class _Steps:
             b = world_bounds(world, steps[epochs.index(epoch)])
             self.bounds[np.asarray(epochs) == epoch] = (b.zcheb, b.cheb, b.cheb_xy, b.z, 1.0 / b.step_reach)
         self.ready[self._table_done] = 1
+        if not tabled:
+            _UNTABLED[world][self.base] = (self.bounds, self.ready, self.tslot, self.vslot)
         if tabled:
             # Tables per epoch suffix for the first TABLE_EPOCHS epoch starts after the start step, then the
             # one of the cap step until the last change, then the final one: nondecreasing in t, so consistent.
@@ -351,27 +371,39 @@ def _route(world: World, state: kernel.KState, node: int) -> Route:
     """The route ending at ``node`` of ``state``'s pool. Wind and burn come from the same physics
     (planner.world.cost.burn and the wind field in force), without re-running outcome() per step."""
     cells = world_tables(world).cells
+    pool = state.pool
     chain: list[int] = []
     current = node
     while current >= 0:
         chain.append(current)
-        current = int(state.pool[current, 2])
+        current = int(pool[current, 2])
     chain.reverse()
-    idxs, steps_, cols = (state.pool[chain, 0].tolist(), state.pool[chain, 1].tolist(),
-                          state.pool[chain, 3].tolist())
+    rows = pool[chain].tolist()
     fuels = state.pool_f[chain, 4].tolist()
-    alphas = world.alpha.reshape(-1)[idxs].tolist()  # type: ignore[union-attr]  # = world.alpha_at(cell)
-    out: list[RouteStep] = [RouteStep(steps_[0], cells[idxs[0]], fuels[0])]
-    for i in range(1, len(chain)):
-        cell, action = cells[idxs[i]], _ACTIONS[cols[i]]
+    alphas = world.alpha.reshape(-1)  # type: ignore[union-attr]  # = world.alpha_at(cell)
+    wind = world.wind
+    epochs, calm = wind.epochs, (0, 0, 0)
+    # Burns per (action column, wind, alpha): most steps of a route repeat one, so each is computed once.
+    burns: dict[tuple[int, Wind, float], float] = {}
+    first = rows[0]
+    out: list[RouteStep] = [RouteStep(first[1], cells[first[0]], fuels[0])]
+    for i in range(1, len(rows)):
+        idx, step, _, col = rows[i][:4]
+        action = _ACTIONS[col]
         if action == WAIT:
-            out.append(RouteStep(steps_[i], cell, fuels[i], WAIT, (0, 0, 0), 0.0))
+            out.append(RouteStep(step, cells[idx], fuels[i], WAIT, calm, 0.0))
             continue
-        origin = cells[idxs[i - 1]]
-        intended = Cell(origin[0] + action[0], origin[1] + action[1], origin[2] + action[2])
-        wind = world.wind_at(intended, steps_[i - 1])
-        out.append(RouteStep(steps_[i], cell, fuels[i], action, wind,
-                             burn(action, wind, alphas[i])))
+        blowing = calm
+        if epochs:
+            origin = cells[rows[i - 1][0]]
+            blowing = wind.at((origin[0] + action[0], origin[1] + action[1], origin[2] + action[2]),  # type: ignore[arg-type]
+                              rows[i - 1][1])
+        alpha = float(alphas[idx])
+        key = (col, blowing, alpha)
+        burned = burns.get(key)
+        if burned is None:
+            burned = burns[key] = burn(action, blowing, alpha)
+        out.append(RouteStep(step, cells[idx], fuels[i], action, blowing, burned))
     return Route(tuple(out))
 
 
