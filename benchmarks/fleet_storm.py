@@ -40,6 +40,6 @@ def bench_storm(name: str, world: World, plan: FleetPlan, horizon: int, budgets:
                 print(f"{name} storm replan (known at step {KNOWN_STEP}), round {round_ + 1}, "
                       f"search budget {budget}: {elapsed_ms:.0f} ms (notice 1000 ms at 10 steps/s), "
                       f"{len(result.replanned)} drones replanned, without a route: {sorted(result.failed) or 'none'}, "
-                      f"parked: {sorted(result.newly_parked) or 'none'}")
+                      f"parked: {sorted(result.parked) or 'none'}")
     finally:
         replanner.REPLAN_BUDGET = saved
