@@ -20,7 +20,7 @@ def storm_change(world: World) -> ClosureChange:
     nx, ny, nz = world.size
     cx, cy = nx // 2, ny // 2
     cells = frozenset(Cell(x, y, z) for x in range(cx - 1, cx + 2) for y in range(cy - 1, cy + 2) for z in range(nz))
-    return ClosureChange(Closure(STORM_STEPS[0], STORM_STEPS[1], cells, "storm"))  # type: ignore[arg-type]
+    return ClosureChange(Closure(STORM_STEPS[0], STORM_STEPS[1], cells, "storm"))
 
 
 def bench_storm(name: str, world: World, plan: FleetPlan, horizon: int, budgets: tuple[int, ...] = (40_000, 20_000),
