@@ -26,12 +26,16 @@ def storm_change(world: World) -> ClosureChange:
 def bench_storm(name: str, world: World, plan: FleetPlan, horizon: int, budgets: tuple[int, ...] = (40_000, 20_000),
                 rounds: int = 2) -> None:
     """Print the storm replan's latency under each per-search budget (the first is REPLAN_BUDGET, the second the
-    peer), alternating ``rounds`` times, with the drones each leaves without a route."""
+    peer), ``rounds`` times in alternating order after an untimed warm-up, with the drones each leaves without a
+    route."""
     change = storm_change(world)
     saved = replanner.REPLAN_BUDGET
     try:
+        # Untimed: the storm world's tables are built once, by whichever budget would come first.
+        replanner.FleetReplanner(world, plan, horizon=horizon, validation="incremental").apply(
+            [change], now_step=KNOWN_STEP, lead_steps=2)
         for round_ in range(rounds):
-            for budget in budgets:
+            for budget in budgets if round_ % 2 == 0 else budgets[::-1]:
                 replanner.REPLAN_BUDGET = budget
                 fleet = replanner.FleetReplanner(world, plan, horizon=horizon, validation="incremental")
                 began = time.perf_counter()
