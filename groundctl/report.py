@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from groundctl.separation import separation_problem
 from groundctl.tracking import DroneTrack
 from planner.world.route import Route
 from planner.world.types import Cell
@@ -80,6 +81,8 @@ class FlightReport:
     word cannot be trusted; any text here fails the flight."""
     real: dict[str, object] | None = None
     """Real vehicles (groundctl.ardupilot_flight): tolerances, worst errors, limits set, measured separation."""
+    rejected_positions: dict[str, int] = field(default_factory=dict)
+    """Per drone, positions not believed: farther than it can have flown (groundctl.position_filter)."""
 
     def metrics(self) -> dict[str, float]:
         """The paper's Table 1, from what was flown (averages over drones that have figures)."""
@@ -111,7 +114,8 @@ class FlightReport:
 
     def verdict(self) -> tuple[int, str]:
         """(exit code, one line why): 0 only if every drone of the mission arrived or parked safely and the
-        referee (when the emulator flew it) answered and saw nothing wrong."""
+        referee (when the emulator flew it) answered and saw nothing wrong, or (real vehicles) the measured
+        separation was kept (groundctl.separation.separation_problem)."""
         if self.failure:
             return 1, self.failure
         if self.timed_out:
@@ -133,6 +137,11 @@ class FlightReport:
         problems = self.referee_problems()
         if problems:
             return 1, "referee: " + ", ".join(f"{k} {v}" for k, v in sorted(problems.items()))
+        if self.real is not None:
+            too_close = separation_problem(self.real.get("separation"), len(expected))
+            if too_close:
+                return 1, too_close
+            return 0, "every drone arrived or parked, separation kept"
         return 0, "every drone arrived or parked, referee clean" if self.referee is not None else \
             "every drone arrived or parked"
 
@@ -273,7 +282,9 @@ def build_report(ctl: FleetController, timed_out: bool) -> FlightReport:
                           {k: ctl.events.count(k) for k in ("deviation", "replan", "upload", "conflict", "refuel",
                                                             "arrival", "parked", "link-lost", "airspace")},
                           ctl.referee, timed_out, ctl._message, ctl.loop_figures(),
-                          real=ctl.ardupilot.report() if ctl.ardupilot is not None else None)
+                          real=ctl.ardupilot.report() if ctl.ardupilot is not None else None,
+                          rejected_positions={d.id: d.link.filtered_messages for d in ctl.drones.values()
+                                              if d.link.filtered_messages})
     return report
 
 
