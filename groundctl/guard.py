@@ -115,14 +115,16 @@ class Guard:
                 # than a step). A command that may land later can still be early: stopping short of the meeting
                 # is what is judged (a LAND would come as late).
                 stops_at = min(step + max(0, math.ceil(need) - 1), meeting.step - 1)
-                cells = {s.cell for s in flight if s.step <= stops_at}
-                if all(hold_is_clear(c, step + 1, until, drone_id, flights, traffic) for c in cells):
-                    self.flight.emit("safety", drone_id, f"predicted to meet {meeting.other} at "
+                kept = [s for s in flight if s.step <= stops_at]  # it stops there: judged so from now on
+                if not kept:
+                    continue  # its predicted flight starts later (a delayed launch): no hold of it can be judged
+                if all(hold_is_clear(s.cell, step + 1, until, drone_id, flights, traffic) for s in kept):
+                    partner = meeting.other if drone_id == meeting.drone else meeting.drone
+                    self.flight.emit("safety", drone_id, f"predicted to meet {partner} at "
                                      f"{tuple(meeting.cell)} at step {meeting.step}, sooner than a new route can be "
-                                     "on board: holding (LOITER)", other=meeting.other, step_at=meeting.step)
+                                     "on board: holding (LOITER)", other=partner, step_at=meeting.step)
                     drone.guard_busy = True
                     self.flight.act(Hold(drone_id, None, None))
-                    kept = [s for s in flight if s.step <= stops_at]  # it stops there: judged so from now on
                     flights[drone_id] = kept + [RouteStep(s, kept[-1].cell, 0.0) for s in range(kept[-1].step + 1,
                                                                                                until + 1)]
                     held = True

@@ -209,6 +209,16 @@ def test_meeting(step, late, effects) -> None:
         assert any("predicted to meet b" in e.message for e in f.events)
 
 
+def test_a_meeting_with_a_drone_whose_flight_starts_later_holds_the_other() -> None:
+    """b's predicted flight starts at step 5 (a delayed launch), after any stop it could make: a is held."""
+    f = flight({"b": straight(5, [(5, 0, 1), (6, 0, 1), (7, 0, 1)]), "a": straight(0, EAST)})
+    for step in range(4):
+        seen(f, "a", step, EAST[step], 40.0 - step)
+        f.step(step)
+    assert f.effects == ["hold a"]
+    assert any("predicted to meet b at (5, 0, 1) at step 5" in e.message for e in f.events)
+
+
 # --- low fuel ----------------------------------------------------------------------------------------------
 
 PAD = Cell(11, 5, 1)
