@@ -216,7 +216,9 @@ class FleetController:
             self.runner.run(self.core.not_launched())
             raise
         self.runner.replanner = replanner
-        self.initial_planning_ms = (self._clock() - began) * 1000.0
+        # The plan's own clock: starting the planner process and loading numba's kernels there (seconds on a
+        # loaded machine, the compile on a first run) are not planning time.
+        self.initial_planning_ms = plan.elapsed_ms or (self._clock() - began) * 1000.0
         self.runner.run(self.core.initial_plan(plan, self.initial_planning_ms))
 
     async def _launch(self) -> None:

@@ -25,6 +25,7 @@ from planner.world.types import Cell
 
 ROOT = Path(__file__).resolve().parents[2]
 WALL_MISSION = ROOT / "tests" / "data" / "missions" / "storm_wall.yaml"
+TINY_MISSION = ROOT / "tests" / "data" / "missions" / "tiny.yaml"
 
 
 def tasks_of(mission) -> list[DroneTask]:
@@ -71,6 +72,30 @@ def test_groundctl_fly_stops_cleanly_when_the_planner_dies_before_launch(tmp_pat
     referee = json.loads((out / "referee.json").read_text())  # the emulator was stopped: its final summary
     assert referee["final"] is True
     assert {v["state"] for v in referee["vehicles"].values()} == {"ground"}
+
+
+class SlowToStart(ReplannerProcess):
+    """A planner process that takes a second to come up (a loaded machine, a first compile) and plans in 40 ms."""
+
+    async def plan(self, tasks):  # type: ignore[no-untyped-def]
+        await asyncio.sleep(1.0)
+        plan = await super().plan(tasks)
+        plan.elapsed_ms = 40.0
+        return plan
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(90)
+def test_the_planning_time_reported_is_the_plans_not_the_planner_process_start(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(controller_module, "ReplannerProcess", SlowToStart)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(groundctl, ["fly", str(TINY_MISSION), "--headless", "--rate", "20", "--out",
+                                            str(out), "--timeout-s", "60"])
+    assert result.exit_code == 0, result.output
+    assert "fleet planned in 40 ms" in result.output
+    table = json.loads((out / "report.json").read_text())["table1"]
+    assert table["average_path_planning_time_s"] == pytest.approx(0.040 / 2)
 
 
 def test_a_killed_planner_process_is_restarted_from_the_last_plan() -> None:
