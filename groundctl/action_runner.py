@@ -12,9 +12,8 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Awaitable, Callable
 
-from groundctl import bringup, commands
+from groundctl import bringup, commands, mission_client
 from groundctl import fleet_links as links
-from groundctl import mission as mission_client
 from groundctl.errors import CommandFailed, GroundctlError, LinkError, MissionRejected
 from groundctl.fleet_state import EventRecord
 from groundctl.flight_actions import Action, Hold, Land, Rearm, Rescue, Resume, SetModes, UploadRoute, WakeReplanner

@@ -9,10 +9,10 @@ from collections.abc import Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl import commands, mission
+from groundctl import commands, mission_client
 from groundctl.errors import CommandFailed, LinkClosed, LinkTimeout, MissionRejected, NotReady
 from groundctl.link import VehicleLink
-from groundctl.mission import MissionItem
+from groundctl.mission_client import MissionItem
 from groundctl.telemetry import VehicleTelemetry
 
 STREAMED = (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
@@ -182,9 +182,9 @@ async def upload_verified(link: VehicleLink, items: Sequence[MissionItem], attem
     """
     problems: list[str] = []
     for _ in range(attempts):
-        await mission.upload(link, items)
-        got = await mission.download(link)
-        problems = mission.mission_differences(items, got)
+        await mission_client.upload(link, items)
+        got = await mission_client.download(link)
+        problems = mission_client.mission_differences(items, got)
         if not problems:
             return
     raise MissionRejected("verify", mavlink2.MAV_MISSION_ERROR, "MAV_MISSION_ERROR",

@@ -15,14 +15,13 @@ from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl import bringup, commands
-from groundctl import mission as mission_client
+from groundctl import bringup, commands, mission_client
 from groundctl.ardupilot_flight import ArdupilotFleet
 from groundctl.drone_life import Phase
 from groundctl.emulator import EmulatorProcess
 from groundctl.errors import GroundctlError, LinkError, LinkTimeout
 from groundctl.link import Message, VehicleLink
-from groundctl.mission import MissionItem
+from groundctl.mission_client import MissionItem
 from groundctl.missionclock import MissionClock, TelemetryClock, one_way_latency_s
 from groundctl.position_filter import PositionFilter
 from groundctl.report import referee_counts
@@ -47,7 +46,7 @@ LOOPBACK_TIMEOUTS = {"timeout_s": 0.4, "item_timeout_s": 0.1, "retries": 40}
 """Mission protocol timeouts towards the bundled emulator (loopback, sub-millisecond round trips): a lost
 datagram costs 0.1 s instead of the spec's 0.25 s (1.5 s for COUNT and ACK). 40 consecutive silences end an
 upload: at 50% loss each way 16 end one item wait in 100 (a 44-item route then rarely uploads), 41 end one
-in 130,000. Real endpoints get the spec's defaults (groundctl.mission)."""
+in 130,000. Real endpoints get the spec's defaults (groundctl.mission_client)."""
 LOOPBACK_COMMAND = {"timeout_s": 0.3, "retries": 25}
 """COMMAND_LONG retry timing towards the emulator (real endpoints: 1 s, 3 retries). At 50% loss each way a
 round trip succeeds one time in four: 11 sends fail a launch command one time in 24 (a drone then reaches

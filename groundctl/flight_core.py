@@ -13,7 +13,6 @@ The rules are its collaborators, over one `CoreState`: `DroneWatch` (telemetry, 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -37,8 +36,7 @@ from planner.replan.changes import GoalChange, ReplanAll, ReplanResult
 from planner.world.route import Route
 from planner.world.types import Cell
 
-if TYPE_CHECKING:
-    pass
+
 
 FINISH_GRACE_STEPS = 6
 """A lost drone is given up (its end unknown) this many steps after its plan says it lands."""

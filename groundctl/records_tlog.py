@@ -165,7 +165,7 @@ def _in_flight(steps: np.ndarray, drone: DroneRecord) -> np.ndarray:
 
 
 def _route_cells(frame: Frame, items: list[Any]) -> tuple[Cell, ...]:
-    """Route cells from a mission as groundctl.mission.route_to_items lays it out (home, take-off, ..., LAND)."""
+    """Route cells from a mission as groundctl.mission_client.route_to_items lays it out (home, take-off, ..., LAND)."""
     if len(items) < 3 or items[0].frame != MAV_FRAME_GLOBAL:
         return ()
     home_alt_m = float(items[0].z)

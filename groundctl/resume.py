@@ -16,8 +16,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl import bringup, commands
-from groundctl import mission as mission_client
+from groundctl import bringup, commands, mission_client
 from groundctl.errors import GroundctlError
 from groundctl.link import VehicleLink
 from groundctl.signing import key_for

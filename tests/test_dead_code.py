@@ -24,7 +24,7 @@ FRAMEWORK_HOOKS = re.compile(r"^(__\w+__|compose|render\w*|on_\w+|watch_\w+|acti
 PUBLIC_ONLY_TO_CALLERS_OUTSIDE = {
     "groundctl/commands.py": {"rtl", "request_message"},
     "groundctl/event_recorder.py": {"read_events"},
-    "groundctl/mission.py": {"upload_many", "items_equivalent"},
+    "groundctl/mission_client.py": {"upload_many", "items_equivalent"},
     "groundctl/tui/widgets/event_log.py": {"lines_text"},
     "groundctl/tui/widgets/fleet_table.py": {"row_count", "cell_text"},
     "planner/search/heuristic.py": {"clear_relaxed_graphs", "fuel_to_go", "steps_to_go"},

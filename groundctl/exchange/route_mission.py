@@ -1,11 +1,11 @@
-"""A drone's route as the MAVLink mission groundctl uploads (groundctl.mission.route_to_items), for export."""
+"""A drone's route as the MAVLink mission groundctl uploads (groundctl.mission_client.route_to_items), for export."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from groundctl.mission import MissionItem, home_of, route_to_items
+from groundctl.mission_client import MissionItem, home_of, route_to_items
 from planner.missionfile.model import DroneSpec
 from planner.world.grid import Frame
 from planner.world.route import Route, RouteStep

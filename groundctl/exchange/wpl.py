@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from groundctl.exchange.route_mission import RouteMission
-from groundctl.mission import MissionItem
+from groundctl.mission_client import MissionItem
 
 HEADER = "QGC WPL 110"
 

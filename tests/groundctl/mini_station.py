@@ -7,8 +7,7 @@ import asyncio
 import sys
 from pathlib import Path
 
-from groundctl import commands
-from groundctl import mission as mission_client
+from groundctl import commands, mission_client
 from groundctl.link import VehicleLink
 from planner.fleet.coordination import DroneTask, plan_fleet
 from planner.missionfile.loader import load_mission

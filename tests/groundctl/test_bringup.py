@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
-from groundctl import bringup, mission
+from groundctl import bringup, mission_client
 from groundctl.errors import CommandFailed, MissionRejected, NotReady
 from groundctl.telemetry import VehicleTelemetry
 from planner.world.grid import Frame
@@ -143,9 +143,9 @@ def test_refused_arm_stops_the_launch() -> None:
     run(body())
 
 
-def _items() -> list[mission.MissionItem]:
+def _items() -> list[mission_client.MissionItem]:
     steps = (RouteStep(0, Cell(0, 0, 1), 10.0), RouteStep(1, Cell(1, 0, 1), 9.0, action=(1, 0, 0), burn=1.0))
-    return mission.route_to_items(Route(steps), Frame())
+    return mission_client.route_to_items(Route(steps), Frame())
 
 
 def test_upload_verified_accepts_ardupilot_rewrites_and_rejects_real_differences() -> None:

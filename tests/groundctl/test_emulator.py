@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from groundctl import bringup, commands, mission
+from groundctl import bringup, commands, mission_client
 from groundctl.emulator import EmulatorProcess, free_udp_base_port
 from groundctl.errors import EmulatorError
 from groundctl.link import VehicleLink
@@ -120,7 +120,7 @@ def test_stop_escalates_when_sigint_is_ignored(tmp_path: Path) -> None:
 def test_five_vehicles_bring_up_upload_verify_and_fly(five: Path, tmp_path: Path) -> None:
     m = load_mission(five)
     plan = plan_fleet(m.world, [DroneTask(d.id, d.start, d.goal, d.start_step) for d in m.drones], horizon=40)
-    items = {d.id: mission.route_to_items(plan.routes[d.id], m.world.frame, step_s=m.options.step_s)
+    items = {d.id: mission_client.route_to_items(plan.routes[d.id], m.world.frame, step_s=m.options.step_s)
              for d in m.drones}
     tlog_path = tmp_path / "flight.tlog"
 
@@ -140,12 +140,12 @@ def test_five_vehicles_bring_up_upload_verify_and_fly(five: Path, tmp_path: Path
                 await asyncio.gather(*(bringup.wait_ready(link, tel, 10.0) for link, tel in pairs))
                 # upload to all five at once, then download and compare
                 flights = list(zip(links, m.drones, strict=True))
-                await asyncio.gather(*(mission.upload(link, items[d.id]) for link, d in flights))
-                got = await asyncio.gather(*(mission.download(link) for link in links))
+                await asyncio.gather(*(mission_client.upload(link, items[d.id]) for link, d in flights))
+                got = await asyncio.gather(*(mission_client.download(link) for link in links))
                 for d, down in zip(m.drones, got, strict=True):
-                    assert mission.items_equivalent(items[d.id], down), mission.mission_differences(
+                    assert mission_client.items_equivalent(items[d.id], down), mission_client.mission_differences(
                         items[d.id], down)
-                assert all(await asyncio.gather(*(mission.set_current(link, 1) for link in links)))
+                assert all(await asyncio.gather(*(mission_client.set_current(link, 1) for link in links)))
                 assert await commands.param_get(links[0], "SIM_T0") == -1.0
                 await asyncio.gather(*(bringup.launch(link, tel, items[d.id][1].z)
                                        for link, tel, d in zip(links, tels, m.drones, strict=True)))

@@ -10,9 +10,9 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
-from groundctl import mission
+from groundctl import mission_client
 from groundctl.errors import LinkTimeout, MissionRejected
-from groundctl.mission import MissionItem, items_equivalent, mission_differences, route_to_items
+from groundctl.mission_client import MissionItem, items_equivalent, mission_differences, route_to_items
 from planner.world.grid import Frame
 from planner.world.route import Route, RouteStep
 from planner.world.types import WAIT, Cell
@@ -94,7 +94,7 @@ def test_upload_answers_every_request_in_any_order(knobs: dict[str, bool]) -> No
         vehicle = FakeVehicle(**knobs)
         link = await connected(vehicle)
         items = route_to_items(sample_route(), FRAME)
-        await mission.upload(link, items)
+        await mission_client.upload(link, items)
         assert [(m.seq, m.command) for m in vehicle.mission] == [(it.seq, it.command) for it in items]
         sent = vehicle.of_type("MISSION_ITEM_INT")
         assert len(sent) == len(items) + (1 if knobs.get("reorder") else 0)  # the repeated request answered
@@ -123,7 +123,7 @@ def test_upload_restarts_when_the_vehicle_acks_another_transfer() -> None:
         vehicle = StaleTransferVehicle()
         link = await connected(vehicle)
         items = route_to_items(sample_route(), FRAME)
-        await mission.upload(link, items, **FAST)
+        await mission_client.upload(link, items, **FAST)
         assert len(vehicle.of_type("MISSION_COUNT")) == 2  # the early ACK was not taken for ours
         assert [(m.seq, m.command) for m in vehicle.mission] == [(it.seq, it.command) for it in items]
         await link.close()
@@ -135,8 +135,8 @@ def test_upload_survives_loss_and_download_compares() -> None:
         vehicle = FakeVehicle(reorder=True)
         link = await connected(vehicle, loss=0.15, seed=3)
         items = route_to_items(sample_route(), FRAME)
-        await mission.upload(link, items, **FAST)
-        got = await mission.download(link, **FAST)
+        await mission_client.upload(link, items, **FAST)
+        got = await mission_client.download(link, **FAST)
         assert got[1].frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT  # ArduPilot-style read-back
         assert items_equivalent(items, got), mission_differences(items, got)
         await link.close()
@@ -150,7 +150,7 @@ def test_upload_rejection_carries_the_result(code: int) -> None:
         vehicle = FakeVehicle(reject_upload=code)
         link = await connected(vehicle)
         with pytest.raises(MissionRejected) as info:
-            await mission.upload(link, route_to_items(sample_route(), FRAME))
+            await mission_client.upload(link, route_to_items(sample_route(), FRAME))
         assert info.value.result == code and info.value.operation == "upload"
         assert info.value.name == M.enums["MAV_MISSION_RESULT"][code].name
         assert vehicle.mission == []  # the old (empty) mission kept
@@ -171,7 +171,7 @@ def test_one_refusal_starts_the_upload_over() -> None:
         vehicle._ack = once  # type: ignore[method-assign]
         link = await connected(vehicle)
         items = route_to_items(sample_route(), FRAME)
-        await mission.upload(link, items)
+        await mission_client.upload(link, items)
         assert len(vehicle.mission) == len(items)
         await link.close()
     run(body())
@@ -184,7 +184,7 @@ def test_upload_to_silent_vehicle_retries_then_times_out() -> None:
         lost: list[bytes] = []
         link.transport.peer.drop = lambda data, direction: direction == "up" and (lost.append(data) or True)
         with pytest.raises(LinkTimeout):
-            await mission.upload(link, route_to_items(sample_route(), FRAME), timeout_s=0.02, retries=5)
+            await mission_client.upload(link, route_to_items(sample_route(), FRAME), timeout_s=0.02, retries=5)
         parser = M.MAVLink(None)
         kinds = [m.get_type() for data in lost for m in parser.parse_buffer(data) or ()]
         assert kinds.count("MISSION_COUNT") == 6  # the first COUNT plus five resends
@@ -198,13 +198,13 @@ def test_upload_to_many_vehicles_in_parallel() -> None:
         links = [await connected(v) for v in vehicles]
         items = route_to_items(sample_route(), FRAME)
         vehicles[3].reject_upload = M.MAV_MISSION_NO_SPACE
-        results = await mission.upload_many([(link, items) for link in links])
+        results = await mission_client.upload_many([(link, items) for link in links])
         assert [i for i, r in enumerate(results) if r is not None] == [3]
         assert isinstance(results[3], MissionRejected)
         vehicles[3].reject_upload = None
-        await mission.upload(links[3], items)
+        await mission_client.upload(links[3], items)
         assert all(len(v.mission) == len(items) for v in vehicles)
-        downloads = await asyncio.gather(*(mission.download(link) for link in links))
+        downloads = await asyncio.gather(*(mission_client.download(link) for link in links))
         assert all(items_equivalent(items, d) for d in downloads)
         for link in links:
             await link.close()
@@ -216,8 +216,8 @@ def test_download_accepts_old_float_mission_items() -> None:
         vehicle = FakeVehicle(old_items=True)
         link = await connected(vehicle)
         items = route_to_items(sample_route(), FRAME)
-        await mission.upload(link, items)
-        got = await mission.download(link)
+        await mission_client.upload(link, items)
+        got = await mission_client.download(link)
         # float32 degrees lose ~1e-7 deg: within the comparison's tolerance of a few units
         assert not mission_differences(items, got, pos_tol_e7=50)
         assert all(it.command == g.command for it, g in zip(items, got, strict=True))
@@ -231,14 +231,14 @@ def test_fence_upload_keeps_its_mission_type() -> None:
         link = await connected(vehicle)
         vertex = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
         fence = [MissionItem(i, M.MAV_FRAME_GLOBAL, vertex, 4.0, x=470000000 + i * 1000, y=80000000,
-                             mission_type=mission.FENCE) for i in range(4)]
-        await mission.upload(link, fence, mission.FENCE)
-        assert all(m.mission_type == mission.FENCE for m in vehicle.mission)
-        assert all(r.mission_type == mission.FENCE for r in vehicle.of_type("MISSION_COUNT"))
-        got = await mission.download(link, mission.FENCE)
+                             mission_type=mission_client.FENCE) for i in range(4)]
+        await mission_client.upload(link, fence, mission_client.FENCE)
+        assert all(m.mission_type == mission_client.FENCE for m in vehicle.mission)
+        assert all(r.mission_type == mission_client.FENCE for r in vehicle.of_type("MISSION_COUNT"))
+        got = await mission_client.download(link, mission_client.FENCE)
         assert [g.x for g in got] == [f.x for f in fence]
         with pytest.raises(ValueError):
-            await mission.upload(link, fence, mission.MISSION)
+            await mission_client.upload(link, fence, mission_client.MISSION)
         await link.close()
     run(body())
 
@@ -247,11 +247,11 @@ def test_empty_upload_and_clear() -> None:
     async def body() -> None:
         vehicle = FakeVehicle()
         link = await connected(vehicle)
-        await mission.upload(link, route_to_items(sample_route(), FRAME))
-        await mission.clear(link)
+        await mission_client.upload(link, route_to_items(sample_route(), FRAME))
+        await mission_client.clear(link)
         assert vehicle.mission == []
-        assert await mission.download(link) == []
-        await mission.upload(link, [])
+        assert await mission_client.download(link) == []
+        await mission_client.upload(link, [])
         await link.close()
     run(body())
 
@@ -260,7 +260,7 @@ def test_upload_checks_its_input() -> None:
     async def body() -> None:
         link = await connected(FakeVehicle())
         with pytest.raises(ValueError):
-            await mission.upload(link, [MissionItem(1, 0, 16)])
+            await mission_client.upload(link, [MissionItem(1, 0, 16)])
         await link.close()
     run(body())
 
@@ -271,7 +271,7 @@ def test_set_current_by_command_confirmed_by_mission_current() -> None:
     async def body() -> None:
         vehicle = FakeVehicle()
         link = await connected(vehicle)
-        assert await mission.set_current(link, 4) is True
+        assert await mission_client.set_current(link, 4) is True
         assert vehicle.current_seq == 4
         assert vehicle.of_type("MISSION_SET_CURRENT") == []
         await link.close()
@@ -282,7 +282,7 @@ def test_set_current_falls_back_to_mission_set_current() -> None:
     async def body() -> None:
         vehicle = FakeVehicle(support_mission_cmd_current=False)
         link = await connected(vehicle)
-        assert await mission.set_current(link, 3) is True
+        assert await mission_client.set_current(link, 3) is True
         assert vehicle.current_seq == 3 and len(vehicle.of_type("MISSION_SET_CURRENT")) == 1
         await link.close()
     run(body())
@@ -293,7 +293,7 @@ def test_set_current_refused_is_mission_rejected() -> None:
         vehicle = FakeVehicle(command_results={M.MAV_CMD_DO_SET_MISSION_CURRENT: M.MAV_RESULT_DENIED})
         link = await connected(vehicle)
         with pytest.raises(MissionRejected) as info:
-            await mission.set_current(link, 99)
+            await mission_client.set_current(link, 99)
         assert info.value.operation == "set_current" and info.value.result == M.MAV_RESULT_DENIED
         await link.close()
     run(body())

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 from groundctl.cli import groundctl
 from groundctl.fleet_state import AirspaceView, DroneView, EventRecord, FleetSnapshot
 from groundctl.headless import HeadlessPrinter, format_event, format_progress
-from groundctl.mission import route_to_items
+from groundctl.mission_client import route_to_items
 from groundctl.vehicle_runtime import divergence_step, merge_route, seq_for_step
 from planner.world.grid import Frame
 from planner.world.route import Route, RouteStep

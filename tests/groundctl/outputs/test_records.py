@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundctl.mission import route_to_items
+from groundctl.mission_client import route_to_items
 from groundctl.records import MISSION_COPY, RecordError, load_flight
 from groundctl.tlog import TlogWriter
 from planner.missionfile.loader import load_mission
