@@ -36,8 +36,6 @@ from planner.replan.changes import GoalChange, ReplanAll, ReplanResult
 from planner.world.route import Route
 from planner.world.types import Cell
 
-
-
 FINISH_GRACE_STEPS = 6
 """A lost drone is given up (its end unknown) this many steps after its plan says it lands."""
 LAUNCH_ATTEMPTS = 3
