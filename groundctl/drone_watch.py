@@ -1,8 +1,9 @@
 """A drone's telemetry and each step, as the flight core judges them: the rules that watch one drone.
 
-Position and battery reports are judged against the route on board (the deviation policy); WIND, ADS-B and
-obstacle reports are learnt by the airspace; each step sees its link lost or back, its fuel against the
-low-fuel and landing reserves, and its touchdown. Owned by groundctl.flight_core.FlightCore.
+Position and battery reports are judged against the route on board (the deviation policy); a deviation teaches
+the airspace the wind of the cell it was pushed out of, and deviations in a row that never pass the prefix kept
+for them hold the drone (a livelock); WIND, ADS-B and obstacle reports are learnt by the airspace; each step
+sees its link lost or back, its fuel against the low-fuel and landing reserves, and its touchdown. Owned by groundctl.flight_core.FlightCore.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl.core_state import CoreState
-from groundctl.deviation import Observation
+from groundctl.deviation import GridDeviation, Observation
 from groundctl.drone_life import Phase
 from groundctl.flight_actions import Hold
 from groundctl.guard import Guard
@@ -106,7 +107,8 @@ class DroneWatch:
             return
         flight.emit("deviation", drone.id, deviation.describe(), what=deviation.kind,
                   observed=deviation.observed_cell, planned=deviation.planned_cell)
-        if deviation.kind == "position":
+        if deviation.kind == "position" and isinstance(flight.deviation_policy, GridDeviation):
+            # The model of the move is the grid's (a cell a step): a vehicle judged in metres flies otherwise.
             self._learn_wind(drone, route, step, deviation.observed_cell)
         observed = RouteStep(step, deviation.observed_cell, deviation.observed_fuel
                              if deviation.observed_fuel is not None else deviation.planned_fuel)
