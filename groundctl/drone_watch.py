@@ -3,7 +3,8 @@
 Position and battery reports are judged against the route on board (the deviation policy); a deviation teaches
 the airspace the wind of the cell it was pushed out of, and deviations in a row that never pass the prefix kept
 for them hold the drone (a livelock); WIND, ADS-B and obstacle reports are learnt by the airspace; each step
-sees its link lost or back, its fuel against the low-fuel and landing reserves, and its touchdown. Owned by groundctl.flight_core.FlightCore.
+sees its link lost or back, its fuel against the low-fuel and landing reserves, and its touchdown. Owned by
+groundctl.flight_core.FlightCore.
 """
 
 from __future__ import annotations
