@@ -15,6 +15,7 @@ from typing import Any
 import click
 import numpy as np
 
+from benchmarks.fleet_scale import Point, default_points, sweep
 from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
 from planner.fleet.metrics import compute_metrics, format_table1
 from planner.missionfile.fleetgen import seeded_obstacles, spread_cells
@@ -245,6 +246,20 @@ class FleetOptions:
     seed: int
     plans: str | None
     cost_to_go: bool
+    sweep_timeout_s: float
+    sweep_points: str | None
+
+
+def parse_points(text: str) -> list[Point]:
+    """``D@XxYxZ,...`` (e.g. ``10@64x64x32,100@30x30x30``) as sweep points; ValueError names the bad one."""
+    points = []
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        drones, _, size = item.partition("@")
+        dims = size.split("x")
+        if not drones.isdigit() or len(dims) != 3 or not all(d.isdigit() for d in dims):
+            raise click.BadParameter(f"{item!r} is not DRONES@XxYxZ", param_hint="--sweep-points")
+        points.append(Point(int(drones), (int(dims[0]), int(dims[1]), int(dims[2]))))
+    return points
 
 
 def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
@@ -253,7 +268,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
 
     @click.command(help=__doc__, context_settings=context)
     @click.option("--cases", default="fleet5,fleet100,scale", show_default=True,
-                  help="comma-separated: fleet5, fleet100 (missions/*.yaml) and scale")
+                  help="comma-separated: fleet5, fleet100 (missions/*.yaml), scale and scale-sweep")
     @click.option("--missions", default=str(Path(__file__).resolve().parent.parent / "missions"), show_default=True)
     @click.option("--scale-drones", type=int, default=1000, show_default=True)
     @click.option("--scale-size", default="64,64,32", show_default=True)
@@ -263,9 +278,17 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
     @click.option("--plans", help="directory to keep planned cases in (pickles) and reuse them from")
     @click.option("--cost-to-go", is_flag=True,
                   help="guide the searches by the time-dependent cost-to-go (planner.search.cost_to_go)")
+    @click.option("--sweep-timeout", "sweep_timeout_s", type=float, default=60.0, show_default=True,
+                  help="scale-sweep: seconds a point may take before it is reported as no result")
+    @click.option("--sweep-points", help="scale-sweep: DRONES@XxYxZ,... (default: 10-1000 drones on 64x64x32, "
+                  "100 drones on 30x30x30, 64x64x64 and 100x100x30)")
     def read(cases: str, missions: str, scale_drones: int, scale_size: str, scale_calm: bool,
-             replans: int, seed: int, plans: str | None, cost_to_go: bool) -> FleetOptions:
-        return FleetOptions(cases, missions, scale_drones, scale_size, scale_calm, replans, seed, plans, cost_to_go)
+             replans: int, seed: int, plans: str | None, cost_to_go: bool, sweep_timeout_s: float,
+             sweep_points: str | None) -> FleetOptions:
+        if sweep_points is not None:
+            parse_points(sweep_points)
+        return FleetOptions(cases, missions, scale_drones, scale_size, scale_calm, replans, seed, plans, cost_to_go,
+                            sweep_timeout_s, sweep_points)
 
     prog = "python -m benchmarks.fleet"
     try:
@@ -290,6 +313,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     summary: list[str] = []
     for case in [c.strip() for c in args.cases.split(",") if c.strip()]:
+        if case == "scale-sweep":
+            points = parse_points(args.sweep_points) if args.sweep_points else default_points()
+            summary += sweep(points, args.seed, args.scale_calm, args.cost_to_go, args.sweep_timeout_s)
+            continue
         if case == "scale":
             size = tuple(int(v) for v in args.scale_size.split(","))
             world, tasks = scale_case(args.scale_drones, size, args.seed, args.scale_calm, (6, 14))  # type: ignore[arg-type]

@@ -118,7 +118,8 @@ def _plan_fleet(
     began = time.perf_counter()
     by_id = _normalise(tasks, now_step)
     planning_ms = {drone: 0.0 for drone in by_id}
-    independent, infeasible = _plan_alone(world, by_id, horizon, objective, planning_ms)
+    expansions = {drone: 0 for drone in by_id}
+    independent, infeasible = _plan_alone(world, by_id, horizon, objective, planning_ms, expansions)
     last_step = max((t.start_step for t in by_id.values()), default=now_step) + horizon
     goals = {drone: task.goal for drone, task in by_id.items()}
     if not coordinate:
@@ -135,6 +136,7 @@ def _plan_fleet(
             coordinated=False,
             horizon=horizon,
             objective=objective,
+            expansions=expansions,
         )
         if validate:
             plan.problems = check_plan(
@@ -145,7 +147,8 @@ def _plan_fleet(
 
     def run(order: list[str], hold_starts: bool) -> Placement:
         return place(
-            world, by_id, independent, order, horizon, objective, traffic, last_step, planning_ms, hold_starts
+            world, by_id, independent, order, horizon, objective, traffic, last_step, planning_ms, hold_starts,
+            expansions,
         )
 
     best, passes = _best_placement(
@@ -154,7 +157,8 @@ def _plan_fleet(
     routes = dict(best.routes)
     parked: dict[str, Cell] = {}
     for drone in [d for d in best.order if d in best.failed]:
-        if not _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms):
+        if not _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms,
+                 expansions):
             infeasible[drone] = Infeasible(
                 "blocked-by-traffic",
                 f"no conflict-free route after {passes} restarts "
@@ -162,7 +166,8 @@ def _plan_fleet(
             )
     for drone in [d for d, why in infeasible.items() if why.reason == "search-budget"]:
         # No route found and none proven impossible within the budget: park it rather than leave it be.
-        if _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms):
+        if _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms,
+                 expansions):
             del infeasible[drone]
     final_order = [d for d in best.order if d in routes and d not in parked] + list(parked) + list(infeasible)
     plan = FleetPlan(
@@ -178,6 +183,7 @@ def _plan_fleet(
         tasks=by_id,
         horizon=horizon,
         objective=objective,
+        expansions=expansions,
     )
     if validate:
         problems = check_plan(world, plan, best.table.traffic_only(), horizon)
@@ -207,6 +213,7 @@ def _plan_alone(
     horizon: int,
     objective: Objective,
     planning_ms: dict[str, float],
+    expansions: dict[str, int],
 ) -> tuple[dict[str, Route], dict[str, Infeasible]]:
     """Every drone's independent optimum (alone in the world, no traffic), or why it has none."""
     independent: dict[str, Route] = {}
@@ -222,6 +229,7 @@ def _plan_alone(
             )
             continue
         result = plan_route(world, task_query(task, horizon, objective))
+        expansions[drone] += result.expansions
         if result.route is not None:
             independent[drone] = result.route
         else:
@@ -266,10 +274,11 @@ def _park(
     routes: dict[str, Route],
     parked: dict[str, Cell],
     planning_ms: dict[str, float],
+    expansions: dict[str, int],
 ) -> bool:
     """Park ``task``'s drone on the nearest pad it can stay on (holding it in ``best.table``); False if none."""
     start = time.perf_counter()
-    route = park_route(world, best.table, task, horizon, objective) if park_blocked else None
+    route = park_route(world, best.table, task, horizon, objective, expansions=expansions) if park_blocked else None
     if route is not None:
         best.table.add_route(task.id, route, parked=True)
         routes[task.id] = route

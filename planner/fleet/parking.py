@@ -28,6 +28,7 @@ def park_route(
     horizon: int,
     objective: Objective,
     max_pads: int = MAX_PADS,
+    expansions: dict[str, int] | None = None,
 ) -> Route | None:
     """A route to the nearest pad the drone can reach and stay on for good, or None.
 
@@ -42,6 +43,7 @@ def park_route(
         horizon: steps allowed to reach the pad.
         objective: "fuel" or "steps".
         max_pads: pads tried at most.
+        expansions: adds the searches' expansions to ``expansions[task.id]`` (None: not counted).
 
     Returns:
         The route ending on the pad, or None when no pad within reach stays free.
@@ -51,7 +53,10 @@ def park_route(
             fuel = world.fuel.capacity if task.fuel is None else task.fuel
             route: Route | None = Route((RouteStep(task.start_step, task.start, fuel),))
         else:
-            route = plan_route(world, task_query(task, horizon, objective, goal=pad), table).route
+            result = plan_route(world, task_query(task, horizon, objective, goal=pad), table)
+            route = result.route
+            if expansions is not None:
+                expansions[task.id] = expansions.get(task.id, 0) + result.expansions
         if route is not None and table.first_conflict(route, parked=True) is None:
             return route
     return None

@@ -57,6 +57,8 @@ class FleetPlan:
     """Steps each route had from its first entry to arrive (None: not recorded)."""
     objective: Objective | None = None
     """What the routes minimise (None: not recorded)."""
+    expansions: dict[str, int] = field(default_factory=dict)
+    """Search expansions spent on each drone (over all passes, parking included; empty: not recorded)."""
 
 
 def route_cost(route: Route, objective: Objective) -> tuple[float, int]:

@@ -134,13 +134,15 @@ def place(
     last_step: int,
     planning_ms: dict[str, float],
     hold_starts: bool,
+    expansions: dict[str, int] | None = None,
 ) -> Placement:
     """Place the drones of ``order`` one by one against the table of those placed before them.
 
     A drone keeps its independent optimum when that fits the table (it is then also optimal against the
     table, which only removes options); otherwise it is searched again against the table. With
     ``hold_starts`` the start cells of drones not yet placed are held too (revised prioritized planning,
-    which makes placement complete on the class of cases in docs/fleet.md).
+    which makes placement complete on the class of cases in docs/fleet.md). ``expansions[drone]`` (when given)
+    gains each search's expansions.
     """
     done = Placement(order, new_table(world, traffic, last_step))
     table = done.table
@@ -158,6 +160,8 @@ def place(
             task = delayed_launch(world, table, task) or task
             result = plan_route(world, task_query(task, horizon, objective), table)
             route = result.route
+            if expansions is not None:
+                expansions[drone] = expansions.get(drone, 0) + result.expansions
             if route is None:
                 done.failed[drone] = result.infeasible or Infeasible("blocked-by-traffic")
             elif table.first_conflict(route) is not None:

@@ -9,7 +9,8 @@ from weakref import WeakKeyDictionary
 import numpy as np
 
 from planner.search.heuristic import world_digests
-from planner.world.cost import batch_outcomes_rows, open_mask, outcome_arrays, pad_masks
+from planner.search.outcomes import outcome_arrays
+from planner.world.cost import batch_outcomes_rows, open_mask, pad_masks
 from planner.world.grid import World
 from planner.world.types import Cell
 

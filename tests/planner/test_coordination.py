@@ -277,3 +277,17 @@ def test_check_plan_reports_task_fuel_horizon_and_each_illegal_move_once() -> No
     assert len([p for p in problems if "lands in" in p]) == 1
     future = check_plan(world, plan, None, horizon=1, from_step=1)  # the tail from step 1: no task checks
     assert len(future) == 1 and "step 2" in future[0] and "lands in (2, 0, 0)" in future[0]
+
+
+def test_the_plan_counts_each_drones_expansions() -> None:
+    from planner.search.astar import plan_route
+    from planner.world.route import RouteQuery
+
+    world = empty_world((6, 6, 2))
+    tasks = [DroneTask("a", C(0, 0), C(5, 5)), DroneTask("b", C(5, 5), C(0, 0))]
+    alone = plan_fleet(world, tasks, coordinate=False)
+    for task in tasks:
+        assert alone.expansions[task.id] == plan_route(world, RouteQuery(task.start, task.goal, horizon=200)).expansions
+    coordinated = plan_fleet(world, tasks)
+    # The drone that yields is searched again against the table: its count grows by that search.
+    assert sum(coordinated.expansions.values()) > sum(alone.expansions.values())

@@ -1,0 +1,145 @@
+"""The scale sweep of ``python -m benchmarks.fleet --cases scale-sweep``: plan time against drones and grid size.
+
+Every point is planned in a child process of its own (``python -m benchmarks.fleet_scale D X Y Z``), so it starts
+with empty caches, its peak RSS is its own, and a point that runs past the timeout is killed and reported as
+"no result in N s" while the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+DRONE_POINTS = ((10, (64, 64, 32)), (30, (64, 64, 32)), (100, (64, 64, 32)), (300, (64, 64, 32)),
+                (1000, (64, 64, 32)))
+"""The drone half: 10 to 1000 drones on the issue's 64x64x32 grid."""
+GRID_POINTS = ((100, (30, 30, 30)), (100, (64, 64, 64)), (100, (100, 100, 30)))
+"""The grid half: 100 drones on 30^3 (the paper's grid), 64^3 and 100x100x30."""
+RESULT_TAG = "SCALE-POINT "
+"""The child's one result line starts with this, followed by JSON."""
+
+
+@dataclass(frozen=True)
+class Point:
+    """One sweep point: ``drones`` drones on a grid of ``size``."""
+
+    drones: int
+    size: tuple[int, int, int]
+
+    def label(self) -> str:
+        return f"{self.drones:>5} drones on {'x'.join(str(v) for v in self.size):>10}"
+
+
+@dataclass(frozen=True)
+class Figures:
+    """What a point's child measured."""
+
+    wall_s: float
+    """plan_fleet's wall time (numba's cache load excluded)."""
+    expansions: int
+    """Search expansions over every drone and pass (planner.fleet.plan.FleetPlan.expansions)."""
+    rss_mb: float
+    """The child's peak resident set after the plan."""
+    rss_before_mb: float
+    """... and before it (imports, the world, numba's kernels)."""
+    reached: int
+    parked: int
+    infeasible: int
+    ratio: float
+    """Optimality ratio: the fleet's cost over the independent optima's (goal routes)."""
+    valid: bool
+    """The validator's verdict (planner.fleet.plan.check_plan)."""
+    restarts: int
+    slowest_drone_s: float
+    """The largest per-drone search and check time (FleetPlan.planning_ms)."""
+
+
+def _rss_mb() -> float:
+    """This process's peak resident set so far, in MB (ru_maxrss is in kB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def measure(point: Point, seed: int, calm: bool, cost_to_go: bool) -> Figures:
+    """Plan ``point`` in this process and return its figures (see ``format_figures``)."""
+    import planner.search.astar as astar
+    from benchmarks.fleet import scale_case
+    from planner.fleet.coordination import check_plan, plan_fleet
+    from planner.fleet.metrics import compute_metrics
+
+    astar.USE_COST_TO_GO = cost_to_go
+    world, tasks = scale_case(point.drones, point.size, seed, calm, (6, 14))
+    astar.load_kernels()  # numba's cache load (or compile) is no point's planning time
+    before_mb = _rss_mb()
+    began = time.perf_counter()
+    plan = plan_fleet(world, tasks, horizon=150, seed=seed)
+    wall_s = time.perf_counter() - began
+    peak_mb = _rss_mb()
+    problems = check_plan(world, plan, None, 150)
+    metrics = compute_metrics(plan, problems=problems)
+    slowest = max(plan.planning_ms.items(), key=lambda item: item[1], default=("-", 0.0))
+    return Figures(wall_s, sum(plan.expansions.values()), peak_mb, before_mb, metrics.reached_goal, metrics.parked,
+                   metrics.infeasible, metrics.optimality_ratio, metrics.valid, plan.restarts, slowest[1] / 1000.0)
+
+
+def format_figures(point: Point, figures: Figures) -> str:
+    """One line of the sweep's table for a point that finished."""
+    f = figures
+    return (f"{point.label()}: {f.wall_s:7.2f} s, {1000 * f.wall_s / point.drones:7.1f} ms a drone, "
+            f"{f.expansions:>9} expansions, peak RSS {f.rss_mb:6.0f} MB (before the plan {f.rss_before_mb:.0f}), "
+            f"{f.reached} reached / {f.parked} parked / {f.infeasible} infeasible, ratio {f.ratio:.4f}, "
+            f"{'valid' if f.valid else 'INVALID'}, {f.restarts} restarts, slowest drone {f.slowest_drone_s:.2f} s")
+
+
+def run_point(point: Point, seed: int, calm: bool, cost_to_go: bool, timeout_s: float) -> str:
+    """Plan ``point`` in a child process; its line, or "no result in N s" when it runs past ``timeout_s``."""
+    command = [sys.executable, "-m", "benchmarks.fleet_scale", str(point.drones), *(str(v) for v in point.size),
+               "--seed", str(seed)] + (["--calm"] if calm else []) + (["--cost-to-go"] if cost_to_go else [])
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s, env=os.environ.copy(),
+                              check=False)
+    except subprocess.TimeoutExpired:
+        return f"{point.label()}: no result in {timeout_s:g} s"
+    for line in done.stdout.splitlines():
+        if line.startswith(RESULT_TAG):
+            return format_figures(point, Figures(**json.loads(line[len(RESULT_TAG):])))
+    last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+    return f"{point.label()}: failed (exit {done.returncode}: {last})"
+
+
+def sweep(points: Sequence[Point], seed: int, calm: bool, cost_to_go: bool, timeout_s: float) -> list[str]:
+    """Run every point (each in its own process, at most ``timeout_s``) and print its line as it ends."""
+    guide = "cost-to-go" if cost_to_go else "goal tables"
+    print(f"\n== scale sweep: {'calm' if calm else 'wind'}, 15% obstacles, heuristic {guide}, "
+          f"{timeout_s:g} s a point ==")
+    lines = []
+    for point in points:
+        line = run_point(point, seed, calm, cost_to_go, timeout_s)
+        print(line, flush=True)
+        lines.append(line)
+    return lines
+
+
+def default_points() -> list[Point]:
+    return [Point(d, s) for d, s in (*DRONE_POINTS, *GRID_POINTS)]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The child: plan one point and print its figures as one JSON line."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    calm = "--calm" in args
+    cost_to_go = "--cost-to-go" in args
+    seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 7
+    numbers = [int(a) for a in args[:4]]
+    point = Point(numbers[0], (numbers[1], numbers[2], numbers[3]))
+    print(RESULT_TAG + json.dumps(asdict(measure(point, seed, calm, cost_to_go))), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
