@@ -248,6 +248,7 @@ class FleetOptions:
     cost_to_go: bool
     sweep_timeout_s: float
     sweep_points: str | None
+    sweep_workers: str
 
 
 def parse_points(text: str) -> list[Point]:
@@ -282,13 +283,19 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
                   help="scale-sweep: seconds a point may take before it is reported as no result")
     @click.option("--sweep-points", help="scale-sweep: DRONES@XxYxZ,... (default: 10-1000 drones on 64x64x32, "
                   "100 drones on 30x30x30, 64x64x64 and 100x100x30)")
+    @click.option("--sweep-workers", default="1", show_default=True,
+                  help="scale-sweep: comma-separated process counts for the independent searches, each point run "
+                  "once per count (e.g. 1,2: the speed-up of two cores)")
     def read(cases: str, missions: str, scale_drones: int, scale_size: str, scale_calm: bool,
              replans: int, seed: int, plans: str | None, cost_to_go: bool, sweep_timeout_s: float,
-             sweep_points: str | None) -> FleetOptions:
+             sweep_points: str | None, sweep_workers: str) -> FleetOptions:
         if sweep_points is not None:
             parse_points(sweep_points)
+        if not all(w.strip().isdigit() and int(w) > 0 for w in sweep_workers.split(",")):
+            raise click.BadParameter(f"{sweep_workers!r} is not a list of positive counts",
+                                     param_hint="--sweep-workers")
         return FleetOptions(cases, missions, scale_drones, scale_size, scale_calm, replans, seed, plans, cost_to_go,
-                            sweep_timeout_s, sweep_points)
+                            sweep_timeout_s, sweep_points, sweep_workers)
 
     prog = "python -m benchmarks.fleet"
     try:
@@ -315,7 +322,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for case in [c.strip() for c in args.cases.split(",") if c.strip()]:
         if case == "scale-sweep":
             points = parse_points(args.sweep_points) if args.sweep_points else default_points()
-            summary += sweep(points, args.seed, args.scale_calm, args.cost_to_go, args.sweep_timeout_s)
+            summary += sweep(points, args.seed, args.scale_calm, args.cost_to_go, args.sweep_timeout_s,
+                             [int(w) for w in args.sweep_workers.split(",")])
             continue
         if case == "scale":
             size = tuple(int(v) for v in args.scale_size.split(","))

@@ -65,7 +65,7 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def measure(point: Point, seed: int, calm: bool, cost_to_go: bool) -> Figures:
+def measure(point: Point, seed: int, calm: bool, cost_to_go: bool, workers: int = 1) -> Figures:
     """Plan ``point`` in this process and return its figures (see ``format_figures``)."""
     import planner.search.astar as astar
     from benchmarks.fleet import scale_case
@@ -77,7 +77,7 @@ def measure(point: Point, seed: int, calm: bool, cost_to_go: bool) -> Figures:
     astar.load_kernels()  # numba's cache load (or compile) is no point's planning time
     before_mb = _rss_mb()
     began = time.perf_counter()
-    plan = plan_fleet(world, tasks, horizon=150, seed=seed)
+    plan = plan_fleet(world, tasks, horizon=150, seed=seed, workers=workers)
     wall_s = time.perf_counter() - began
     peak_mb = _rss_mb()
     problems = check_plan(world, plan, None, 150)
@@ -96,32 +96,51 @@ def format_figures(point: Point, figures: Figures) -> str:
             f"{'valid' if f.valid else 'INVALID'}, {f.restarts} restarts, slowest drone {f.slowest_drone_s:.2f} s")
 
 
-def run_point(point: Point, seed: int, calm: bool, cost_to_go: bool, timeout_s: float) -> str:
-    """Plan ``point`` in a child process; its line, or "no result in N s" when it runs past ``timeout_s``."""
+def run_point(point: Point, seed: int, calm: bool, cost_to_go: bool, timeout_s: float,
+              workers: int = 1) -> tuple[str, Figures | None]:
+    """Plan ``point`` in a child process: its line ("no result in N s" past ``timeout_s``) and figures (None)."""
     command = [sys.executable, "-m", "benchmarks.fleet_scale", str(point.drones), *(str(v) for v in point.size),
-               "--seed", str(seed)] + (["--calm"] if calm else []) + (["--cost-to-go"] if cost_to_go else [])
+               "--seed", str(seed), "--workers", str(workers)] + (["--calm"] if calm else []) + (
+                   ["--cost-to-go"] if cost_to_go else [])
+    label = point.label() + (f" ({workers} workers)" if workers != 1 else "")
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s, env=os.environ.copy(),
                               check=False)
     except subprocess.TimeoutExpired:
-        return f"{point.label()}: no result in {timeout_s:g} s"
+        return f"{label}: no result in {timeout_s:g} s", None
     for line in done.stdout.splitlines():
         if line.startswith(RESULT_TAG):
-            return format_figures(point, Figures(**json.loads(line[len(RESULT_TAG):])))
+            figures = Figures(**json.loads(line[len(RESULT_TAG):]))
+            return format_figures(point, figures).replace(point.label(), label, 1), figures
     last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-    return f"{point.label()}: failed (exit {done.returncode}: {last})"
+    return f"{label}: failed (exit {done.returncode}: {last})", None
 
 
-def sweep(points: Sequence[Point], seed: int, calm: bool, cost_to_go: bool, timeout_s: float) -> list[str]:
-    """Run every point (each in its own process, at most ``timeout_s``) and print its line as it ends."""
+def sweep(points: Sequence[Point], seed: int, calm: bool, cost_to_go: bool, timeout_s: float,
+          workers: Sequence[int] = (1,)) -> list[str]:
+    """Run every point (each in its own process, at most ``timeout_s``) and print its line as it ends.
+
+    With several ``workers`` counts each point runs once per count, one after the other, and a line gives the
+    speed-up of each count over the first (the independent searches on several cores, planner.fleet.parallel).
+    """
     guide = "cost-to-go" if cost_to_go else "goal tables"
     print(f"\n== scale sweep: {'calm' if calm else 'wind'}, 15% obstacles, heuristic {guide}, "
           f"{timeout_s:g} s a point ==")
     lines = []
     for point in points:
-        line = run_point(point, seed, calm, cost_to_go, timeout_s)
-        print(line, flush=True)
-        lines.append(line)
+        timed: list[tuple[int, Figures | None]] = []
+        for count in workers:
+            line, figures = run_point(point, seed, calm, cost_to_go, timeout_s, count)
+            print(line, flush=True)
+            lines.append(line)
+            timed.append((count, figures))
+        first = timed[0][1]
+        for count, figures in timed[1:]:
+            if first is not None and figures is not None:
+                line = (f"{point.label()}: {count} workers {first.wall_s / figures.wall_s:.2f}x the speed of "
+                        f"{timed[0][0]}")
+                print(line, flush=True)
+                lines.append(line)
     return lines
 
 
@@ -135,9 +154,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     calm = "--calm" in args
     cost_to_go = "--cost-to-go" in args
     seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 7
+    workers = int(args[args.index("--workers") + 1]) if "--workers" in args else 1
     numbers = [int(a) for a in args[:4]]
     point = Point(numbers[0], (numbers[1], numbers[2], numbers[3]))
-    print(RESULT_TAG + json.dumps(asdict(measure(point, seed, calm, cost_to_go))), flush=True)
+    print(RESULT_TAG + json.dumps(asdict(measure(point, seed, calm, cost_to_go, workers))), flush=True)
     return 0
 
 

@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable, Sequence
 
 from planner.fleet.collector import collector_paused
+from planner.fleet.parallel import plan_routes
 from planner.fleet.parking import pads_by_distance, park_route
 from planner.fleet.plan import (
     DroneTask,
@@ -25,7 +26,7 @@ from planner.fleet.plan import (
 from planner.fleet.priorities import Placement, initial_order, new_table, place, restart_order
 from planner.fleet.table import TRAFFIC_BUFFER, TRAFFIC_PREFIX, FleetTable, hold_traffic, traffic_owner
 from planner.missionfile.model import Traffic
-from planner.search.astar import load_kernels, plan_route, prepare_heuristic
+from planner.search.astar import load_kernels, prepare_heuristic
 from planner.world.errors import InfeasiblePlan
 from planner.world.grid import World
 from planner.world.route import Infeasible, Route
@@ -63,6 +64,7 @@ def plan_fleet(
     coordinate: bool = True,
     validate: bool = True,
     park_blocked: bool = True,
+    workers: int = 1,
 ) -> FleetPlan:
     """Plan every drone collision-free (vertex, swap, separation, traffic), as cheap as its priority allows.
 
@@ -86,6 +88,8 @@ def plan_fleet(
             ``problems``).
         validate: run the validator on the result (raise InfeasiblePlan on any finding when coordinated).
         park_blocked: park a drone that cannot be placed (else it is reported infeasible).
+        workers: processes for the independent optima (planner.fleet.parallel; 1: this one). The placement
+            after them is sequential: each drone is searched against the routes placed before it.
 
     Returns:
         The FleetPlan.
@@ -97,7 +101,8 @@ def plan_fleet(
     load_kernels()  # numba's compile or cache load, before the clocks start: it is not planning time
     with collector_paused():  # collections between the searches cost fleet100 1.35 s (planner.fleet.collector)
         return _plan_fleet(
-            world, tasks, horizon, objective, traffic, now_step, restarts, seed, coordinate, validate, park_blocked
+            world, tasks, horizon, objective, traffic, now_step, restarts, seed, coordinate, validate, park_blocked,
+            workers,
         )
 
 
@@ -113,13 +118,14 @@ def _plan_fleet(
     coordinate: bool,
     validate: bool,
     park_blocked: bool,
+    workers: int,
 ) -> FleetPlan:
     """plan_fleet with the collector paused (see there)."""
     began = time.perf_counter()
     by_id = _normalise(tasks, now_step)
     planning_ms = {drone: 0.0 for drone in by_id}
     expansions = {drone: 0 for drone in by_id}
-    independent, infeasible = _plan_alone(world, by_id, horizon, objective, planning_ms, expansions)
+    independent, infeasible = _plan_alone(world, by_id, horizon, objective, planning_ms, expansions, workers)
     last_step = max((t.start_step for t in by_id.values()), default=now_step) + horizon
     goals = {drone: task.goal for drone, task in by_id.items()}
     if not coordinate:
@@ -214,27 +220,32 @@ def _plan_alone(
     objective: Objective,
     planning_ms: dict[str, float],
     expansions: dict[str, int],
+    workers: int,
 ) -> tuple[dict[str, Route], dict[str, Infeasible]]:
-    """Every drone's independent optimum (alone in the world, no traffic), or why it has none."""
+    """Every drone's independent optimum (alone in the world, no traffic), or why it has none, on ``workers``
+    processes (planner.fleet.parallel)."""
     independent: dict[str, Route] = {}
     infeasible: dict[str, Infeasible] = {}
     prepare_heuristic(world, [task_query(task, horizon, objective) for task in by_id.values()])
+    # The search takes its start state as given; taking off into a closure is refused here (the mission loader
+    # refuses it too, but a task may come from elsewhere or be moved to now_step).
+    closed = {d for d, task in by_id.items() if not world.is_open(task.start, task.start_step)}
+    searched = [d for d in by_id if d not in closed]
+    results = dict(zip(searched, plan_routes(world, [task_query(by_id[d], horizon, objective) for d in searched],
+                                             workers), strict=True))
     for drone, task in by_id.items():
-        start = time.perf_counter()
-        if not world.is_open(task.start, task.start_step):
-            # The search takes its start state as given; taking off into a closure is refused here (the
-            # mission loader refuses it too, but a task may come from elsewhere or be moved to now_step).
+        if drone in closed:
             infeasible[drone] = Infeasible(
                 "unreachable", f"start {tuple(task.start)} is closed at its start step {task.start_step}"
             )
             continue
-        result = plan_route(world, task_query(task, horizon, objective))
+        result, ms = results[drone]
         expansions[drone] += result.expansions
         if result.route is not None:
             independent[drone] = result.route
         else:
             infeasible[drone] = result.infeasible or Infeasible("unreachable")
-        planning_ms[drone] += (time.perf_counter() - start) * 1000.0
+        planning_ms[drone] += ms
     return independent, infeasible
 
 

@@ -291,3 +291,15 @@ def test_the_plan_counts_each_drones_expansions() -> None:
     coordinated = plan_fleet(world, tasks)
     # The drone that yields is searched again against the table: its count grows by that search.
     assert sum(coordinated.expansions.values()) > sum(alone.expansions.values())
+
+
+def test_the_independent_searches_on_two_processes_give_the_same_plan() -> None:
+    from benchmarks.fleet import scale_case
+
+    world, tasks = scale_case(12, (14, 14, 8), 5, False, (4, 8))
+    one = plan_fleet(world, tasks, horizon=80)
+    two = plan_fleet(world, tasks, horizon=80, workers=2)
+    assert two.independent == one.independent and two.infeasible == one.infeasible
+    assert two.expansions == one.expansions
+    assert {d: r.fuel_burned for d, r in two.routes.items()} == {d: r.fuel_burned for d, r in one.routes.items()}
+    assert check_plan(world, two, None, 80) == []

@@ -23,7 +23,8 @@ def test_a_point_reports_its_figures() -> None:
 
 
 def test_a_point_past_its_timeout_is_no_result() -> None:
-    assert run_point(Point(6, (14, 14, 8)), 3, False, False, 0.05) == "    6 drones on    14x14x8: no result in 0.05 s"
+    assert run_point(Point(6, (14, 14, 8)), 3, False, False, 0.05) == (
+        "    6 drones on    14x14x8: no result in 0.05 s", None)
 
 
 def test_sweep_points_are_read_and_a_bad_one_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
