@@ -13,7 +13,7 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 
-from planner.search.astar import plan_route
+from planner.search.astar import plan_route, warm
 from planner.world.grid import World
 from planner.world.route import RouteQuery, RouteResult
 
@@ -53,6 +53,9 @@ def plan_routes(world: World, queries: Sequence[RouteQuery], workers: int) -> li
             timed.append((result, (time.perf_counter() - began) * 1000.0))
         return timed
     parts = min(workers, len(queries))
+    # Every worker needs most of the outcome arrays: built here once, they are shared by the fork (copy on write)
+    # instead of being built again in each worker.
+    warm(world, rows=True)
     _JOB[:] = [(world, queries)]
     try:
         with ProcessPoolExecutor(parts, mp_context=multiprocessing.get_context("fork")) as pool:
