@@ -301,6 +301,11 @@ def cost_to_go(world: World, start: Cell, start_step: int, goal: Cell, objective
 
 GOALS_PER_PASS = 32
 """Goals computed together by ``prepare`` (each outcome row read once for all of them)."""
+PREPARE_MAX_CELLS = 100_000
+"""``prepare`` builds whole-grid tables on grids of at most this many cells (30^3 is 27 000); on larger ones every
+search builds the box table of its query. On 64x64x32 a whole-grid table is 131k cells x ~46 steps (48 MB a
+goal): 10 drones planned in 3.9-5.1 s with box tables against 7.8 s with whole-grid ones, 100 drones in
+28-33 s against 38 s, same routes' costs and outcomes (docs/search.md, "Scale")."""
 
 
 def prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
@@ -314,6 +319,9 @@ def prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
     Returns:
         The number of tables built.
     """
+    size = world.size
+    if size[0] * size[1] * size[2] > PREPARE_MAX_CELLS:
+        return 0
     threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(threads, PREPARE_THREADS or threads)))
     try:
