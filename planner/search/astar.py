@@ -126,6 +126,7 @@ class _Found:
 _NO_SET = np.full(16, -1, dtype=np.int64)
 _NO_FOREVER = np.zeros(1, dtype=np.int64)
 _NO_HSTAR = np.zeros((0, 1))
+_NO_STATION_BURN = np.zeros(1)
 _PLACEHOLDERS: list[Any] = []
 """A one-cell goal state and an empty graph: slot 0 of the per-query lists (made on first use: numba)."""
 
@@ -329,7 +330,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
                                         kw.patch_burns, kw.pair_slot, tables.static.station_flags, kw.coords,
                                         steps.bounds, steps.ready, steps.tslot, steps.goals, steps.gptrs,
                                         steps.gidxs, steps.gdatas, steps.vslot, steps.vias, forever, held, swaps,
-                                        _NO_HSTAR if hstar is None else hstar[0].values)
+                                        _NO_HSTAR if hstar is None else hstar[0].values,
+                                        _NO_STATION_BURN if hstar is None else ctg.station_burn(world))
         expansions = int(state.ints[5])
         if status == kernel.FOUND:
             return _Found(int(arg), expansions, state=state)

@@ -299,6 +299,34 @@ def cost_to_go(world: World, start: Cell, start_step: int, goal: Cell, objective
     return table, 0
 
 
+_STATION_BURN: OrderedDict[tuple[object, ...], np.ndarray] = OrderedDict()
+
+
+def station_burn(world: World) -> np.ndarray:
+    """Per flat cell, a lower bound of the burn of any route from it to a station (inf: no station; cached).
+
+    A move burns at least 0.5 * alpha of its landing (a tailwind's 1 - 0.5, no climb) and moves at most two cells
+    along each axis (the move plus the wind), so a route from c to a station s burns at least
+    0.5 * min(alpha) * ceil(chebyshev(c, s) / 2); waits burn nothing and do not move.
+    """
+    blocked, alpha_digest, _ = world_digests(world)
+    key = (world.size, blocked, alpha_digest, world.stations)
+    found = _STATION_BURN.get(key)
+    if found is None:
+        size = world.size
+        coords = np.indices(size).reshape(3, -1).T
+        distance = np.full(coords.shape[0], np.iinfo(np.int64).max // 4, dtype=np.int64)
+        for cell in world.stations:
+            if world.in_bounds(cell):
+                np.minimum(distance, np.abs(coords - np.asarray(cell)).max(axis=1), out=distance)
+        low = 0.5 * max(0.0, float(np.min(world.alpha)) if world.alpha is not None else 1.0)
+        found = np.where(distance >= np.iinfo(np.int64).max // 4, np.inf, low * ((distance + 1) // 2))
+        _STATION_BURN[key] = found
+        while len(_STATION_BURN) > 8:
+            _STATION_BURN.popitem(last=False)
+    return found
+
+
 GOALS_PER_PASS = 32
 """Goals computed together by ``prepare`` (each outcome row read once for all of them)."""
 PREPARE_MAX_CELLS = 100_000

@@ -166,7 +166,7 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
         pair_slot: np.ndarray, station: np.ndarray, coords: np.ndarray,
         bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, goals: List,
         gptrs: List, gidxs: List, gdatas: List, vslot: np.ndarray, vias: List,
-        forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray
+        forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray, station_burn: np.ndarray
         ) -> tuple[int, int, KState]:
     """Run (or resume) the search; returns (status, argument, state).
 
@@ -187,6 +187,9 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
         hstar: with ip[P_HSTAR], the cost-to-go table (planner.search.cost_to_go): row c + ip[P_HOFF] for step
             index c (the index of ``bounds``), column the cell's index in the box (P_HX0.. origin, P_HBX..
             extents); outside the box and past its last row the closed-form bound alone.
+        station_burn: with ip[P_HSTAR] and objective "fuel", per cell a lower bound of the burn to the nearest
+            station (planner.search.cost_to_go.station_burn): a successor with less fuel than both its table value
+            and this bound can reach neither the goal nor a station, so it is dropped.
 
     Returns:
         FOUND (argument: goal node id), EMPTY, EXHAUSTED, or NEED_* with its argument.
@@ -364,6 +367,8 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
             else:
                 n1 = g1 + 1.0
                 n2 = g2 + cost if exact else round_fuel(g2 + cost)
+            if hrow and by_fuel and nfuel < ht and nfuel < station_burn[lidx]:
+                continue  # it runs dry before the goal and before any station
             if fuel_aware and tabled and nfuel < ht:  # too little fuel to reach the goal without refuelling
                 if vs < 0:
                     ints[_PENDING], ints[_PENDING_COL] = node, col
