@@ -168,3 +168,32 @@ def test_same_costs_as_the_old_heuristic(first: int, monkeypatch: pytest.MonkeyP
         totals[1] += new_expansions
     assert totals[1] < totals[0], totals  # the tighter bound expands fewer states in all
 
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_station_burn_is_a_lower_bound_of_every_route_to_a_station(seed: int) -> None:
+    from planner.search.astar import plan_route
+    from planner.search.cost_to_go import station_burn
+    from planner.world.route import RouteQuery
+    from tests.planner.worlds import random_world
+
+    world = random_world(seed, capacity_range=(40, 40), closures=0)
+    bound = station_burn(world)
+    _, ny, nz = world.size
+    flat = [(c[0] * ny + c[1]) * nz + c[2] for c in world.stations]
+    assert all(bound[i] == 0.0 for i in flat) and bound.max() > 0
+    rng = np.random.default_rng(seed)
+    free = np.argwhere(~world.blocked)
+    for row in free[rng.choice(len(free), size=min(6, len(free)), replace=False)]:
+        cell = Cell(*(int(v) for v in row))
+        for station in world.stations:
+            found = plan_route(world, RouteQuery(cell, station, horizon=60)).route
+            if found is not None:
+                assert bound[(cell[0] * ny + cell[1]) * nz + cell[2]] <= found.fuel_burned
+
+
+def test_station_burn_without_stations_is_inf() -> None:
+    from planner.search.cost_to_go import station_burn
+    from planner.world.grid import empty_world
+
+    assert np.isinf(station_burn(empty_world((3, 3, 2)))).all()
