@@ -11,7 +11,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-import planner.search.jit_cache  # noqa: F401  (before any njit function is compiled or loaded)
 from planner.world.cost import open_mask, pad_masks, wind_field
 from planner.world.grid import World
 from planner.world.types import MOVES

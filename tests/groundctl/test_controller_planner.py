@@ -20,9 +20,12 @@ from planner.fleet.coordination import DroneTask, plan_fleet
 from planner.missionfile.loader import load_mission
 from planner.replan.replanner import ClosureChange
 from planner.world.grid import Closure
+from planner.world.route import RouteStep
+from planner.world.types import Cell
 
 ROOT = Path(__file__).resolve().parents[2]
 WALL_MISSION = ROOT / "tests" / "data" / "missions" / "storm_wall.yaml"
+TINY_MISSION = ROOT / "tests" / "data" / "missions" / "tiny.yaml"
 
 
 def tasks_of(mission) -> list[DroneTask]:
@@ -69,6 +72,30 @@ def test_groundctl_fly_stops_cleanly_when_the_planner_dies_before_launch(tmp_pat
     referee = json.loads((out / "referee.json").read_text())  # the emulator was stopped: its final summary
     assert referee["final"] is True
     assert {v["state"] for v in referee["vehicles"].values()} == {"ground"}
+
+
+class SlowToStart(ReplannerProcess):
+    """A planner process that takes a second to come up (a loaded machine, a first compile) and plans in 40 ms."""
+
+    async def plan(self, tasks):  # type: ignore[no-untyped-def]
+        await asyncio.sleep(1.0)
+        plan = await super().plan(tasks)
+        plan.elapsed_ms = 40.0
+        return plan
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(90)
+def test_the_planning_time_reported_is_the_plans_not_the_planner_process_start(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(controller_module, "ReplannerProcess", SlowToStart)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(groundctl, ["fly", str(TINY_MISSION), "--headless", "--rate", "20", "--out",
+                                            str(out), "--timeout-s", "60"])
+    assert result.exit_code == 0, result.output
+    assert "fleet planned in 40 ms" in result.output
+    table = json.loads((out / "report.json").read_text())["table1"]
+    assert table["average_path_planning_time_s"] == pytest.approx(0.040 / 2)
 
 
 def test_a_killed_planner_process_is_restarted_from_the_last_plan() -> None:
@@ -119,7 +146,8 @@ def test_a_pinned_drone_keeps_its_route_and_the_others_avoid_it() -> None:
 
 
 def test_the_low_fuel_rule_asks_the_replanner_for_the_nearest_pad() -> None:
-    from groundctl.low_fuel import pad_reserve, park_search
+    from groundctl.low_fuel import pad_reserve
+    from groundctl.rescue_planner import park_search
     from planner.replan.replanner import StateChange
 
     mission = load_mission(WALL_MISSION)
@@ -139,28 +167,22 @@ def test_the_low_fuel_rule_asks_the_replanner_for_the_nearest_pad() -> None:
 
 
 def test_a_silent_drone_is_pinned_and_rejoins_when_its_link_is_back() -> None:
-    from types import SimpleNamespace
-
-    from groundctl.replanning import ReplanningMixin
+    from groundctl.drone_life import Phase
     from planner.replan.replanner import GoalChange
+    from tests.groundctl.flight_harness import flight, straight
 
-    def drone(name: str, up: bool, ended: bool = False) -> SimpleNamespace:
-        return SimpleNamespace(id=name, ended=ended, link=SimpleNamespace(is_up=up), unsent=None, deviation=None,
-                               deviation_sent=True)
-
-    a, b, c = drone("a", True), drone("b", False), drone("c", False, ended=True)
-    woken: list[bool] = []
-    uploads: list[object] = []
-    ctl = SimpleNamespace(drones={"a": a, "b": b, "c": c}, rescued={}, _changes=[],
-                          _deferred=[("goal", GoalChange("b", (1, 1, 1)), "operator")],
-                          wake_replanner=lambda: woken.append(True),
-                          _start_upload=lambda d, route: uploads.append((d.id, route)))
-    assert ReplanningMixin.pinned_drones(ctl) == frozenset({"b"})  # type: ignore[arg-type]
-    b.link.is_up = True
-    b.unsent = "route"
-    b.deviation = "seen off its route"
-    ReplanningMixin.rejoin(ctl, b)  # type: ignore[arg-type]
-    assert ctl._changes == [("goal", GoalChange("b", (1, 1, 1)), "operator")] and ctl._deferred == []
-    assert uploads == [("b", "route")] and woken
+    f = flight({name: straight(0, [(x, y, 1) for x in range(6)]) for y, name in enumerate("abc")})
+    a, b, c = f.drone("a"), f.drone("b"), f.drone("c")
+    b.link.is_up = c.link.is_up = False  # type: ignore[misc]
+    c.life.to(Phase.LANDED)
+    f.state.deferred = [("goal", GoalChange("b", (1, 1, 1)), "operator")]
+    assert f.state.pinned_drones() == frozenset({"b"})
+    b.link.is_up = True  # type: ignore[misc]
+    b.unsent = b.route
+    b.deviation, b.deviation_sent = RouteStep(2, Cell(2, 2, 1), 30.0), True  # seen off its route
+    f.core.replanning.rejoin(b)
+    f.run(f.state.take())
+    assert f.state.changes == [("goal", GoalChange("b", (1, 1, 1)), "operator")] and f.state.deferred == []
+    assert f.effects == ["upload b"] and a.queued is None
     assert b.deviation_sent is False  # judged again from where it is now
-    assert ReplanningMixin.pinned_drones(ctl) == frozenset()  # type: ignore[arg-type]
+    assert f.state.pinned_drones() == frozenset()
