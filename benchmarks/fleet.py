@@ -15,6 +15,8 @@ import click
 import numpy as np
 
 from benchmarks.command_line import read_options
+from benchmarks.fleet_scale import Point, default_points
+from benchmarks.fleet_scale import sweep as scale_sweep
 from benchmarks.fleet_storm import bench_storm
 from benchmarks.fleet_sweep import sweep
 from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
@@ -250,6 +252,21 @@ class FleetOptions:
     sweep_drones: str
     sweep_sizes: str
     sweep_base: str
+    sweep_timeout_s: float
+    sweep_points: str | None
+    sweep_workers: str
+
+
+def parse_points(text: str) -> list[Point]:
+    """``D@XxYxZ,...`` (e.g. ``10@64x64x32,100@30x30x30``) as sweep points; ValueError names the bad one."""
+    points = []
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        drones, _, size = item.partition("@")
+        dims = size.split("x")
+        if not drones.isdigit() or len(dims) != 3 or not all(d.isdigit() for d in dims):
+            raise click.BadParameter(f"{item!r} is not DRONES@XxYxZ", param_hint="--sweep-points")
+        points.append(Point(int(drones), (int(dims[0]), int(dims[1]), int(dims[2]))))
+    return points
 
 
 def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
@@ -258,7 +275,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
 
     @click.command(help=__doc__, context_settings=context)
     @click.option("--cases", default="fleet5,fleet100,scale", show_default=True,
-                  help="comma-separated: fleet5, fleet100 (missions/*.yaml), scale and sweep")
+                  help="comma-separated: fleet5, fleet100 (missions/*.yaml), scale, sweep and scale-sweep")
     @click.option("--missions", default=str(Path(__file__).resolve().parent.parent / "missions"), show_default=True)
     @click.option("--scale-drones", type=int, default=1000, show_default=True)
     @click.option("--scale-size", default="64,64,32", show_default=True)
@@ -274,11 +291,23 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
                   help="sweep: cube edges n (n^3 grids) for the grid-size half")
     @click.option("--sweep-base", default="32,32,32", show_default=True,
                   help="sweep: the grid of the drone half (its first drone count flies the size half)")
+    @click.option("--sweep-timeout", "sweep_timeout_s", type=float, default=60.0, show_default=True,
+                  help="scale-sweep: seconds a point may take before it is reported as no result")
+    @click.option("--sweep-points", help="scale-sweep: DRONES@XxYxZ,... (default: 10-1000 drones on 64x64x32, "
+                  "100 drones on 30x30x30, 64x64x64 and 100x100x30)")
+    @click.option("--sweep-workers", default="1", show_default=True,
+                  help="scale-sweep: comma-separated process counts for the independent searches, each point run "
+                  "once per count (e.g. 1,2: the speed-up of two cores)")
     def read(cases: str, missions: str, scale_drones: int, scale_size: str, scale_calm: bool,
              replans: int, seed: int, plans: str | None, cost_to_go: bool, sweep_drones: str, sweep_sizes: str,
-             sweep_base: str) -> FleetOptions:
+             sweep_base: str, sweep_timeout_s: float, sweep_points: str | None, sweep_workers: str) -> FleetOptions:
+        if sweep_points is not None:
+            parse_points(sweep_points)
+        if not all(w.strip().isdigit() and int(w) > 0 for w in sweep_workers.split(",")):
+            raise click.BadParameter(f"{sweep_workers!r} is not a list of positive counts",
+                                     param_hint="--sweep-workers")
         return FleetOptions(cases, missions, scale_drones, scale_size, scale_calm, replans, seed, plans, cost_to_go,
-                            sweep_drones, sweep_sizes, sweep_base)
+                            sweep_drones, sweep_sizes, sweep_base, sweep_timeout_s, sweep_points, sweep_workers)
 
     return read_options(read, argv, "python -m benchmarks.fleet", FleetOptions)
 
@@ -293,6 +322,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     summary: list[str] = []
     for case in [c.strip() for c in args.cases.split(",") if c.strip()]:
+        if case == "scale-sweep":
+            points = parse_points(args.sweep_points) if args.sweep_points else default_points()
+            summary += scale_sweep(points, args.seed, args.scale_calm, args.cost_to_go, args.sweep_timeout_s,
+                                   [int(w) for w in args.sweep_workers.split(",")])
+            continue
         if case == "sweep":
             counts = [int(v) for v in args.sweep_drones.split(",")]
             base = tuple(int(v) for v in args.sweep_base.split(","))

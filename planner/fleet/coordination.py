@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable, Sequence
 
 from planner.fleet.collector import collector_paused
+from planner.fleet.parallel import plan_routes
 from planner.fleet.parking import pads_by_distance, park_route
 from planner.fleet.plan import (
     DroneTask,
@@ -25,7 +26,7 @@ from planner.fleet.plan import (
 from planner.fleet.priorities import Placement, initial_order, new_table, place, restart_order
 from planner.fleet.table import TRAFFIC_BUFFER, TRAFFIC_PREFIX, FleetTable, hold_traffic, traffic_owner
 from planner.missionfile.model import Traffic
-from planner.search.astar import load_kernels, plan_route, prepare_heuristic
+from planner.search.astar import load_kernels, prepare_heuristic
 from planner.world.errors import InfeasiblePlan
 from planner.world.grid import World
 from planner.world.route import Infeasible, Route
@@ -63,6 +64,7 @@ def plan_fleet(
     coordinate: bool = True,
     validate: bool = True,
     park_blocked: bool = True,
+    workers: int = 1,
 ) -> FleetPlan:
     """Plan every drone collision-free (vertex, swap, separation, traffic), as cheap as its priority allows.
 
@@ -86,6 +88,8 @@ def plan_fleet(
             ``problems``).
         validate: run the validator on the result (raise InfeasiblePlan on any finding when coordinated).
         park_blocked: park a drone that cannot be placed (else it is reported infeasible).
+        workers: processes for the independent optima (planner.fleet.parallel; 1: this one). The placement
+            after them is sequential: each drone is searched against the routes placed before it.
 
     Returns:
         The FleetPlan.
@@ -97,7 +101,8 @@ def plan_fleet(
     load_kernels()  # numba's compile or cache load, before the clocks start: it is not planning time
     with collector_paused():  # collections between the searches cost fleet100 1.35 s (planner.fleet.collector)
         return _plan_fleet(
-            world, tasks, horizon, objective, traffic, now_step, restarts, seed, coordinate, validate, park_blocked
+            world, tasks, horizon, objective, traffic, now_step, restarts, seed, coordinate, validate, park_blocked,
+            workers,
         )
 
 
@@ -113,12 +118,14 @@ def _plan_fleet(
     coordinate: bool,
     validate: bool,
     park_blocked: bool,
+    workers: int,
 ) -> FleetPlan:
     """plan_fleet with the collector paused (see there)."""
     began = time.perf_counter()
     by_id = _normalise(tasks, now_step)
     planning_ms = {drone: 0.0 for drone in by_id}
-    independent, infeasible = _plan_alone(world, by_id, horizon, objective, planning_ms)
+    expansions = {drone: 0 for drone in by_id}
+    independent, infeasible = _plan_alone(world, by_id, horizon, objective, planning_ms, expansions, workers)
     last_step = max((t.start_step for t in by_id.values()), default=now_step) + horizon
     goals = {drone: task.goal for drone, task in by_id.items()}
     if not coordinate:
@@ -135,6 +142,7 @@ def _plan_fleet(
             coordinated=False,
             horizon=horizon,
             objective=objective,
+            expansions=expansions,
         )
         if validate:
             plan.problems = check_plan(
@@ -145,7 +153,8 @@ def _plan_fleet(
 
     def run(order: list[str], hold_starts: bool) -> Placement:
         return place(
-            world, by_id, independent, order, horizon, objective, traffic, last_step, planning_ms, hold_starts
+            world, by_id, independent, order, horizon, objective, traffic, last_step, planning_ms, hold_starts,
+            expansions,
         )
 
     best, passes = _best_placement(
@@ -154,7 +163,8 @@ def _plan_fleet(
     routes = dict(best.routes)
     parked: dict[str, Cell] = {}
     for drone in [d for d in best.order if d in best.failed]:
-        if not _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms):
+        if not _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms,
+                 expansions):
             infeasible[drone] = Infeasible(
                 "blocked-by-traffic",
                 f"no conflict-free route after {passes} restarts "
@@ -162,7 +172,8 @@ def _plan_fleet(
             )
     for drone in [d for d, why in infeasible.items() if why.reason == "search-budget"]:
         # No route found and none proven impossible within the budget: park it rather than leave it be.
-        if _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms):
+        if _park(world, best, by_id[drone], horizon, objective, park_blocked, routes, parked, planning_ms,
+                 expansions):
             del infeasible[drone]
     final_order = [d for d in best.order if d in routes and d not in parked] + list(parked) + list(infeasible)
     plan = FleetPlan(
@@ -178,6 +189,7 @@ def _plan_fleet(
         tasks=by_id,
         horizon=horizon,
         objective=objective,
+        expansions=expansions,
     )
     if validate:
         problems = check_plan(world, plan, best.table.traffic_only(), horizon)
@@ -207,26 +219,33 @@ def _plan_alone(
     horizon: int,
     objective: Objective,
     planning_ms: dict[str, float],
+    expansions: dict[str, int],
+    workers: int,
 ) -> tuple[dict[str, Route], dict[str, Infeasible]]:
-    """Every drone's independent optimum (alone in the world, no traffic), or why it has none."""
+    """Every drone's independent optimum (alone in the world, no traffic), or why it has none, on ``workers``
+    processes (planner.fleet.parallel)."""
     independent: dict[str, Route] = {}
     infeasible: dict[str, Infeasible] = {}
     prepare_heuristic(world, [task_query(task, horizon, objective) for task in by_id.values()])
+    # The search takes its start state as given; taking off into a closure is refused here (the mission loader
+    # refuses it too, but a task may come from elsewhere or be moved to now_step).
+    closed = {d for d, task in by_id.items() if not world.is_open(task.start, task.start_step)}
+    searched = [d for d in by_id if d not in closed]
+    results = dict(zip(searched, plan_routes(world, [task_query(by_id[d], horizon, objective) for d in searched],
+                                             workers), strict=True))
     for drone, task in by_id.items():
-        start = time.perf_counter()
-        if not world.is_open(task.start, task.start_step):
-            # The search takes its start state as given; taking off into a closure is refused here (the
-            # mission loader refuses it too, but a task may come from elsewhere or be moved to now_step).
+        if drone in closed:
             infeasible[drone] = Infeasible(
                 "unreachable", f"start {tuple(task.start)} is closed at its start step {task.start_step}"
             )
             continue
-        result = plan_route(world, task_query(task, horizon, objective))
+        result, ms = results[drone]
+        expansions[drone] += result.expansions
         if result.route is not None:
             independent[drone] = result.route
         else:
             infeasible[drone] = result.infeasible or Infeasible("unreachable")
-        planning_ms[drone] += (time.perf_counter() - start) * 1000.0
+        planning_ms[drone] += ms
     return independent, infeasible
 
 
@@ -266,10 +285,11 @@ def _park(
     routes: dict[str, Route],
     parked: dict[str, Cell],
     planning_ms: dict[str, float],
+    expansions: dict[str, int],
 ) -> bool:
     """Park ``task``'s drone on the nearest pad it can stay on (holding it in ``best.table``); False if none."""
     start = time.perf_counter()
-    route = park_route(world, best.table, task, horizon, objective) if park_blocked else None
+    route = park_route(world, best.table, task, horizon, objective, expansions=expansions) if park_blocked else None
     if route is not None:
         best.table.add_route(task.id, route, parked=True)
         routes[task.id] = route
