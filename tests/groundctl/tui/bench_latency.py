@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import asyncio
 import statistics
-import sys
 import tempfile
 import threading
 import time
@@ -33,6 +32,7 @@ from pathlib import Path
 import click
 from textual import events
 
+from benchmarks.command_line import read_options
 from groundctl.fleet_state import FleetSnapshot
 from groundctl.tui.app import FleetEngine, GroundctlApp
 from tests.groundctl.tui.fake_controller import FakeController
@@ -168,18 +168,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> LatencyOptions:
     def read(mission: str, rate: float, no_real: bool, out: str | None, timeout_s: float) -> LatencyOptions:
         return LatencyOptions(mission, rate, no_real, out, timeout_s)
 
-    prog = "python -m tests.groundctl.tui.bench_latency"
-    try:
-        result = read.main(args=list(argv) if argv is not None else None, prog_name=prog, standalone_mode=False)
-    except click.ClickException as exc:
-        print(f"{prog}: {exc.format_message()}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except click.Abort:
-        raise SystemExit(1) from None
-    if not isinstance(result, LatencyOptions):
-        raise SystemExit(result or 0)
-    return result
-
+    return read_options(read, argv, "python -m tests.groundctl.tui.bench_latency", LatencyOptions)
 
 def main() -> None:
     args = parse_command_line()
