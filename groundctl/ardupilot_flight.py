@@ -23,12 +23,11 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import bringup, commands, conformance
-from groundctl.drone_life import DroneLife, Phase
 from groundctl.errors import GroundctlError, LinkError
 from groundctl.link import Message, VehicleLink
 from groundctl.missionclock import MissionClock, VehicleClock
@@ -42,9 +41,33 @@ from planner.world.grid import World
 from planner.world.route import Route, RouteStep
 from planner.world.types import Cell
 
+if TYPE_CHECKING:
+    from groundctl.flight_actions import Action
+
+
+class CoreEvents(Protocol):
+    """The flight core's events this module gives (groundctl.flight_core.FlightCore; a protocol: the core's rules
+    import the report, which reads this module's figures). Each returns the core's actions."""
+
+    def launching(self, drone_id: str) -> list[Action]: ...
+
+    def launch_failed(self, drone_id: str, why: str) -> list[Action]: ...
+
+    def at_start_cell(self, drone_id: str) -> list[Action]: ...
+
+    def landing_at_goal(self, drone_id: str) -> list[Action]: ...
+
+    def trajectory_deviation(self, drone_id: str, observed: RouteStep, message: str, planned: Cell
+                             ) -> list[Action]: ...
+
+    def note(self, kind: str, drone_id: str | None, message: str) -> list[Action]: ...
+
 
 class FlightHost(Protocol):
-    """What this module needs of the flight controller (a protocol: the controller imports this module)."""
+    """What this module needs of the flight controller (a protocol: the controller imports this module).
+
+    Its decisions about a drone (a deviation, a phase) are the core's events; ``act`` carries out what the core
+    answers (log lines, a replan wake-up)."""
 
     @property
     def world(self) -> World: ...
@@ -59,9 +82,14 @@ class FlightHost(Protocol):
     def paused(self) -> bool: ...
 
     @property
-    def _replan_wakeup(self) -> asyncio.Event: ...
+    def core(self) -> CoreEvents: ...
 
-    def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None: ...
+    def act(self, actions: list[Action]) -> None: ...
+
+
+def _note(ctl: FlightHost, kind: str, drone: str | None, message: str) -> None:
+    """A line of this module's I/O for the event log (through the core, which stamps it with the step)."""
+    ctl.act(ctl.core.note(kind, drone, message))
 
 
 class FlownDrone(Protocol):
@@ -73,10 +101,7 @@ class FlownDrone(Protocol):
     flying: Route | None
     track: DroneTrack
     deviation: RouteStep | None
-    deviation_sent: bool
-    deviation_seq: int | None
     was_airborne: bool
-    life: DroneLife
 
     @property
     def id(self) -> str: ...
@@ -279,7 +304,7 @@ class ArdupilotFleet:
         for name, value in wanted.items():
             await commands.param_set(link, name, value)
         tracked.limits = {**current, **wanted}
-        ctl._emit("info", drone.id, "limits " + ", ".join(f"{k} {v:g}" for k, v in sorted(tracked.limits.items())))
+        _note(ctl, "info", drone.id, "limits " + ", ".join(f"{k} {v:g}" for k, v in sorted(tracked.limits.items())))
 
     # --- launch --------------------------------------------------------------------------------------------
 
@@ -291,8 +316,7 @@ class ArdupilotFleet:
         ready = []
         for drone, result in zip(drones, results, strict=True):
             if isinstance(result, BaseException):
-                drone.life.to(Phase.FAILED)
-                ctl._emit("failed", drone.id, f"launch failed: {result}")
+                ctl.act(ctl.core.launch_failed(drone.id, f"launch failed: {result}"))
             else:
                 ready.append(drone)
         if not ready:
@@ -310,7 +334,7 @@ class ArdupilotFleet:
             # numbering as the vehicles' clocks; ArduCopter has no such parameter and ignores it (no answer).
             self._tasks.append(asyncio.get_running_loop().create_task(self._tell_t0(drone, t0)))
         for drone in ready:
-            drone.life.to(Phase.FLYING)
+            ctl.act(ctl.core.at_start_cell(drone.id))
             task = asyncio.get_running_loop().create_task(self._steer(ctl, drone))
             self._tasks.append(task)
 
@@ -325,17 +349,17 @@ class ArdupilotFleet:
             for name, value in wanted.items():
                 await commands.param_set(drone.link, name, value)
         except (LinkError, GroundctlError) as exc:
-            ctl._emit("error", drone.id, f"GCS failsafe not set ({exc}): a copter that loses the station hovers")
+            _note(ctl, "error", drone.id, f"GCS failsafe not set ({exc}): a copter that loses the station hovers")
             return
         self.tracked[drone.id].limits.update(wanted)
-        ctl._emit("info", drone.id, "failsafe " + ", ".join(f"{k} {v:g}" for k, v in wanted.items()))
+        _note(ctl, "info", drone.id, "failsafe " + ", ".join(f"{k} {v:g}" for k, v in wanted.items()))
 
     async def _climb(self, ctl: FlightHost, drone: FlownDrone) -> None:
         route = drone.route
         assert route is not None
         frame = ctl.world.frame
         east, north, up = frame.cell_to_local_m(route.start.cell)
-        drone.life.to(Phase.TAKEOFF)
+        ctl.act(ctl.core.launching(drone.id))
         await bringup.launch(drone.link, drone.telemetry, up - self._home_up_m(ctl, drone))
         clock = ctl.clock
         assert isinstance(clock, VehicleClock)
@@ -356,8 +380,8 @@ class ArdupilotFleet:
             await asyncio.sleep(0.05)
         if climb_from is not None and climb_from[0] is not None and t.time_boot_ms is not None:
             took_s = (t.time_boot_ms - climb_from[0]) / 1000.0
-            ctl._emit("launch", drone.id, f"at its start cell {tuple(route.start.cell)} after a {took_s:.1f} s climb "
-                      "(vehicle time)")
+            _note(ctl, "launch", drone.id, f"at its start cell {tuple(route.start.cell)} after a {took_s:.1f} s climb "
+                  "(vehicle time)")
 
     @staticmethod
     def _home_up_m(ctl: FlightHost, drone: FlownDrone) -> float:
@@ -389,14 +413,15 @@ class ArdupilotFleet:
         try:
             wanted = plan_limits(route, trajectory, tracked.limits, drone.id)
         except RouteNotFlyable as exc:
-            ctl._emit("error", drone.id, f"replanned route beyond the vehicle's limits, flown as well as it can: {exc}")
+            _note(ctl, "error", drone.id,
+                  f"replanned route beyond the vehicle's limits, flown as well as it can: {exc}")
             return
         for name, value in wanted.items():
             try:
                 await commands.param_set(drone.link, name, value)
                 tracked.limits[name] = value
             except (LinkError, GroundctlError) as exc:
-                ctl._emit("error", drone.id, f"{name} {value:g} not set: {exc}")
+                _note(ctl, "error", drone.id, f"{name} {value:g} not set: {exc}")
 
     async def _steer(self, ctl: FlightHost, drone: FlownDrone) -> None:
         clock = ctl.clock
@@ -414,15 +439,10 @@ class ArdupilotFleet:
                     tracked.land_sent = True
                     try:
                         await commands.set_mode(drone.link, "LAND")
-                        # Landing at its goal: it needs no route any more, and the safety rules' predictions
-                        # leave it alone (the emulator's copter leaves the airspace at this step; a real one
-                        # descends for some seconds in its goal column).
-                        drone.life.to(Phase.LANDING)
-                        ctl._emit("info", drone.id, f"landing at {tuple(drone.flying.end.cell)}"  # type: ignore[union-attr]
-                                  f" at step {clock.step()}")
+                        ctl.act(ctl.core.landing_at_goal(drone.id))
                     except (LinkError, GroundctlError) as exc:
                         tracked.land_sent = False
-                        ctl._emit("error", drone.id, f"LAND not confirmed: {exc}")
+                        _note(ctl, "error", drone.id, f"LAND not confirmed: {exc}")
                 continue
             self._send_target(ctl, drone, trajectory, now_s)
             self._set_current_item(ctl, drone)
@@ -517,15 +537,12 @@ class ArdupilotFleet:
         if not tracked.judge.observe(t_s, err):
             return
         fuel = drone.track.last_fuel
-        drone.deviation = RouteStep(step, cell, fuel if fuel is not None else route.steps[
+        observed = RouteStep(step, cell, fuel if fuel is not None else route.steps[
             max(0, min(len(route.steps) - 1, step - route.start.step))].fuel)
-        drone.deviation_sent = False
-        drone.deviation_seq = None
         planned = route.cell_at(step) or route.end.cell
-        ctl._emit("deviation", drone.id, f"{err.horizontal_m:.1f} m off its trajectory horizontally, "
-                  f"{err.vertical_m:.1f} m vertically, {err.lateness_s:+.1f} s late at step {step}",
-                  what="position", observed=cell, planned=planned)
-        ctl._replan_wakeup.set()
+        ctl.act(ctl.core.trajectory_deviation(
+            drone.id, observed, f"{err.horizontal_m:.1f} m off its trajectory horizontally, {err.vertical_m:.1f} m "
+            f"vertically, {err.lateness_s:+.1f} s late at step {step}", planned))
 
     def fuel_of(self, ctl: FlightHost, drone: FlownDrone) -> float | None:
         """Fuel units by the mission's battery map, counted from the reading at the drone's start step (the plan
@@ -564,8 +581,8 @@ class ArdupilotFleet:
         tolerance = (self.battery or BatteryMap(mah_per_unit=100.0)).tolerance
         if abs(off) > tolerance and not tracked.fuel_off_plan:
             tracked.fuel_off_plan = True
-            ctl._emit("fuel", drone.id, f"battery says fuel {fuel:.2f}, the plan {planned:.2f} at step {step} "
-                      f"(tolerance {tolerance:g})")
+            _note(ctl, "fuel", drone.id, f"battery says fuel {fuel:.2f}, the plan {planned:.2f} at step {step} "
+                  f"(tolerance {tolerance:g})")
         elif abs(off) <= tolerance:
             tracked.fuel_off_plan = False
 

@@ -25,7 +25,7 @@ from groundctl.deviation import DeviationPolicy, GridDeviation
 from groundctl.errors import CommandFailed, GroundctlError, LinkError
 from groundctl.event_recorder import EventRecorder
 from groundctl.fleet_state import EventRecord, FleetSnapshot
-from groundctl.flight_actions import UploadRoute
+from groundctl.flight_actions import Action, UploadRoute
 from groundctl.flight_core import LAUNCH_ATTEMPTS, FlightCore
 from groundctl.link import Message
 from groundctl.missionclock import MissionClock, MissionClockError, TelemetryClock, VehicleClock, WallClock
@@ -155,9 +155,9 @@ class FleetController:
         """The planner process of this flight (from the initial plan on)."""
         return self.runner.replanner
 
-    @property
-    def _replan_wakeup(self) -> asyncio.Event:
-        return self.runner.wakeup
+    def act(self, actions: list[Action]) -> None:
+        """Carry out what the core answered to an event the ArduPilot path gave it (groundctl.ardupilot_flight)."""
+        self.runner.run(actions)
 
     # --- the flight ------------------------------------------------------------------------------------
 

@@ -119,6 +119,15 @@ class DroneWatch:
             return
         flight.replan_from(drone, observed, current_item(drone.telemetry))
 
+    def trajectory_deviation(self, drone: DroneRuntime, observed: RouteStep, message: str, planned: Cell) -> None:
+        """A real vehicle off its trajectory (judged in metres by groundctl.ardupilot_flight): logged, and
+        replanned from where it is (it flies in GUIDED: no mission item to predict it by meanwhile)."""
+        flight = self.flight
+        if drone.state != "flying" or drone.deviation is not None or flight.paused:
+            return
+        flight.emit("deviation", drone.id, message, what="position", observed=observed.cell, planned=planned)
+        flight.replan_from(drone, observed)
+
     def _learn_wind(self, drone: DroneRuntime, route: Route, step: int, observed: Cell) -> None:
         """The wind of the cell its autopilot's move entered, from where it was seen a step before (on route).
 

@@ -33,7 +33,7 @@ from groundctl.vehicle_runtime import DroneRuntime
 from planner.fleet.plan import FleetPlan
 from planner.missionfile.model import Mission
 from planner.replan.changes import GoalChange, ReplanAll, ReplanResult
-from planner.world.route import Route
+from planner.world.route import Route, RouteStep
 from planner.world.types import Cell
 
 FINISH_GRACE_STEPS = 6
@@ -134,6 +134,28 @@ class FlightCore:
         self.state.emit("failed", drone_id, why)
         return self.state.take()
 
+    def at_start_cell(self, drone_id: str) -> list[Action]:
+        """A real vehicle is at its start cell and T0 is fixed: the station steers it along its route from now on
+        (groundctl.ardupilot_flight)."""
+        self._drone(drone_id).life.to(Phase.FLYING)
+        return self.state.take()
+
+    def landing_at_goal(self, drone_id: str) -> list[Action]:
+        """A real vehicle's LAND at the end of its trajectory is acknowledged: it needs no route any more, and the
+        safety rules' predictions leave it alone (the emulator's copter leaves the airspace at this step; a real
+        one descends for some seconds in its goal column)."""
+        s, drone = self.state, self._drone(drone_id)
+        route = drone.flying
+        assert route is not None  # steered only along a route
+        drone.life.to(Phase.LANDING)
+        s.emit("info", drone_id, f"landing at {tuple(route.end.cell)} at step {s.clock.step()}")
+        return s.take()
+
+    def note(self, kind: str, drone_id: str | None, message: str) -> list[Action]:
+        """A line of the shell's own I/O for the event log (limits and failsafe set, a command not confirmed)."""
+        self.state.emit(kind, drone_id, message)
+        return self.state.take()
+
     def rearm_done(self, drone_id: str, error: str | None) -> list[Action]:
         """The re-arm and AUTO of a launch that did not take are answered (``error``: what failed)."""
         drone = self._drone(drone_id)
@@ -166,6 +188,13 @@ class FlightCore:
     def on_message(self, drone_id: str, msg: Message) -> list[Action]:
         """A telemetry message of one drone (after its VehicleTelemetry and the mission clock took it in)."""
         self.watch.on_message(self._drone(drone_id), msg)
+        return self.state.take()
+
+    def trajectory_deviation(self, drone_id: str, observed: RouteStep, message: str, planned: Cell
+                             ) -> list[Action]:
+        """A real vehicle is off its trajectory by the conformance check (groundctl.ardupilot_flight judges it in
+        metres and vehicle time): ``observed`` is where it is, ``planned`` the route's cell of that step."""
+        self.watch.trajectory_deviation(self._drone(drone_id), observed, message, planned)
         return self.state.take()
 
     def tick(self, step: int) -> list[Action]:

@@ -501,3 +501,74 @@ def test_a_livelock_hold_that_is_not_confirmed_asks_the_replan_from_where_it_fli
     assert f.effects == ["hold a"] and f.replan_asked("a") is None
     f.core.guard.hold_failed(drone, "timeout")
     assert f.replan_asked("a") == drone.deviation and drone.deviation.cell == Cell(6, 1, 1)
+
+
+# --- a real ArduPilot vehicle (groundctl.ardupilot_flight judges it; the core decides) ------------------------
+
+
+@pytest.mark.parametrize(("phase", "paused", "pending", "kinds", "replanned"), [
+    (Phase.FLYING, False, False, ["deviation"], True),  # off its trajectory: logged, replanned from there
+    (Phase.FLYING, True, False, [], False),  # paused: behind its plan by the operator's hold, not deviating
+    (Phase.FLYING, False, True, [], False),  # a deviation already waits for its route: the first one stands
+    (Phase.HOLDING, False, False, [], False),  # held by a safety rule: its route from the hold comes anyway
+    (Phase.LANDING, False, False, [], False),  # landing at its goal: no route any more
+])
+def test_a_trajectory_deviation_is_logged_and_replanned_from_where_it_is(phase, paused, pending, kinds,
+                                                                        replanned) -> None:
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    drone.life = DroneLife(phase)
+    f.state.paused = paused
+    earlier = RouteStep(2, Cell(2, 1, 1), 38.0)
+    if pending:
+        drone.replan_from(earlier)
+    observed = RouteStep(4, Cell(4, 2, 1), 36.5)
+    actions = f.core.trajectory_deviation("a", observed, "3.1 m off its trajectory horizontally", Cell(4, 0, 1))
+    f.run(actions)
+    assert f.kinds("a") == kinds
+    assert (f.replan_asked("a") == observed) == replanned
+    assert any(type(a).__name__ == "WakeReplanner" for a in actions) == replanned
+    if pending:
+        assert f.replan_asked("a") == earlier
+    if replanned:
+        assert drone.deviation_seq is None  # steered in GUIDED: no mission item predicts it meanwhile
+        assert f.events[0].data == {"what": "position", "observed": Cell(4, 2, 1), "planned": Cell(4, 0, 1)}
+        assert f.events[0].message == "3.1 m off its trajectory horizontally"
+
+
+@pytest.mark.parametrize(("before", "event", "after", "said"), [
+    (Phase.UPLOADING, lambda core: core.launching("a"), Phase.TAKEOFF, []),  # it takes off
+    (Phase.TAKEOFF, lambda core: core.launch_failed("a", "launch failed: no GPS"), Phase.FAILED,
+     [("failed", "launch failed: no GPS")]),  # its climb did not reach the start cell
+    (Phase.TAKEOFF, lambda core: core.at_start_cell("a"), Phase.FLYING, []),  # at its start cell, T0 fixed
+    (Phase.FLYING, lambda core: core.landing_at_goal("a"), Phase.LANDING,
+     [("info", "landing at (11, 0, 1) at step 12")]),  # its trajectory is flown, LAND acknowledged
+])
+def test_a_real_vehicle_s_launch_and_landing(before, event, after, said) -> None:
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    drone.life = DroneLife(before)
+    f.clock.at = 12
+    f.run(event(f.core))
+    assert drone.life.phase is after
+    assert [(e.kind, e.message) for e in f.events] == said
+
+
+def test_a_real_vehicle_at_its_start_cell_is_not_judged_by_the_emulator_s_re_arm_rule() -> None:
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    drone.life = DroneLife(Phase.TAKEOFF)
+    drone.was_airborne = False
+    drone.telemetry.heartbeats = 5
+    f.run(f.core.at_start_cell("a"))
+    drone.telemetry.heartbeats += 4  # disarmed heartbeats: it climbs in GUIDED, steered by the station
+    f.step(1)
+    assert f.effects == [] and drone.life.phase is Phase.FLYING
+
+
+def test_a_line_of_the_shell_s_own_io_is_stamped_with_the_core_s_step() -> None:
+    f = flight({"a": straight(0, EAST)})
+    f.step(3)
+    f.run(f.core.note("error", "a", "LAND not confirmed: timeout"))
+    assert [(e.step, e.kind, e.drone, e.message) for e in f.events] == [(3, "error", "a",
+                                                                       "LAND not confirmed: timeout")]
