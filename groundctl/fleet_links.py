@@ -17,9 +17,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundctl import bringup, commands, mission_client
 from groundctl.ardupilot_flight import ArdupilotFleet
-from groundctl.drone_life import Phase
 from groundctl.emulator import EmulatorProcess
 from groundctl.errors import GroundctlError, LinkError, LinkTimeout
+from groundctl.flight_actions import Action
 from groundctl.link import Message, VehicleLink
 from groundctl.mission_client import MissionItem
 from groundctl.missionclock import MissionClock, TelemetryClock, one_way_latency_s
@@ -111,6 +111,14 @@ async def set_t0(drones: list[DroneRuntime], t0: int) -> None:
 # --- links ------------------------------------------------------------------------------------------------
 
 
+class BringUpEvents(Protocol):
+    """The flight core's bring-up events (groundctl.flight_core.FlightCore); each returns the core's actions."""
+
+    def brought_up(self, drone_id: str, link_name: str) -> list[Action]: ...
+
+    def bring_up_failed(self, drone_id: str, why: str) -> list[Action]: ...
+
+
 class LinkHost(Protocol):
     """What the link helpers need of the controller (groundctl.controller.FleetController)."""
 
@@ -139,6 +147,11 @@ class LinkHost(Protocol):
 
     @property
     def clock(self) -> MissionClock: ...
+
+    @property
+    def core(self) -> BringUpEvents: ...
+
+    def act(self, actions: list[Action]) -> None: ...
 
     def _emit(self, kind: str, drone: str | None, message: str, **data: object) -> None: ...
 
@@ -201,11 +214,9 @@ async def _bring_up(ctl: LinkHost, drone: DroneRuntime) -> None:
         await _request(drone, 2.0, (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
                                     mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT))
         await bringup.wait_ready(drone.link, drone.telemetry, READY_TIMEOUT_S)
-        drone.life.to(Phase.READY)
-        ctl._emit("info", drone.id, f"ready on {drone.link.name}")
+        ctl.act(ctl.core.brought_up(drone.id, drone.link.name))
     except (LinkError, GroundctlError) as exc:
-        drone.life.to(Phase.FAILED)
-        ctl._emit("failed", drone.id, f"bring-up failed: {exc}")
+        ctl.act(ctl.core.bring_up_failed(drone.id, str(exc)))
 
 
 async def start_streams(ctl: LinkHost, drone: DroneRuntime) -> None:

@@ -66,7 +66,19 @@ class FlightCore:
     def _drone(self, drone_id: str) -> DroneRuntime:
         return self.state.drones[drone_id]
 
-    # --- planning and launch ----------------------------------------------------------------------------
+    # --- bring-up, planning and launch ---------------------------------------------------------------------
+
+    def brought_up(self, drone_id: str, link_name: str) -> list[Action]:
+        """Its link is up and it may arm (ArduPilot's conditions, groundctl.bringup): ready for its route."""
+        self._drone(drone_id).life.to(Phase.READY)
+        self.state.emit("info", drone_id, f"ready on {link_name}")
+        return self.state.take()
+
+    def bring_up_failed(self, drone_id: str, why: str) -> list[Action]:
+        """Its link did not come up, or it did not become ready to arm, in time: it takes no part."""
+        self._drone(drone_id).life.to(Phase.FAILED)
+        self.state.emit("failed", drone_id, f"bring-up failed: {why}")
+        return self.state.take()
 
     def initial_plan(self, plan: FleetPlan, planning_ms: float) -> list[Action]:
         """The fleet's first plan is back from the planner process: each drone's route, or its failure."""

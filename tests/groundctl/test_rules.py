@@ -572,3 +572,18 @@ def test_a_line_of_the_shell_s_own_io_is_stamped_with_the_core_s_step() -> None:
     f.run(f.core.note("error", "a", "LAND not confirmed: timeout"))
     assert [(e.step, e.kind, e.drone, e.message) for e in f.events] == [(3, "error", "a",
                                                                        "LAND not confirmed: timeout")]
+
+
+@pytest.mark.parametrize(("event", "after", "said"), [
+    (lambda core: core.brought_up("a", "udp:127.0.0.1:14550"), Phase.READY,
+     [("info", "ready on udp:127.0.0.1:14550")]),  # its link is up and it may arm
+    (lambda core: core.bring_up_failed("a", "no heartbeat in 10 s"), Phase.FAILED,
+     [("failed", "bring-up failed: no heartbeat in 10 s")]),  # it takes no part in the flight
+])
+def test_bring_up(event, after, said) -> None:
+    f = flight({"a": straight(0, EAST)})
+    drone = f.drone("a")
+    drone.life = DroneLife()
+    f.run(event(f.core))
+    assert drone.life.phase is after
+    assert [(e.kind, e.message) for e in f.events] == said
