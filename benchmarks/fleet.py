@@ -18,7 +18,6 @@ from benchmarks.command_line import read_options
 from benchmarks.fleet_scale import Point, default_points
 from benchmarks.fleet_scale import sweep as scale_sweep
 from benchmarks.fleet_storm import bench_storm
-from benchmarks.fleet_sweep import sweep
 from planner.fleet.coordination import DroneTask, FleetPlan, check_plan, plan_fleet
 from planner.fleet.metrics import compute_metrics, format_table1
 from planner.missionfile.fleetgen import seeded_obstacles, spread_cells
@@ -249,9 +248,6 @@ class FleetOptions:
     seed: int
     plans: str | None
     cost_to_go: bool
-    sweep_drones: str
-    sweep_sizes: str
-    sweep_base: str
     sweep_timeout_s: float
     sweep_points: str | None
     sweep_workers: str
@@ -275,7 +271,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
 
     @click.command(help=__doc__, context_settings=context)
     @click.option("--cases", default="fleet5,fleet100,scale", show_default=True,
-                  help="comma-separated: fleet5, fleet100 (missions/*.yaml), scale, sweep and scale-sweep")
+                  help="comma-separated: fleet5, fleet100 (missions/*.yaml), scale and scale-sweep")
     @click.option("--missions", default=str(Path(__file__).resolve().parent.parent / "missions"), show_default=True)
     @click.option("--scale-drones", type=int, default=1000, show_default=True)
     @click.option("--scale-size", default="64,64,32", show_default=True)
@@ -285,12 +281,6 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
     @click.option("--plans", help="directory to keep planned cases in (pickles) and reuse them from")
     @click.option("--cost-to-go", is_flag=True,
                   help="guide the searches by the time-dependent cost-to-go (planner.search.cost_to_go)")
-    @click.option("--sweep-drones", default="25,50,100,200", show_default=True,
-                  help="sweep: drone counts on the --sweep-base grid")
-    @click.option("--sweep-sizes", default="24,32,48", show_default=True,
-                  help="sweep: cube edges n (n^3 grids) for the grid-size half")
-    @click.option("--sweep-base", default="32,32,32", show_default=True,
-                  help="sweep: the grid of the drone half (its first drone count flies the size half)")
     @click.option("--sweep-timeout", "sweep_timeout_s", type=float, default=60.0, show_default=True,
                   help="scale-sweep: seconds a point may take before it is reported as no result")
     @click.option("--sweep-points", help="scale-sweep: DRONES@XxYxZ,... (default: 10-1000 drones on 64x64x32, "
@@ -299,15 +289,15 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
                   help="scale-sweep: comma-separated process counts for the independent searches, each point run "
                   "once per count (e.g. 1,2: the speed-up of two cores)")
     def read(cases: str, missions: str, scale_drones: int, scale_size: str, scale_calm: bool,
-             replans: int, seed: int, plans: str | None, cost_to_go: bool, sweep_drones: str, sweep_sizes: str,
-             sweep_base: str, sweep_timeout_s: float, sweep_points: str | None, sweep_workers: str) -> FleetOptions:
+             replans: int, seed: int, plans: str | None, cost_to_go: bool, sweep_timeout_s: float,
+             sweep_points: str | None, sweep_workers: str) -> FleetOptions:
         if sweep_points is not None:
             parse_points(sweep_points)
         if not all(w.strip().isdigit() and int(w) > 0 for w in sweep_workers.split(",")):
             raise click.BadParameter(f"{sweep_workers!r} is not a list of positive counts",
                                      param_hint="--sweep-workers")
         return FleetOptions(cases, missions, scale_drones, scale_size, scale_calm, replans, seed, plans, cost_to_go,
-                            sweep_drones, sweep_sizes, sweep_base, sweep_timeout_s, sweep_points, sweep_workers)
+                            sweep_timeout_s, sweep_points, sweep_workers)
 
     return read_options(read, argv, "python -m benchmarks.fleet", FleetOptions)
 
@@ -326,12 +316,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             points = parse_points(args.sweep_points) if args.sweep_points else default_points()
             summary += scale_sweep(points, args.seed, args.scale_calm, args.cost_to_go, args.sweep_timeout_s,
                                    [int(w) for w in args.sweep_workers.split(",")])
-            continue
-        if case == "sweep":
-            counts = [int(v) for v in args.sweep_drones.split(",")]
-            base = tuple(int(v) for v in args.sweep_base.split(","))
-            sweep(scale_case, counts, base, [int(v) for v in args.sweep_sizes.split(",")],  # type: ignore[arg-type]
-                  counts[0], args.seed, args.scale_calm)
             continue
         if case == "scale":
             size = tuple(int(v) for v in args.scale_size.split(","))

@@ -8,6 +8,7 @@ with empty caches, its peak RSS is its own, and a point that runs past the timeo
 from __future__ import annotations
 
 import json
+import math
 import os
 import resource
 import subprocess
@@ -96,6 +97,21 @@ def format_figures(point: Point, figures: Figures) -> str:
             f"{'valid' if f.valid else 'INVALID'}, {f.restarts} restarts, slowest drone {f.slowest_drone_s:.2f} s")
 
 
+def growth(previous: tuple[Point, float] | None, point: Point, wall_s: float) -> str:
+    """How the plan time grew from the previous point: with drones on one grid, or with cells at one drone count,
+    as ``xT for xN: slope S`` (time grows as N ** S on a log-log line); the first point of a half says so."""
+    if previous is None or wall_s <= 0 or previous[1] <= 0:
+        return "first point"
+    before, before_s = previous
+    if before.size == point.size and before.drones != point.drones:
+        ratio = point.drones / before.drones
+    elif before.drones == point.drones and before.size != point.size:
+        ratio = math.prod(point.size) / math.prod(before.size)
+    else:
+        return "first point"
+    return f"x{wall_s / before_s:.2f} for x{ratio:.2f}: slope {math.log(wall_s / before_s) / math.log(ratio):.2f}"
+
+
 def run_point(point: Point, seed: int, calm: bool, cost_to_go: bool, timeout_s: float,
               workers: int = 1) -> tuple[str, Figures | None]:
     """Plan ``point`` in a child process: its line ("no result in N s" past ``timeout_s``) and figures (None)."""
@@ -127,10 +143,14 @@ def sweep(points: Sequence[Point], seed: int, calm: bool, cost_to_go: bool, time
     print(f"\n== scale sweep: {'calm' if calm else 'wind'}, 15% obstacles, heuristic {guide}, "
           f"{timeout_s:g} s a point ==")
     lines = []
+    previous: tuple[Point, float] | None = None
     for point in points:
         timed: list[tuple[int, Figures | None]] = []
         for count in workers:
             line, figures = run_point(point, seed, calm, cost_to_go, timeout_s, count)
+            if count == workers[0]:
+                line += f"; {growth(previous, point, figures.wall_s)}" if figures is not None else ""
+                previous = (point, figures.wall_s) if figures is not None else None
             print(line, flush=True)
             lines.append(line)
             timed.append((count, figures))

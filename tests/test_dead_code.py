@@ -27,12 +27,12 @@ PUBLIC_ONLY_TO_CALLERS_OUTSIDE = {
     "groundctl/mission_client.py": {"upload_many", "items_equivalent"},
     "groundctl/tui/widgets/event_log.py": {"lines_text"},
     "groundctl/tui/widgets/fleet_table.py": {"row_count", "cell_text"},
-    "planner/search/heuristic.py": {"clear_relaxed_graphs", "fuel_to_go", "steps_to_go"},
+    "planner/search/heuristic.py": {"fuel_to_go", "steps_to_go"},
     "planner/search/reservations.py": {"hold_path", "hold_forever"},
 }
 """API kept for callers outside the packages: the MAVLink commands and mission client a script or a test
 drives a vehicle with, the event-log reader, the widgets' text views the pilot tests read, the planner's
-documented query functions (docs/search.md, docs/fleet.md) and the cache reset benchmarks.fleet_sweep calls."""
+documented query functions (docs/search.md, docs/fleet.md)."""
 
 IN_MODULES_UNDER_ANOTHER_CHANGE = {
     "groundctl/bringup.py": {"start_auto", "upload_verified"},

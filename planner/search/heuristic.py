@@ -515,11 +515,6 @@ def via_array(world: World, goal: Cell, from_step: int) -> array[float]:
     return found
 
 
-def clear_relaxed_graphs() -> None:
-    """Forget every cached relaxed graph (benchmarks that must not reuse an earlier world's)."""
-    _GRAPHS.clear()
-
-
 def clear_goal_tables() -> None:
     """Forget every cached full goal table and station array (the paused ones are
     `planner.search.goal_table.clear_goal_caches`'s; the relaxed graphs are kept)."""

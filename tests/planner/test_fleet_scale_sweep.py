@@ -7,7 +7,7 @@ import re
 import pytest
 
 from benchmarks.fleet import parse_command_line, parse_points
-from benchmarks.fleet_scale import Point, format_figures, measure, run_point
+from benchmarks.fleet_scale import Point, format_figures, growth, measure, run_point
 
 
 def test_a_point_reports_its_figures() -> None:
@@ -33,3 +33,11 @@ def test_sweep_points_are_read_and_a_bad_one_is_a_usage_error(capsys: pytest.Cap
         parse_command_line(["--cases", "scale-sweep", "--sweep-points", "10@64x64"])
     assert stopped.value.code == 2
     assert "'10@64x64' is not DRONES@XxYxZ" in capsys.readouterr().err
+
+
+def test_growth_is_the_log_log_slope_within_a_half() -> None:
+    on_64 = Point(10, (64, 64, 32))
+    assert growth(None, on_64, 1.0) == "first point"
+    assert growth((on_64, 1.0), Point(20, (64, 64, 32)), 4.0) == "x4.00 for x2.00: slope 2.00"
+    assert growth((Point(100, (30, 30, 30)), 2.0), Point(100, (60, 30, 30)), 2.0) == "x1.00 for x2.00: slope 0.00"
+    assert growth((Point(1000, (64, 64, 32)), 9.0), Point(100, (30, 30, 30)), 1.0) == "first point"
