@@ -29,7 +29,7 @@ def test_ci_runs_the_readme_blocks() -> None:
                          check=True).stdout
     install, test, ardupilot = out.split("---\n")
     assert "pip install -e '.[test]'" in install
-    assert test.strip() == "python -m pytest -q -n 2"
+    assert test.strip() == 'python -m pytest -q -n 2 -m "not alone" && python -m pytest -q -m alone'
     assert ardupilot.strip() == "../shared/ardupilot/loopback python -m pytest -q -m ardupilot tests/ardupilot"
     run = script.read_text()
     assert 'extract ci:ardupilot' in run and 'bash -euo pipefail -c "$ardupilot_cmd"' in run

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 FAILURE_COUNTS = ("collisions", "vertex_collisions", "swap_collisions", "traffic_collisions", "obstacle_crashes",
                   "fuel_outs")
 
-pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.alone, pytest.mark.timeout(240)]
 
 
 def assert_clean_referee(referee: dict[str, object]) -> None:

@@ -13,7 +13,7 @@ from groundctl.supervisor import supervise
 from planner.missionfile.loader import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
-pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(300)]
+pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.alone, pytest.mark.timeout(300)]
 
 
 def test_fleet5_at_300_ms_latency_each_way(tmp_path: Path) -> None:

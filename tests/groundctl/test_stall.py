@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 STALL_AT_STEP = 8
 STALL_S = 5.0
 
-pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.alone, pytest.mark.timeout(240)]
 
 
 def test_a_5_s_stall_of_the_emulator_in_the_dynamic_scenario(tmp_path: Path) -> None:
