@@ -9,7 +9,7 @@ from __future__ import annotations
 from heapq import heappop, heappush
 
 from planner.search.reservations import Reservations
-from planner.world.cost import transition
+from planner.world.cost import outcome, transition
 from planner.world.grid import World
 from planner.world.types import MOVES, WAIT, Cell
 
@@ -51,3 +51,24 @@ def reference_cost(world: World, start: Cell, goal: Cell, start_step: int, start
             heappush(heap, (new_cost, counter, (landing, result.fuel, step + 1)))
             counter += 1
     return None
+
+
+def reaches(world: World, start: Cell, start_step: int, goal: Cell) -> bool:
+    """Whether any route leads from ``start`` at ``start_step`` to ``goal``, fuel ignored: a plain search over
+    (cell, step folded at the world's last change) with planner.world.cost.outcome."""
+    last = world.last_change_step
+    seen = {(start, min(start_step, last))}
+    frontier = [(start, start_step)]
+    while frontier:
+        cell, step = frontier.pop()
+        if cell == goal:
+            return True
+        for action in (*MOVES, WAIT):
+            result = outcome(world, cell, action, step)
+            if isinstance(result, str):
+                continue
+            key = (result.landing, min(step + 1, last))
+            if key not in seen:
+                seen.add(key)
+                frontier.append(key)
+    return False

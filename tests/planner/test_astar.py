@@ -173,7 +173,7 @@ def test_bad_queries_raise_value_error(query: RouteQuery) -> None:
 import numpy as np  # noqa: E402
 
 import planner.search.heuristic as heuristic  # noqa: E402
-from tests.planner.reference import reference_cost  # noqa: E402
+from tests.planner.reference import reaches, reference_cost  # noqa: E402
 from tests.planner.worlds import random_case  # noqa: E402
 
 
@@ -208,29 +208,6 @@ def test_goal_tables_keep_the_optimum(first: int, monkeypatch: pytest.MonkeyPatc
     assert tabled >= 50  # nearly every random world has wind ahead, so the tables were really in use
 
 
-def _bfs_reaches(world, start, start_step, goal) -> bool:  # type: ignore[no-untyped-def]
-    """Plain BFS over (cell, step folded at the last change) with planner.world.cost.outcome, ignoring fuel."""
-    from planner.world.cost import outcome
-    from planner.world.types import MOVES
-
-    last = world.last_change_step
-    seen = {(start, min(start_step, last))}
-    frontier = [(start, start_step)]
-    while frontier:
-        cell, step = frontier.pop()
-        if cell == goal:
-            return True
-        for action in (*MOVES, WAIT):
-            result = outcome(world, cell, action, step)
-            if isinstance(result, str):
-                continue
-            key = (result.landing, min(step + 1, last))
-            if key not in seen:
-                seen.add(key)
-                frontier.append((result.landing, min(step + 1, last)))
-    return False
-
-
 @pytest.mark.parametrize("first", range(0, 120, 40))
 def test_early_reachability_check_gives_the_same_verdicts(first: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """reachable() agrees with the reference ignoring fuel and time; checked from the first expansion on, the
@@ -241,7 +218,7 @@ def test_early_reachability_check_gives_the_same_verdicts(first: int, monkeypatc
     unreachable = 0
     for seed in range(first, first + 40):
         case = random_case(seed)
-        relaxed = _bfs_reaches(case.world, case.start, case.start_step, case.goal)
+        relaxed = reaches(case.world, case.start, case.start_step, case.goal)
         assert astar.reachable(case.world, case.start, case.start_step, case.goal) == relaxed, seed
         unreachable += not relaxed
         query = RouteQuery(case.start, case.goal, case.start_step, None, case.horizon)

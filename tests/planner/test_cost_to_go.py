@@ -20,7 +20,7 @@ from planner.world.cost import transition
 from planner.world.grid import FuelParams, World
 from planner.world.route import RouteQuery
 from planner.world.types import MOVES, WAIT, Cell
-from tests.planner.reference import reference_cost
+from tests.planner.reference import reaches, reference_cost
 from tests.planner.worlds import random_case
 
 
@@ -36,27 +36,6 @@ def _effective(world: World, table: ctg.CostToGo, goal: Cell, objective: str, ce
     if 0 <= row < table.values.shape[0] and inside:
         value = max(value, float(table.values[row, ((cell[0] - x0) * by + cell[1] - y0) * bz + cell[2] - z0]))
     return value
-
-
-def _reaches(world: World, start: Cell, start_step: int, goal: Cell) -> bool:
-    """Plain search over (cell, step folded at the last change), closures ignored as the tables do."""
-    plain = replace(world, closures=())
-    last = plain.last_change_step
-    seen = {(start, min(start_step, last))}
-    frontier = [(start, start_step)]
-    while frontier:
-        cell, step = frontier.pop()
-        if cell == goal:
-            return True
-        for action in (*MOVES, WAIT):
-            result = transition(plain, cell, math.inf, step, action)
-            if isinstance(result, str):
-                continue
-            key = (result.cell, min(step + 1, last))
-            if key not in seen:
-                seen.add(key)
-                frontier.append((result.cell, step + 1))
-    return False
 
 
 @pytest.fixture(autouse=True)
@@ -94,7 +73,7 @@ def test_consistent_on_every_transition(first: int, margin: int | None, monkeypa
                     continue
                 here = _effective(world, table, case.goal, objective, cell, step)
                 if here == math.inf:  # only where no route exists: such a state is pruned, never on a route
-                    assert not _reaches(world, cell, step, case.goal), (seed, cell, step)
+                    assert not reaches(replace(world, closures=()), cell, step, case.goal), (seed, cell, step)
                     continue
                 for action in (*MOVES, WAIT):
                     result = transition(world, cell, math.inf, step, action)
