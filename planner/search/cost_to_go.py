@@ -35,6 +35,7 @@ include h(c) itself and never raise the pad above its bound.
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Any
@@ -298,6 +299,44 @@ def cost_to_go(world: World, start: Cell, start_step: int, goal: Cell, objective
     return table, 0
 
 
+FOCUSED = True
+"""True: a query without a cached table gets the focused one (planner.search.focused: exact where its search
+goes, a perimeter bound elsewhere) instead of a box table, and ``prepare`` builds nothing."""
+
+
+def focused(world: World, start: Cell, start_step: int, goal: Cell, objective: str,
+            start_fuel: float = math.inf) -> tuple[CostToGo, int]:
+    """A cached table that serves the query (``lookup``), else the focused table of the query (cached: it is
+    a valid heuristic for any later query to the same goal under the same wind, see planner.search.focused).
+
+    When the fuel-free optimum h*(start) burns more than ``start_fuel`` the drone must refuel: its optimum
+    is dearer than h*(start), past the part the focused table settles, so on grids of at most
+    PREPARE_MAX_CELLS cells it gets the whole-grid table instead (one backward pass, ~50 ms on 30^3; the
+    focused one left d17 of fleet100 94k expansions against 27k).
+
+    Returns:
+        (table, row offset) as ``cost_to_go``.
+    """
+    found = lookup(world, start_step, goal, objective)
+    if found is not None:
+        return found
+    from planner.search.focused import focused_values
+
+    size = world.size
+    values, first, box, _, start_value = focused_values(_without_closures(world), start, start_step, goal,
+                                                        objective, world.last_change_step)
+    if objective == "fuel" and start_fuel < start_value < math.inf and size[0] * size[1] * size[2] <= (
+            PREPARE_MAX_CELLS):
+        _prepare(world, [(start, start_step, goal, objective)])
+        found = lookup(world, start_step, goal, objective)
+        if found is not None:
+            return found
+    table = CostToGo(values, first, box, world.last_change_step,
+                     _signature(world, first, world.last_change_step + 1))
+    _remember(world, goal, objective, table)
+    return table, 0
+
+
 _STATION_BURN: OrderedDict[tuple[object, ...], np.ndarray] = OrderedDict()
 
 
@@ -347,7 +386,7 @@ def prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
         The number of tables built.
     """
     size = world.size
-    if size[0] * size[1] * size[2] > PREPARE_MAX_CELLS:
+    if FOCUSED or size[0] * size[1] * size[2] > PREPARE_MAX_CELLS:
         return 0
     threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(threads, PREPARE_THREADS or threads)))

@@ -43,6 +43,8 @@ class _Pair:
     """(origins, landing rows, burn rows) that replace those of ``landing`` and ``burn``."""
     kernel: KernelPair | None = field(default=None, repr=False)
     """The kernel view (built once; it keeps the arrays it points at alive even after ``arrays()``)."""
+    transposed: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = field(default=None, repr=False)
+    """The reverse transitions (planner.search.focused.transposed), built on first use."""
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """The full (landing, burn) arrays, with the patch applied (materialized once, on first use)."""

@@ -53,6 +53,7 @@ def test_consistent_on_every_transition(first: int, margin: int | None, monkeypa
     monkeypatch.setattr(ctg, "WINDOW_PER_CELL", (margin or 0) % 2)
     monkeypatch.setattr(ctg, "WINDOW_EXTRA", (margin or 2) + 1)
     monkeypatch.setattr(ctg, "GOALS_PER_PASS", 3)
+    monkeypatch.setattr(ctg, "FOCUSED", False)  # prepare builds the whole-grid tables only without focused ones
     for seed in range(first, first + 6):
         case = random_case(seed)
         world = case.world
