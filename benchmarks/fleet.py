@@ -302,6 +302,26 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
     return read_options(read, argv, "python -m benchmarks.fleet", FleetOptions)
 
 
+def _peer(args: FleetOptions, case: str, tasks: list[DroneTask], horizon: int) -> str:
+    """Plan ``case`` with the other heuristic first (its peer in this run), both from cold caches: a line."""
+    import planner.search.astar as astar
+    from planner.missionfile.loader import load_mission
+
+    astar.load_kernels()
+    astar.USE_COST_TO_GO = not args.cost_to_go
+    astar.clear_search_caches()
+    world = load_mission(Path(args.missions) / f"{case}.yaml").world
+    began = time.perf_counter()
+    plan = plan_fleet(world, tasks, horizon=horizon, seed=args.seed)
+    wall = time.perf_counter() - began
+    metrics = compute_metrics(plan, problems=check_plan(world, plan, None, horizon))
+    astar.USE_COST_TO_GO = args.cost_to_go
+    astar.clear_search_caches()
+    guide = "relaxed goal tables (old)" if args.cost_to_go else "cost-to-go"
+    return (f"{case} peer, {guide}: plan {wall:.2f} s, ratio {metrics.optimality_ratio:.4f}, "
+            f"valid {metrics.valid}, {sum(plan.expansions.values())} expansions")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the fleet benchmark; returns 0 (figures are printed, targets compared, nothing asserted)."""
     args = parse_command_line(argv)
@@ -326,11 +346,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             mission = load_mission(Path(args.missions) / f"{case}.yaml")
             world, horizon, name = mission.world, mission.options.horizon, case
             tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in mission.drones]
+        if case == "fleet100":
+            summary.append(_peer(args, case, tasks, horizon))
         cached = Path(args.plans) / f"{name}.pickle" if args.plans else None
         if cached is not None and cached.exists():
             plan = pickle.loads(cached.read_bytes())
             wall = plan.elapsed_ms / 1000.0
         else:
+            astar.load_kernels()  # numba's cache load is not planning time (plan_fleet says the same)
             began = time.perf_counter()
             plan = plan_fleet(world, tasks, horizon=horizon, seed=args.seed)
             wall = time.perf_counter() - began
@@ -338,7 +361,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cached.parent.mkdir(parents=True, exist_ok=True)
                 cached.write_bytes(pickle.dumps(plan))
         figures = report(name, world, plan, horizon)
-        line = f"{name}: plan {wall:.2f} s, ratio {figures['ratio']:.4f}, valid {bool(figures['valid'])}"
+        guide = "cost-to-go" if args.cost_to_go else "relaxed goal tables (old)"
+        line = (f"{name}, {guide}: plan {wall:.2f} s, ratio {figures['ratio']:.4f}, valid {bool(figures['valid'])}, "
+                f"{sum(plan.expansions.values())} expansions")
         if case == "fleet100":
             line += f" (target <= {TARGETS['fleet100_total_s']} s, ratio <= {TARGETS['optimality_ratio']})"
         if case == "scale":

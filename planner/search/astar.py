@@ -27,7 +27,8 @@ from planner.world.grid import World
 from planner.world.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
 from planner.world.types import WAIT, Action, Cell, Wind
 
-__all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO", "lazy_tables", "load_kernels",
+__all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO", "clear_search_caches", "lazy_tables",
+           "load_kernels",
            "plan_route", "prepare_heuristic", "reachable", "search_budget", "warm"]
 # _pair, _row and _tables are re-exported for tests/planner/test_replan_speed.py, which inspects the cache.
 _REEXPORTED = (phase_pair, action_row)
@@ -39,11 +40,11 @@ TABLE_EPOCHS = 2
 one (each later table is tighter but costs a Dijkstra: on the bench every epoch halves the worst query's
 expansions, on fleet100 1 is fastest in total; 2 is the compromise, see docs/search.md)."""
 
-USE_COST_TO_GO = False
+USE_COST_TO_GO = True
 """True: windy grids of TABLE_MIN_CELLS or more use the time-dependent cost-to-go (planner.search.cost_to_go) instead of
-the relaxed goal tables and the station bound. Off by default: its tables cost fleet100 as much as they save,
-a storm (a closure that moves the last change) finds no table to reuse, and both storm-bench flights with it
-on had a referee collision (docs/search.md); the benchmarks and the tests turn it on."""
+the relaxed goal tables and the station bound, where the fuel arithmetic is exact: the whole-grid tables of a
+fleet plan on grids up to cost_to_go.PREPARE_MAX_CELLS cells, the focused table of the query elsewhere
+(planner.search.focused). False: the relaxed goal tables everywhere (the benchmarks' peer, docs/search.md)."""
 
 CHECK_REACH_AFTER = 20_000
 """Expansions after which a failing-looking search first checks reachability (so "unreachable" is fast)."""
@@ -280,6 +281,20 @@ def _one_held(start: Cell) -> Reservations:
     held = Reservations()
     held.hold(start, 5)
     return held
+
+
+def clear_search_caches() -> None:
+    """Forget every table the searches built (outcome arrays, relaxed graphs, goal and station tables,
+    cost-to-go tables): benchmarks that plan the same world twice, each from cold caches."""
+    import planner.search.heuristic as heuristic
+    import planner.search.tables as tables
+    from planner.search.goal_table import clear_goal_caches
+
+    ctg.clear()
+    clear_goal_caches()
+    heuristic._GRAPHS.clear()  # noqa: SLF001  # the relaxed graphs, by content
+    tables._STATICS.clear()  # noqa: SLF001  # the outcome arrays, by content
+    _UNTABLED.clear()
 
 
 def prepare_heuristic(world: World, queries: list[RouteQuery]) -> None:

@@ -152,7 +152,13 @@ def _signature(world: World, lo: int, hi: int) -> tuple[bytes | None, ...]:
 
 
 def lookup(world: World, start_step: int, goal: Cell, objective: str) -> tuple[CostToGo, int] | None:
-    """A cached table that serves a query from ``start_step`` and the row of its first step, or None."""
+    """A cached table that serves a query from ``start_step`` and the row of its first step, or None.
+
+    A table serves when its rows cover the query's first step and the wind in force at every step it covers
+    is the query world's. A closure that ends after the last wind change (a storm) moves the world's last
+    change, and tables differ in their rows' count only from the wind's last change on, where they are the
+    same time-invariant row (``_served``).
+    """
     last = world.last_change_step
     base = min(start_step + 1, last)
     entries = _TABLES.get(_content(world, goal, objective))
@@ -160,10 +166,51 @@ def lookup(world: World, start_step: int, goal: Cell, objective: str) -> tuple[C
         return None
     for table in entries:
         rows = table.values.shape[0]
-        if table.last == last and table.lo <= base < table.lo + rows and (
-                _signature(world, base, table.lo + rows) == table.signature[base - table.lo:]):
-            return table, base - table.lo
+        if not table.lo <= base < max(table.lo + rows, last + 1 if table.lo + rows == table.last + 1 else 0):
+            continue
+        if table.last == last:
+            if base >= table.lo + rows:
+                continue
+            if _signature(world, base, table.lo + rows) == table.signature[base - table.lo:]:
+                return table, base - table.lo
+            continue
+        served = _served(world, table, base, goal, objective)
+        if served is not None:
+            return served, base - served.lo
     return None
+
+
+def _served(world: World, table: CostToGo, base: int, goal: Cell, objective: str) -> CostToGo | None:
+    """``table`` (built where the last change was ``table.last``) for ``world``, whose last change differs, or
+    None when the wind differs.
+
+    Both worlds have the same wind up to max(table.last, last) (checked) and closures are ignored by every
+    table, so the closure-free world is the same: time-invariant from the wind's last change W on, which is at
+    most both last changes. A table whose rows end before both last changes means the same in both. One
+    whose last row is its world's last change holds there a row that is consistent as a time-invariant row
+    under the final pair (the sweeps' row, or a focused row: planner.search.focused), so for a later last
+    change it is repeated up to it, and for an earlier one the kernel (which clamps its steps there) never
+    reads past it (rows between W and table.last are consistent as time-invariant rows too: each is at least
+    the next under the monotone backward step, see the module docstring).
+    """
+    last = world.last_change_step
+    rows = table.values.shape[0]
+    end = table.lo + rows  # the first step without a row
+    wind = world.wind
+    digests = world_digests(world)[2]
+    field = [digests[e] if e >= 0 else None for e in (wind.epoch_index(t) for t in range(base, max(end, last + 1)))]
+    own = table.signature[base - table.lo:]
+    if tuple(field[:len(own)]) != own:
+        return None
+    if base < end and (end <= min(last, table.last) or last < table.last):
+        return table
+    if end != table.last + 1 or any(f != table.signature[-1] for f in field[len(own):]):
+        return None  # the wind changes after the table's last change: its final row is not time-invariant here
+    extended = np.concatenate((table.values[min(base, end - 1) - table.lo:],
+                               np.repeat(table.values[-1:], last + 1 - max(base + 1, end), axis=0)))
+    found = CostToGo(extended, base, table.box, last, _signature(world, base, last + 1))
+    _remember(world, goal, objective, found)
+    return found
 
 
 def _remember(world: World, goal: Cell, objective: str, table: CostToGo) -> None:
@@ -386,7 +433,7 @@ def prepare(world: World, queries: list[tuple[Cell, int, Cell, str]]) -> int:
         The number of tables built.
     """
     size = world.size
-    if FOCUSED or size[0] * size[1] * size[2] > PREPARE_MAX_CELLS:
+    if size[0] * size[1] * size[2] > PREPARE_MAX_CELLS:
         return 0
     threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(threads, PREPARE_THREADS or threads)))

@@ -123,7 +123,7 @@ def _work(nodes: int) -> tuple[np.ndarray, np.ndarray]:
     found = _WORK.get(nodes)
     if found is None:
         _WORK.clear()
-        found = _WORK[nodes] = (np.full(nodes, np.inf), np.zeros(nodes))
+        found = _WORK[nodes] = (np.full(nodes, np.inf, dtype=np.float32), np.zeros(nodes, dtype=np.float32))
     return found
 
 
@@ -227,6 +227,8 @@ def _settle(indptrs: List, origins: List, costs: List, slot_of: np.ndarray, coun
         head[bucket] = entries
         entries += 1
     stop = 1 << 60
+    cur_slot = -1
+    indptr, origin, cost = indptrs[0], origins[0], costs[0]
     answer = inf
     start_value = inf
     settled = 0
@@ -266,7 +268,9 @@ def _settle(indptrs: List, origins: List, costs: List, slot_of: np.ndarray, coun
                     continue
                 pt = last
             slot = slot_of[pt - t0]
-            indptr, origin, cost = indptrs[slot], origins[slot], costs[slot]
+            if slot != cur_slot:  # a typed-list read increfs its array: only when the slot changes
+                indptr, origin, cost = indptrs[slot], origins[slot], costs[slot]
+                cur_slot = slot
             prow = (pt - t0) * count
             for k in range(indptr[v], indptr[v + 1]):
                 code = origin[k]

@@ -13,7 +13,7 @@ import planner.search.cost_to_go as ctg
 import planner.search.focused as focused
 from planner.search.tables import phase_pair, world_tables
 from planner.world.cost import transition
-from planner.world.grid import World
+from planner.world.grid import Closure, World
 from planner.world.types import MOVES, WAIT, Cell
 from tests.planner.reference import reaches
 from tests.planner.test_cost_to_go import _effective
@@ -145,3 +145,38 @@ def test_reverse_transitions_are_the_outcome_arrays_turned_around(seed: int) -> 
         moves = burn[:, :26][landing[:, :26] >= 0]
         assert least == (float(moves.min()) if moves.size else math.inf)
         assert np.all(np.diff(indptr) >= 0)
+
+
+@pytest.mark.parametrize("focused_tables", [True, False])
+def test_a_storm_that_moves_the_last_change_is_served_by_the_plans_tables(focused_tables: bool,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """A closure that ends after the last change moves it: the plan's table (focused, or the whole-grid one of
+    ``prepare``) still serves, its time-invariant row repeated up to the new last change, consistent there; a
+    world whose wind differs gets none."""
+    monkeypatch.setattr(ctg, "FOCUSED", focused_tables)
+    served = 0
+    for seed in range(70, 76):
+        case = random_case(seed)
+        world = replace(case.world, closures=())
+        if focused_tables:
+            table, _ = ctg.focused(world, case.start, case.start_step, case.goal, "fuel")
+        else:
+            assert ctg.prepare(world, [(case.start, case.start_step, case.goal, "fuel")]) == 1
+            table = ctg.lookup(world, case.start_step, case.goal, "fuel")[0]  # type: ignore[index]
+        last = world.last_change_step
+        cell = next(c for c in _free(world) if c not in (case.start, case.goal))
+        stormy = world.with_closure(Closure(last, last + 4, frozenset({cell})))
+        assert stormy.last_change_step == last + 4
+        found = ctg.lookup(stormy, case.start_step, case.goal, "fuel")
+        if table.lo + table.values.shape[0] != last + 1:
+            continue  # a window that ends before the last change means the same in both worlds
+        assert found is not None
+        extended, offset = found
+        assert extended.lo + offset == min(case.start_step + 1, last + 4)
+        assert extended.lo + extended.values.shape[0] == last + 5  # rows up to the new last change
+        _check_consistent(stormy, extended, case.goal, "fuel", seed)
+        served += 1
+        if world.wind.epochs:
+            calm = replace(stormy, wind=type(world.wind)(world.size, ()))
+            assert ctg.lookup(calm, case.start_step, case.goal, "fuel") is None
+    assert served >= 3
