@@ -279,8 +279,9 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
     @click.option("--replans", type=int, default=30, show_default=True, help="trials per replan benchmark")
     @click.option("--seed", type=int, default=7, show_default=True)
     @click.option("--plans", help="directory to keep planned cases in (pickles) and reuse them from")
-    @click.option("--cost-to-go", is_flag=True,
-                  help="guide the searches by the time-dependent cost-to-go (planner.search.cost_to_go)")
+    @click.option("--cost-to-go/--old-heuristic", default=True, show_default=True,
+                  help="guide the searches by the time-dependent cost-to-go (planner.search.cost_to_go, the default) "
+                  "or by the relaxed goal tables")
     @click.option("--sweep-timeout", "sweep_timeout_s", type=float, default=60.0, show_default=True,
                   help="scale-sweep: seconds a point may take before it is reported as no result")
     @click.option("--sweep-points", help="scale-sweep: DRONES@XxYxZ,... (default: 10-1000 drones on 64x64x32, "

@@ -117,7 +117,7 @@ def run_point(point: Point, seed: int, calm: bool, cost_to_go: bool, timeout_s: 
     """Plan ``point`` in a child process: its line ("no result in N s" past ``timeout_s``) and figures (None)."""
     command = [sys.executable, "-m", "benchmarks.fleet_scale", str(point.drones), *(str(v) for v in point.size),
                "--seed", str(seed), "--workers", str(workers)] + (["--calm"] if calm else []) + (
-                   ["--cost-to-go"] if cost_to_go else [])
+                   [] if cost_to_go else ["--old-heuristic"])
     label = point.label() + (f" ({workers} workers)" if workers != 1 else "")
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s, env=os.environ.copy(),
@@ -139,7 +139,7 @@ def sweep(points: Sequence[Point], seed: int, calm: bool, cost_to_go: bool, time
     With several ``workers`` counts each point runs once per count, one after the other, and a line gives the
     speed-up of each count over the first (the independent searches on several cores, planner.fleet.parallel).
     """
-    guide = "cost-to-go" if cost_to_go else "goal tables"
+    guide = "cost-to-go" if cost_to_go else "relaxed goal tables (old)"
     print(f"\n== scale sweep: {'calm' if calm else 'wind'}, 15% obstacles, heuristic {guide}, "
           f"{timeout_s:g} s a point ==")
     lines = []
@@ -172,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The child: plan one point and print its figures as one JSON line."""
     args = list(sys.argv[1:] if argv is None else argv)
     calm = "--calm" in args
-    cost_to_go = "--cost-to-go" in args
+    cost_to_go = "--old-heuristic" not in args
     seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 7
     workers = int(args[args.index("--workers") + 1]) if "--workers" in args else 1
     numbers = [int(a) for a in args[:4]]

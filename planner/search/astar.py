@@ -338,7 +338,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
         # else a box table (building the relaxed graphs cold costs 0.5 s).
         hstar = ctg.lookup(world, start_step, query.goal, query.objective) if _LAZY_TABLES.get() else None
         if hstar is None and not (_LAZY_TABLES.get() and has_relaxed_graph(world, world.last_change_step)):
-            hstar = (ctg.focused(world, start, start_step, query.goal, query.objective, start_fuel) if ctg.FOCUSED
+            hstar = (ctg.focused(world, start, start_step, query.goal, query.objective, start_fuel,
+                                 not _LAZY_TABLES.get()) if ctg.FOCUSED
                      else ctg.cost_to_go(world, start, start_step, query.goal, query.objective))
         tabled = hstar is None
     steps = _Steps(world, query, tabled)

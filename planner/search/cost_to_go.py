@@ -352,14 +352,15 @@ goes, a perimeter bound elsewhere) instead of a box table, and ``prepare`` build
 
 
 def focused(world: World, start: Cell, start_step: int, goal: Cell, objective: str,
-            start_fuel: float = math.inf) -> tuple[CostToGo, int]:
+            start_fuel: float = math.inf, whole_if_refuel: bool = True) -> tuple[CostToGo, int]:
     """A cached table that serves the query (``lookup``), else the focused table of the query (cached: it is
     a valid heuristic for any later query to the same goal under the same wind, see planner.search.focused).
 
     When the fuel-free optimum h*(start) burns more than ``start_fuel`` the drone must refuel: its optimum
     is dearer than h*(start), past the part the focused table settles, so on grids of at most
     PREPARE_MAX_CELLS cells it gets the whole-grid table instead (one backward pass, ~50 ms on 30^3; the
-    focused one left d17 of fleet100 94k expansions against 27k).
+    focused one left d17 of fleet100 94k expansions against 27k); not with ``whole_if_refuel`` False (a
+    replan, where a drone low on fuel is common and the pass would cost more than the search).
 
     Returns:
         (table, row offset) as ``cost_to_go``.
@@ -372,8 +373,8 @@ def focused(world: World, start: Cell, start_step: int, goal: Cell, objective: s
     size = world.size
     values, first, box, _, start_value = focused_values(_without_closures(world), start, start_step, goal,
                                                         objective, world.last_change_step)
-    if objective == "fuel" and start_fuel < start_value < math.inf and size[0] * size[1] * size[2] <= (
-            PREPARE_MAX_CELLS):
+    if whole_if_refuel and objective == "fuel" and start_fuel < start_value < math.inf and (
+            size[0] * size[1] * size[2] <= PREPARE_MAX_CELLS):
         _prepare(world, [(start, start_step, goal, objective)])
         found = lookup(world, start_step, goal, objective)
         if found is not None:
