@@ -1,10 +1,12 @@
 """Heuristic benchmark: ``python -m benchmarks.search heuristic`` (expansions and time per guide, threads speed-up).
 
-The fleet100 drones' independent queries (full model: wind, fuel 20, refuel 10, 3 stations) searched three
+The fleet100 drones' independent queries (full model: wind, fuel 20, refuel 10, 3 stations) searched four
 ways in one process, each with cold tables: the relaxed goal tables and station bound (the old heuristic),
-the time-dependent cost-to-go as plan_fleet uses it (planner.search.cost_to_go, windows and all goals prepared at
-once), and the exact cost-to-go (whole grid, every step to the last change, sweeps to convergence: the
-issue's peer for "at most 2x the expansions"). Then the cost-to-go build on one core against all of them.
+the time-dependent cost-to-go as plan_fleet uses it on this grid (planner.search.cost_to_go, windows and all
+goals prepared at once), the focused cost-to-go each query builds for itself (planner.search.focused, what
+plan_fleet uses on grids past cost_to_go.PREPARE_MAX_CELLS), and the exact cost-to-go (whole grid, every step
+to the last change, sweeps to convergence: the issue's peer for "at most 2x the expansions"). Then the
+cost-to-go build on one core against all of them.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ def _run(world: object, queries: list[RouteQuery], guide: str) -> tuple[float, f
     clear_goal_tables()
     clear_goal_states()
     began = time.perf_counter()
-    if guide != "old":
+    if guide not in ("old", "focused"):
         astar.prepare_heuristic(world, queries)  # type: ignore[arg-type]
     built = time.perf_counter() - began
     began = time.perf_counter()
@@ -85,15 +87,16 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{world.last_change_step}; numba threads {numba.get_num_threads()}")
     failed = False
     for run in range(args.runs):
-        figures = {guide: _run(world, queries, guide) for guide in ("old", "cost-to-go", "exact")}
+        figures = {guide: _run(world, queries, guide) for guide in ("old", "cost-to-go", "focused", "exact")}
         reference = figures["old"][3]
         for guide, (built, searched, expansions, answers) in figures.items():
             same = sum(a == b for a, b in zip(answers, reference, strict=True))
             failed |= same != len(queries)
             print(f"run {run + 1} {guide:<10} tables {built:6.2f} s, searches {searched:6.2f} s, total "
                   f"{built + searched:6.2f} s, expansions {expansions:>7}, costs equal to old {same}/{len(queries)}")
-        ratio = figures["cost-to-go"][2] / max(1, figures["exact"][2])
-        print(f"run {run + 1} expansions cost-to-go / exact cost-to-go: {ratio:.2f} (target <= 2)")
+        for guide in ("cost-to-go", "focused"):
+            ratio = figures[guide][2] / max(1, figures["exact"][2])
+            print(f"run {run + 1} expansions {guide} / exact cost-to-go: {ratio:.2f} (target <= 2)")
     astar.USE_COST_TO_GO, ctg.EXACT = False, False
     available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     timings = {}
