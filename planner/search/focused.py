@@ -309,13 +309,13 @@ def _settle(indptrs: List, origins: List, costs: List, slot_of: np.ndarray, coun
 def _box(count: int, nx: int, ny: int, nz: int, t0: int, last: int, start: int, goal: int, w: np.ndarray,
          wb: np.ndarray, unit: bool, pads: np.ndarray, k_value: float, touched: np.ndarray,
          dist: np.ndarray) -> np.ndarray:
-    """(x0, y0, z0, bx, by, bz): the bounding box of the settled cells and of {c : F(c) + B(c) <= K} (F at
-    the first step of its cone, its least value; B with the weights ``wb`` of the table's first step, the
-    smallest), the cells where H can exceed B."""
+    """(x0, y0, z0, bx, by, bz): the bounding box of the settled cells and of {c : F0(c) + B(c) <= K} (F0 the
+    closed form from the start, at most F at every step; B with the weights ``wb`` of the table's first step,
+    the smallest), which holds every cell where H can exceed B."""
     lo = np.array([nx, ny, nz])
     hi = np.array([-1, -1, -1])
     gx, gy, gz = goal // nz // ny, goal // nz % ny, goal % nz
-    sx, sy = start // nz // ny, start // nz % ny
+    sx, sy, sz = start // nz // ny, start // nz % ny, start % nz
     for i in range(touched.size):
         node = touched[i]
         if -np.inf < dist[node] < 0.0:
@@ -339,9 +339,9 @@ def _box(count: int, nx: int, ny: int, nz: int, t0: int, last: int, start: int, 
             for z in range(nz):
                 if inside_xy and lo[2] <= z <= hi[2]:
                     continue
-                cell = (x * ny + y) * nz + z
-                c3, direct, via = _parts(w, unit, ny, nz, start, cell, pads)
-                f = _combine(w, unit, c3, direct, via, min(t0 + int(math.ceil(c3 / w[5])), last), t0, last)
+                # The closed form from the start is at most F at any step: a superset of the region, without
+                # F's pads and steps (four times the scan's cost, for a box a few cells larger).
+                f = _closed_form(w, unit, abs(x - sx), abs(y - sy), abs(z - sz))
                 if f + _closed_form(wb, unit, abs(x - gx), abs(y - gy), abs(z - gz)) <= k_value:
                     lo[0], lo[1], lo[2] = min(lo[0], x), min(lo[1], y), min(lo[2], z)
                     hi[0], hi[1], hi[2] = max(hi[0], x), max(hi[1], y), max(hi[2], z)

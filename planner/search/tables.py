@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from weakref import WeakKeyDictionary
 
@@ -88,12 +89,33 @@ class _Content:
     """``field`` packed one integer per cell (``_packed``), made on the first comparison."""
 
 
+class FlatCells(Sequence[Cell]):
+    """The cells of a grid by flat index (x * Y + y) * Z + z, each made when asked for: a list of them cost a
+    64^3 plan 0.27 s, and a search reads only its route's."""
+
+    def __init__(self, size: tuple[int, int, int]) -> None:
+        self._ny, self._nz = size[1], size[2]
+        self._count = size[0] * size[1] * size[2]
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __getitem__(self, index: int) -> Cell:  # type: ignore[override]
+        if index < 0:
+            index += self._count
+        if not 0 <= index < self._count:
+            raise IndexError(index)
+        rest, z = divmod(index, self._nz)
+        x, y = divmod(rest, self._ny)
+        return Cell(x, y, z)
+
+
 @dataclass
 class _Static:
     """Shared by every World with the same grid, obstacles, turbulence and pads (with_closure/with_wind keep
     them): flat cells, station flags and an LRU of pairs by content, so a replan's new World reuses them."""
 
-    cells: list[Cell]
+    cells: FlatCells
     station: list[bool]
     dyadic: bool
     """Every burn is a multiple of 1/256 (alpha values are): sums are exact in binary floating point."""
@@ -106,7 +128,7 @@ class _Static:
 class Tables:
     """Per-world view: the shared static part and, per phase pair of this world, its pair."""
 
-    cells: list[Cell]
+    cells: FlatCells
     station: list[bool]
     pairs: dict[tuple[int, int], _Pair]
     dyadic: bool
@@ -133,8 +155,7 @@ def world_tables(world: World) -> Tables:
         key = (world.size, blocked, alpha_digest, world.stations, world.safe_zones)
         static = _STATICS.get(key)
         if static is None:
-            nx, ny, nz = world.size
-            cells = [Cell(x, y, z) for x in range(nx) for y in range(ny) for z in range(nz)]
+            cells = FlatCells(world.size)
             alpha = world.alpha if world.alpha is not None else np.ones(1)
             station_mask = pad_masks(world)[0].reshape(-1)
             dyadic = bool(np.all(alpha * 64 == np.round(alpha * 64))) and float(np.max(alpha)) < 1e6
