@@ -27,7 +27,7 @@ PUBLIC_ONLY_TO_CALLERS_OUTSIDE = {
     "groundctl/mission_client.py": {"upload_many", "items_equivalent"},
     "groundctl/tui/widgets/event_log.py": {"lines_text"},
     "groundctl/tui/widgets/fleet_table.py": {"row_count", "cell_text"},
-    "planner/search/heuristic.py": {"fuel_to_go", "steps_to_go"},
+    "planner/search/heuristic.py": {"steps_to_go"},
     "planner/search/reservations.py": {"hold_path", "hold_forever"},
 }
 """API kept for callers outside the packages: the MAVLink commands and mission client a script or a test
