@@ -253,7 +253,11 @@ def _can_reach(world: World, goal: Cell) -> np.ndarray:
         graph = csr_matrix((np.ones(int(keep.sum()), dtype=np.int8), (origins[keep], flat[keep])), shape=(count, count))
         _, labels = connected_components(graph, directed=True, connection="strong")
         a, b = labels[origins[keep]], labels[flat[keep]]
-        cross = np.unique(np.stack((b[a != b], a[a != b]), axis=1), axis=0)  # component -> its predecessors
+        # component -> its predecessors, as sorted unique codes (a 1-D unique: the rows' unique (axis=0) sorted
+        # a structured view, 0.22 s of fleet100's plan)
+        comps = np.int64(labels.max()) + 1
+        codes = np.unique(b[a != b].astype(np.int64) * comps + a[a != b])
+        cross = np.stack((codes // comps, codes % comps), axis=1)
         into: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * (int(labels.max()) + 1)
         if cross.size:
             splits = np.flatnonzero(np.diff(cross[:, 0])) + 1
