@@ -119,7 +119,8 @@ _WORK: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 def _work(nodes: int) -> tuple[np.ndarray, np.ndarray]:
     """The backward search's node arrays (value, F) for ``nodes`` nodes: inf / any on entry, and reset after
     each use on the nodes it touched only, so that a query pays for its nodes, not for the grid times the
-    steps."""
+    steps. float32: the values are multiples of 1/256 below 2^15 (dyadic burns, unit costs), exact in its 24
+    bits, and half the memory the search walks through."""
     found = _WORK.get(nodes)
     if found is None:
         _WORK.clear()
