@@ -279,8 +279,9 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
     @click.option("--replans", type=int, default=30, show_default=True, help="trials per replan benchmark")
     @click.option("--seed", type=int, default=7, show_default=True)
     @click.option("--plans", help="directory to keep planned cases in (pickles) and reuse them from")
-    @click.option("--cost-to-go", is_flag=True,
-                  help="guide the searches by the time-dependent cost-to-go (planner.search.cost_to_go)")
+    @click.option("--cost-to-go/--old-heuristic", default=True, show_default=True,
+                  help="guide the searches by the time-dependent cost-to-go (planner.search.cost_to_go, the default) "
+                  "or by the relaxed goal tables")
     @click.option("--sweep-timeout", "sweep_timeout_s", type=float, default=60.0, show_default=True,
                   help="scale-sweep: seconds a point may take before it is reported as no result")
     @click.option("--sweep-points", help="scale-sweep: DRONES@XxYxZ,... (default: 10-1000 drones on 64x64x32, "
@@ -300,6 +301,26 @@ def parse_command_line(argv: Sequence[str] | None = None) -> FleetOptions:
                             sweep_timeout_s, sweep_points, sweep_workers)
 
     return read_options(read, argv, "python -m benchmarks.fleet", FleetOptions)
+
+
+def _peer(args: FleetOptions, case: str, tasks: list[DroneTask], horizon: int) -> str:
+    """Plan ``case`` with the other heuristic first (its peer in this run), both from cold caches: a line."""
+    import planner.search.astar as astar
+    from planner.missionfile.loader import load_mission
+
+    astar.load_kernels()
+    astar.USE_COST_TO_GO = not args.cost_to_go
+    astar.clear_search_caches()
+    world = load_mission(Path(args.missions) / f"{case}.yaml").world
+    began = time.perf_counter()
+    plan = plan_fleet(world, tasks, horizon=horizon, seed=args.seed)
+    wall = time.perf_counter() - began
+    metrics = compute_metrics(plan, problems=check_plan(world, plan, None, horizon))
+    astar.USE_COST_TO_GO = args.cost_to_go
+    astar.clear_search_caches()
+    guide = "relaxed goal tables (old)" if args.cost_to_go else "cost-to-go"
+    return (f"{case} peer, {guide}: plan {wall:.2f} s, ratio {metrics.optimality_ratio:.4f}, "
+            f"valid {metrics.valid}, {sum(plan.expansions.values())} expansions")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -326,11 +347,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             mission = load_mission(Path(args.missions) / f"{case}.yaml")
             world, horizon, name = mission.world, mission.options.horizon, case
             tasks = [DroneTask(d.id, d.start, d.goal, d.start_step) for d in mission.drones]
+        if case == "fleet100":
+            summary.append(_peer(args, case, tasks, horizon))
         cached = Path(args.plans) / f"{name}.pickle" if args.plans else None
         if cached is not None and cached.exists():
             plan = pickle.loads(cached.read_bytes())
             wall = plan.elapsed_ms / 1000.0
         else:
+            astar.load_kernels()  # numba's cache load is not planning time (plan_fleet says the same)
             began = time.perf_counter()
             plan = plan_fleet(world, tasks, horizon=horizon, seed=args.seed)
             wall = time.perf_counter() - began
@@ -338,7 +362,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cached.parent.mkdir(parents=True, exist_ok=True)
                 cached.write_bytes(pickle.dumps(plan))
         figures = report(name, world, plan, horizon)
-        line = f"{name}: plan {wall:.2f} s, ratio {figures['ratio']:.4f}, valid {bool(figures['valid'])}"
+        guide = "cost-to-go" if args.cost_to_go else "relaxed goal tables (old)"
+        line = (f"{name}, {guide}: plan {wall:.2f} s, ratio {figures['ratio']:.4f}, valid {bool(figures['valid'])}, "
+                f"{sum(plan.expansions.values())} expansions")
         if case == "fleet100":
             line += f" (target <= {TARGETS['fleet100_total_s']} s, ratio <= {TARGETS['optimality_ratio']})"
         if case == "scale":

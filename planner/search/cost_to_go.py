@@ -35,6 +35,7 @@ include h(c) itself and never raise the pad above its bound.
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Any
@@ -151,7 +152,13 @@ def _signature(world: World, lo: int, hi: int) -> tuple[bytes | None, ...]:
 
 
 def lookup(world: World, start_step: int, goal: Cell, objective: str) -> tuple[CostToGo, int] | None:
-    """A cached table that serves a query from ``start_step`` and the row of its first step, or None."""
+    """A cached table that serves a query from ``start_step`` and the row of its first step, or None.
+
+    A table serves when its rows cover the query's first step and the wind in force at every step it covers
+    is the query world's. A closure that ends after the last wind change (a storm) moves the world's last
+    change, and tables differ in their rows' count only from the wind's last change on, where they are the
+    same time-invariant row (``_served``).
+    """
     last = world.last_change_step
     base = min(start_step + 1, last)
     entries = _TABLES.get(_content(world, goal, objective))
@@ -159,10 +166,51 @@ def lookup(world: World, start_step: int, goal: Cell, objective: str) -> tuple[C
         return None
     for table in entries:
         rows = table.values.shape[0]
-        if table.last == last and table.lo <= base < table.lo + rows and (
-                _signature(world, base, table.lo + rows) == table.signature[base - table.lo:]):
-            return table, base - table.lo
+        if not table.lo <= base < max(table.lo + rows, last + 1 if table.lo + rows == table.last + 1 else 0):
+            continue
+        if table.last == last:
+            if base >= table.lo + rows:
+                continue
+            if _signature(world, base, table.lo + rows) == table.signature[base - table.lo:]:
+                return table, base - table.lo
+            continue
+        served = _served(world, table, base, goal, objective)
+        if served is not None:
+            return served, base - served.lo
     return None
+
+
+def _served(world: World, table: CostToGo, base: int, goal: Cell, objective: str) -> CostToGo | None:
+    """``table`` (built where the last change was ``table.last``) for ``world``, whose last change differs, or
+    None when the wind differs.
+
+    Both worlds have the same wind up to max(table.last, last) (checked) and closures are ignored by every
+    table, so the closure-free world is the same: time-invariant from the wind's last change W on, which is at
+    most both last changes. A table whose rows end before both last changes means the same in both. One
+    whose last row is its world's last change holds there a row that is consistent as a time-invariant row
+    under the final pair (the sweeps' row, or a focused row: planner.search.focused), so for a later last
+    change it is repeated up to it, and for an earlier one the kernel (which clamps its steps there) never
+    reads past it (rows between W and table.last are consistent as time-invariant rows too: each is at least
+    the next under the monotone backward step, see the module docstring).
+    """
+    last = world.last_change_step
+    rows = table.values.shape[0]
+    end = table.lo + rows  # the first step without a row
+    wind = world.wind
+    digests = world_digests(world)[2]
+    field = [digests[e] if e >= 0 else None for e in (wind.epoch_index(t) for t in range(base, max(end, last + 1)))]
+    own = table.signature[base - table.lo:]
+    if tuple(field[:len(own)]) != own:
+        return None
+    if base < end and (end <= min(last, table.last) or last < table.last):
+        return table
+    if end != table.last + 1 or any(f != table.signature[-1] for f in field[len(own):]):
+        return None  # the wind changes after the table's last change: its final row is not time-invariant here
+    extended = np.concatenate((table.values[min(base, end - 1) - table.lo:],
+                               np.repeat(table.values[-1:], last + 1 - max(base + 1, end), axis=0)))
+    found = CostToGo(extended, base, table.box, last, _signature(world, base, last + 1))
+    _remember(world, goal, objective, found)
+    return found
 
 
 def _remember(world: World, goal: Cell, objective: str, table: CostToGo) -> None:
@@ -205,7 +253,11 @@ def _can_reach(world: World, goal: Cell) -> np.ndarray:
         graph = csr_matrix((np.ones(int(keep.sum()), dtype=np.int8), (origins[keep], flat[keep])), shape=(count, count))
         _, labels = connected_components(graph, directed=True, connection="strong")
         a, b = labels[origins[keep]], labels[flat[keep]]
-        cross = np.unique(np.stack((b[a != b], a[a != b]), axis=1), axis=0)  # component -> its predecessors
+        # component -> its predecessors, as sorted unique codes (a 1-D unique: the rows' unique (axis=0) sorted
+        # a structured view, 0.22 s of fleet100's plan)
+        comps = np.int64(labels.max()) + 1
+        codes = np.unique(b[a != b].astype(np.int64) * comps + a[a != b])
+        cross = np.stack((codes // comps, codes % comps), axis=1)
         into: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * (int(labels.max()) + 1)
         if cross.size:
             splits = np.flatnonzero(np.diff(cross[:, 0])) + 1
@@ -294,6 +346,45 @@ def cost_to_go(world: World, start: Cell, start_step: int, goal: Cell, objective
               plain.last_change_step, lo, hi == last + 1, _CONVERGED_SWEEPS if EXACT else STATIC_SWEEPS, cells,
               box_pos, ext_of, (goal[0] * ny + goal[1]) * nz + goal[2], unit, fallback, values)
     table = CostToGo(values, lo, box, last, _signature(world, lo, hi))  # type: ignore[arg-type]
+    _remember(world, goal, objective, table)
+    return table, 0
+
+
+FOCUSED = True
+"""True: a query without a cached table gets the focused one (planner.search.focused: exact where its search
+goes, a perimeter bound elsewhere) instead of a box table, and ``prepare`` builds nothing."""
+
+
+def focused(world: World, start: Cell, start_step: int, goal: Cell, objective: str,
+            start_fuel: float = math.inf, whole_if_refuel: bool = True) -> tuple[CostToGo, int]:
+    """A cached table that serves the query (``lookup``), else the focused table of the query (cached: it is
+    a valid heuristic for any later query to the same goal under the same wind, see planner.search.focused).
+
+    When the fuel-free optimum h*(start) burns more than ``start_fuel`` the drone must refuel: its optimum
+    is dearer than h*(start), past the part the focused table settles, so on grids of at most
+    PREPARE_MAX_CELLS cells it gets the whole-grid table instead (one backward pass, ~50 ms on 30^3; the
+    focused one left d17 of fleet100 94k expansions against 27k); not with ``whole_if_refuel`` False (a
+    replan, where a drone low on fuel is common and the pass would cost more than the search).
+
+    Returns:
+        (table, row offset) as ``cost_to_go``.
+    """
+    found = lookup(world, start_step, goal, objective)
+    if found is not None:
+        return found
+    from planner.search.focused import focused_values
+
+    size = world.size
+    values, first, box, _, start_value = focused_values(_without_closures(world), start, start_step, goal,
+                                                        objective, world.last_change_step)
+    if whole_if_refuel and objective == "fuel" and start_fuel < start_value < math.inf and (
+            size[0] * size[1] * size[2] <= PREPARE_MAX_CELLS):
+        _prepare(world, [(start, start_step, goal, objective)])
+        found = lookup(world, start_step, goal, objective)
+        if found is not None:
+            return found
+    table = CostToGo(values, first, box, world.last_change_step,
+                     _signature(world, first, world.last_change_step + 1))
     _remember(world, goal, objective, table)
     return table, 0
 
