@@ -21,7 +21,7 @@ from planner.search.heuristic import has_relaxed_graph, use_goal_table, world_bo
 from planner.search.jit_cache import ensure_fresh
 from planner.search.kernel_world import kernel_world, resolve_pair
 from planner.search.reservations import Reservations
-from planner.search.tables import action_row, cell_index, phase_pair, reachable, warm, world_tables
+from planner.search.tables import action_row, phase_pair, reachable, warm, world_tables
 from planner.world.cost import BATCH_ACTIONS, FUEL_DIGITS, burn
 from planner.world.grid import World
 from planner.world.route import Infeasible, Route, RouteQuery, RouteResult, RouteStep
@@ -122,7 +122,25 @@ class _Found:
     unreachable: bool = False
     exhausted: bool = False
     """Stopped at SEARCH_BUDGET expansions: nothing is proven."""
-    state: kernel.KState | None = None
+    state: kernel.Scratch | None = None
+    """With a node: the tables holding it (give them back with ``_release`` once the route is read)."""
+
+
+_SCRATCH: list[kernel.Scratch] = []
+"""Search tables not in use: a search takes one (or makes one) and gives it back when done with it."""
+
+
+def _give_back(state: kernel.Scratch) -> None:
+    """Keep ``state`` for the next search (unless it grew too large to keep)."""
+    if state.pool.shape[0] <= kernel.KEEP_POOL_ROWS:
+        _SCRATCH.append(state)
+
+
+def _release(found: _Found) -> None:
+    """Give ``found``'s tables back once its route is read."""
+    state, found.state = found.state, None
+    if state is not None:
+        _give_back(state)
 
 
 _NO_SET = np.full(16, -1, dtype=np.int64)
@@ -142,16 +160,17 @@ def _placeholders() -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
     return tuple(_PLACEHOLDERS)  # type: ignore[return-value,unused-ignore]
 
 
-def _goal_lists() -> tuple[Any, ...]:
-    """Fresh typed lists for one query's goal states, graphs and station states (placeholders at slot 0)."""
+def _goal_lists() -> tuple[Any, Any]:
+    """Fresh typed lists for one query's goal states (with their graphs) and station states (placeholders at slot
+    0)."""
     placeholder = _placeholders()
-    return (*prim.new_goal_lists(*placeholder), prim.new_state_list(placeholder[0]))
+    return prim.new_goal_list(*placeholder), prim.new_state_list(placeholder[0])
 
 
-_SHARED: list[tuple[Any, ...]] = []
+_SHARED: list[tuple[Any, Any]] = []
 
 
-def _shared_lists() -> tuple[Any, ...]:
+def _shared_lists() -> tuple[Any, Any]:
     if not _SHARED:
         _SHARED.append(_goal_lists())
     return _SHARED[0]
@@ -182,7 +201,7 @@ class _Steps:
             found = per_world.get(self.base)
             if found is not None:
                 self.bounds, self.ready, self.tslot, self.vslot = found
-                self.goals, self.gptrs, self.gidxs, self.gdatas, self.vias = _shared_lists()
+                self.goals, self.vias = _shared_lists()
                 self._states: dict[int, Any] = {}
                 return
         count = last_change - self.base + 1
@@ -192,7 +211,7 @@ class _Steps:
         self.vslot = np.full(count, -1, dtype=np.int64)
         # Lists of goal states: fresh per tabled query (it appends to them); one shared pair of placeholder
         # lists for the others, which never append (building typed lists costs ~20 us, a calm query ~100).
-        self.goals, self.gptrs, self.gidxs, self.gdatas, self.vias = _goal_lists() if tabled else _shared_lists()
+        self.goals, self.vias = _goal_lists() if tabled else _shared_lists()
         self._states = {}
         self._table_done = np.zeros(count, dtype=bool) | (not tabled)
         wind = world.wind
@@ -224,8 +243,7 @@ class _Steps:
             same = self._table_epoch == epoch
             if found is not None:
                 state, (indptr, indices, data) = found
-                slot = prim.append_goal(self.goals, self.gptrs, self.gidxs, self.gdatas, state, indptr, indices,
-                                          data)
+                slot = prim.append_goal(self.goals, state, indptr, indices, data)
                 self._states[slot] = state
                 self.tslot[same] = slot
             self._table_done |= same
@@ -329,62 +347,59 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     # Fuel-aware bound (planner.search.heuristic.via_array): its "must refuel" test needs exact fuel arithmetic.
     fuel_aware = tabled and query.objective == "fuel" and exact and math.isfinite(start_fuel) and bool(
         world.stations)
-    goal_idx = cell_index(world, query.goal)
-    ip = np.zeros(kernel.P_COUNT, dtype=np.int64)
-    ip[kernel.P_GOAL], ip[kernel.P_GX], ip[kernel.P_GY], ip[kernel.P_GZ] = goal_idx, *query.goal
-    ip[kernel.P_START_STEP], ip[kernel.P_LAST_CHANGE], ip[kernel.P_FOLD] = start_step, last_change, fold
-    ip[kernel.P_LIMIT], ip[kernel.P_TIMED] = (limit_step, 1) if limit_step is not None else (0, 0)
-    ip[kernel.P_BY_FUEL], ip[kernel.P_EXACT] = query.objective == "fuel", exact
-    ip[kernel.P_FUEL_AWARE], ip[kernel.P_BUDGET] = fuel_aware, _budget()
-    ip[kernel.P_CHECK_REACH], ip[kernel.P_BASE] = CHECK_REACH_AFTER, steps.base
-    ip[kernel.P_HAS_RES], ip[kernel.P_NCELLS] = flat is not None, len(tables.cells)
-    ip[kernel.P_UNWEIGHTED] = query.objective == "steps"
-    if hstar is not None:
-        ip[kernel.P_HSTAR] = 1
-        ip[kernel.P_HX0:kernel.P_HBZ + 1] = hstar[0].box
-        ip[kernel.P_HOFF] = hstar[1]
-    fp = np.asarray([refuel, capacity], dtype=np.float64)
+    hbox, hoff = (hstar[0].box, hstar[1]) if hstar is not None else ((0, 0, 0, 0, 0, 0), 0)
+    gx, gy, gz = query.goal
+    _, ny, nz = world.size
+    ip = np.array([(gx * ny + gy) * nz + gz, gx, gy, gz, start_step, last_change, fold,
+                   0 if limit_step is None else limit_step, limit_step is not None, query.objective == "fuel",
+                   exact, fuel_aware, _budget(), CHECK_REACH_AFTER, steps.base, flat is not None, len(tables.cells),
+                   query.objective == "steps", hstar is not None, *hbox, hoff,
+                   (start[0] * ny + start[1]) * nz + start[2], ny, nz], dtype=np.int64)
+    fp = np.array([refuel, capacity, start_fuel], dtype=np.float64)
     held, swaps, forever = (flat.held, flat.swaps, flat.forever) if flat is not None else (
         _NO_SET, _NO_SET, _NO_FOREVER)
-    state = kernel.new_state(cell_index(world, start), start_fuel, start_step)
+    hvalues, station_burn = (_NO_HSTAR, _NO_STATION_BURN) if hstar is None else (hstar[0].values,
+                                                                                ctg.station_burn(world))
+    state = _SCRATCH.pop() if _SCRATCH else kernel.Scratch()
+    state.ints[0] = 0  # a new search
+    station = tables.static.station_flags
     while True:
-        status, arg, state = kernel.run(state, ip, fp, kw.lands, kw.burns, kw.overs, kw.patch_lands,
-                                        kw.patch_burns, kw.pair_slot, tables.static.station_flags, kw.coords,
-                                        steps.bounds, steps.ready, steps.tslot, steps.goals, steps.gptrs,
-                                        steps.gidxs, steps.gdatas, steps.vslot, steps.vias, forever, held, swaps,
-                                        _NO_HSTAR if hstar is None else hstar[0].values,
-                                        _NO_STATION_BURN if hstar is None else ctg.station_burn(world))
-        expansions = int(state.ints[5])
+        if tabled:
+            status, arg = kernel.run(state.ints, ip, fp, state.pool, state.heap, state.closed, state.labels,
+                                     state.best, kw.pairs, kw.pair_slot, station, steps.bounds, steps.ready,
+                                     steps.tslot, steps.goals, steps.vslot, steps.vias, forever, held, swaps, hvalues,
+                                     station_burn)
+        else:
+            status, arg = kernel.run_untabled(state.ints, ip, fp, state.pool, state.heap, state.closed, state.labels,
+                                              state.best, kw.pairs, kw.pair_slot, station, steps.bounds, steps.ready,
+                                              steps.tslot, steps.vslot, forever, held, swaps, hvalues, station_burn)
+        if status == kernel.NEED_ROOM:
+            state.grow(arg)
+            continue
         if status == kernel.FOUND:
-            return _Found(int(arg), expansions, state=state)
-        if status == kernel.EMPTY:
-            return _Found(None, expansions)
-        if status == kernel.EXHAUSTED:
-            return _Found(None, expansions, exhausted=True)
+            return _Found(arg, state.expansions, state=state)
         if status == kernel.NEED_PAIR:
-            resolve_pair(world, tables, kw, int(arg))
+            resolve_pair(world, tables, kw, arg)
         elif status == kernel.NEED_STEP:
-            steps.resolve(int(arg))
+            steps.resolve(arg)
         elif status == kernel.NEED_VIA:
-            steps.resolve_via(int(arg))
-        elif status == kernel.NEED_REACH and not reachable(world, start, start_step, query.goal):
-            return _Found(None, expansions, unreachable=True)
+            steps.resolve_via(arg)
+        elif status == kernel.NEED_REACH:
+            if not reachable(world, start, start_step, query.goal):
+                _give_back(state)
+                return _Found(None, state.expansions, unreachable=True)
+        else:
+            _give_back(state)
+            return _Found(None, state.expansions, exhausted=status == kernel.EXHAUSTED)
 
 
-def _route(world: World, state: kernel.KState, node: int) -> Route:
+def _route(world: World, state: kernel.Scratch, node: int) -> Route:
     """The route ending at ``node`` of ``state``'s pool. Wind and burn come from the same physics
     (planner.world.cost.burn and the wind field in force), without re-running outcome() per step."""
     cells = world_tables(world).cells
-    pool = state.pool
-    chain: list[int] = []
-    current = node
-    while current >= 0:
-        chain.append(current)
-        current = int(pool[current, 2])
-    chain.reverse()
-    rows = pool[chain].tolist()
-    fuels = state.pool_f[chain, 4].tolist()
-    alphas = world.alpha.reshape(-1)  # type: ignore[union-attr]  # = world.alpha_at(cell)
+    chain, fuel_array = kernel.route_nodes(state.pool, node)
+    rows, fuels = chain.tolist(), fuel_array.tolist()
+    alphas = world.alpha.reshape(-1)[chain[:, 0]].tolist()  # type: ignore[union-attr]  # = world.alpha_at(cell)
     wind = world.wind
     epochs, calm = wind.epochs, (0, 0, 0)
     # Burns per (action column, wind, alpha): most steps of a route repeat one, so each is computed once.
@@ -392,7 +407,7 @@ def _route(world: World, state: kernel.KState, node: int) -> Route:
     first = rows[0]
     out: list[RouteStep] = [RouteStep(first[1], cells[first[0]], fuels[0])]
     for i in range(1, len(rows)):
-        idx, step, _, col = rows[i][:4]
+        idx, step, col = rows[i]
         action = _ACTIONS[col]
         if action == WAIT:
             out.append(RouteStep(step, cells[idx], fuels[i], WAIT, calm, 0.0))
@@ -402,11 +417,10 @@ def _route(world: World, state: kernel.KState, node: int) -> Route:
             origin = cells[rows[i - 1][0]]
             blowing = wind.at((origin[0] + action[0], origin[1] + action[1], origin[2] + action[2]),  # type: ignore[arg-type]
                               rows[i - 1][1])
-        alpha = float(alphas[idx])
-        key = (col, blowing, alpha)
+        key = (col, blowing, alphas[i])
         burned = burns.get(key)
         if burned is None:
-            burned = burns[key] = burn(action, blowing, alpha)
+            burned = burns[key] = burn(action, blowing, alphas[i])
         out.append(RouteStep(step, cells[idx], fuels[i], action, blowing, burned))
     return Route(tuple(out))
 
@@ -471,7 +485,9 @@ def _plan(world: World, query: RouteQuery, reservations: Reservations | None) ->
     found = _search(world, query, reservations, start_fuel, capacity, limit)
     total = found.expansions
     if found.node is not None:
-        return RouteResult(_route(world, found.state, found.node), None, total)  # type: ignore[arg-type]
+        route = _route(world, found.state, found.node)  # type: ignore[arg-type]
+        _release(found)
+        return RouteResult(route, None, total)
     if found.unreachable:
         return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
                                             f"{tuple(query.goal)} even ignoring fuel and time"), total)
@@ -481,6 +497,7 @@ def _plan(world: World, query: RouteQuery, reservations: Reservations | None) ->
         free = _search(world, query, None, start_fuel, capacity, limit)
         total += free.expansions
         if free.node is not None:
+            _release(free)
             return RouteResult(None, Infeasible("blocked-by-traffic",
                                                 "a route exists without the other drones' reservations"), total)
         if free.exhausted:
@@ -489,6 +506,7 @@ def _plan(world: World, query: RouteQuery, reservations: Reservations | None) ->
     total += relaxed.expansions
     if relaxed.exhausted:
         return _over_budget("the reachability proof (no fuel limit, no horizon)", total)
+    _release(relaxed)
     if relaxed.node is None or relaxed.unreachable:
         return RouteResult(None, Infeasible("unreachable", f"no path from {tuple(query.start)} to "
                                             f"{tuple(query.goal)} even ignoring fuel and time"), total)
@@ -498,6 +516,7 @@ def _plan(world: World, query: RouteQuery, reservations: Reservations | None) ->
         return _over_budget("the fuel proof (no horizon)", total)
     if untimed.node is not None:
         arrival = int(untimed.state.pool[untimed.node, 1])  # type: ignore[union-attr]
+        _release(untimed)
         return RouteResult(None, Infeasible("beyond-horizon", f"the cheapest fuel-feasible route arrives "
                                             f"at step {arrival}, after the horizon step {limit}"), total)
     return RouteResult(None, Infeasible("not-enough-fuel", "every path runs the tank dry, even with refuelling"),

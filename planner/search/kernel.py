@@ -14,122 +14,114 @@ dominance labels, exact (dyadic) or rounded (``round(x, FUEL_DIGITS)``, reproduc
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numba
 import numpy as np
 from numba.typed import List
 
-from planner.search.goal_search import settle
+from planner.search.goal_search import GoalState, settle
+from planner.search.goal_search import new_state as new_goal_state
 from planner.search.primitives import FREE_SLOT, NEG_ZERO_BITS, hash_key, heap_pop, heap_push, round_fuel
 
-FOUND, EMPTY, EXHAUSTED, NEED_REACH, NEED_PAIR, NEED_STEP, NEED_VIA = range(7)
-"""Statuses of :func:`run`; the NEED_* ones come with an argument (pair: step t; step/via: step index c)."""
+FOUND, EMPTY, EXHAUSTED, NEED_REACH, NEED_PAIR, NEED_STEP, NEED_VIA, NEED_ROOM = range(8)
+"""Statuses of :func:`run`; the NEED_* ones come with an argument (pair: step t; step/via: step index c; room: the
+ROOM_* table that is full, which Python grows with :meth:`Scratch.grow` before calling again)."""
+ROOM_POOL, ROOM_LABELS, ROOM_CLOSED, ROOM_BEST = range(4)
+# Internal statuses of _expand: the node needs another pair, goal or station state than the ones it was given.
+_SWITCH_PAIR, _SWITCH_GOAL, _SWITCH_VIA = 8, 9, 10
 
-# counters of KState.ints
-_POOL, _HEAP, _CLOSED, _LABELS, _BEST, _EXPANSIONS, _PENDING, _PENDING_COL = range(8)
+# counters of Scratch.ints
+_POOL, _HEAP, _CLOSED, _LABELS, _BEST, _EXPANSIONS, _PENDING, _PENDING_COL, _GEN = range(9)
+EXPANSIONS = _EXPANSIONS
+"""Index of the expansion count in ``Scratch.ints``."""
 
 # ip (integer parameters) of run()
 (P_GOAL, P_GX, P_GY, P_GZ, P_START_STEP, P_LAST_CHANGE, P_FOLD, P_LIMIT, P_TIMED, P_BY_FUEL, P_EXACT,
  P_FUEL_AWARE, P_BUDGET, P_CHECK_REACH, P_BASE, P_HAS_RES, P_NCELLS, P_UNWEIGHTED, P_HSTAR, P_HX0, P_HY0, P_HZ0,
- P_HBX, P_HBY, P_HBZ, P_HOFF) = range(26)
-P_COUNT = 26
+ P_HBX, P_HBY, P_HBZ, P_HOFF, P_START, P_NY, P_NZ) = range(29)
+P_COUNT = 29
 
-class KState(NamedTuple):
-    """A search in progress: node pool, heap, closed labels and best costs (all grown inside the kernel).
-
-    Each table is an int64 record array with a float64 view of the same memory (``*_f``), one record per
-    row, so that a lookup touches one cache line instead of one per field (the search is memory bound).
-    """
-
-    ints: np.ndarray
-    """int64[8]: pool, heap, closed, label and best counts, expansions, pending node and column."""
-    pool: np.ndarray
-    """Nodes (cap, 8): cell, step, parent, action column; fuel, g1, g2 in the float view (columns 4-6)."""
-    pool_f: np.ndarray
-    heap: np.ndarray
-    """Binary heap (cap, 4): f1, f2 (float view), -depth, node id (= heapq's push counter)."""
-    heap_f: np.ndarray
-    closed: np.ndarray
-    """Open addressing (cap, 2): key min(step, fold) * ncells + cell (_FREE where empty), first label."""
-    labels: np.ndarray
-    """Dominance labels (cap, 8): fuel, g1, g2 (float view, columns 0-2), step, next label of the key."""
-    labels_f: np.ndarray
-    best: np.ndarray
-    """Open addressing (cap, 5): key min(step, fold) * ncells + cell (_FREE where empty), fuel (the key's
-    second part), n1, n2 (float view, columns 1-3), step."""
-    best_f: np.ndarray
-
-
-_POOL_W, _HEAP_W, _CLOSED_W, _LABEL_W, _BEST_W = 8, 4, 2, 8, 5
+_POOL_W, _HEAP_W, _CLOSED_W, _LABEL_W, _BEST_W = 8, 4, 4, 8, 8
 _NO_ROWS_INT = np.zeros((1, 27), dtype=np.int64)
 _NO_ROWS_FLOAT = np.zeros((1, 27), dtype=np.float64)
 """Initial values of the kernel's current-pair arrays (replaced before any read)."""
 
-
-def new_state(start_idx: int, start_fuel: float, start_step: int, capacity: int = 256) -> KState:
-    """A search state holding the start node (id 0) in the heap, with key (0, 0, 0, 0)."""
-    cap = max(16, capacity)
-    ints = np.zeros(8, dtype=np.int64)
-    ints[_POOL], ints[_HEAP], ints[_PENDING] = 1, 1, -1
-    pool = np.zeros((cap, _POOL_W), np.int64)
-    heap = np.zeros((cap, _HEAP_W), np.int64)
-    labels = np.zeros((cap, _LABEL_W), np.int64)
-    best = np.zeros((2 * cap, _BEST_W), np.int64)
-    best[:, 0] = FREE_SLOT
-    closed = np.zeros((2 * cap, _CLOSED_W), np.int64)
-    closed[:, 0] = FREE_SLOT
-    state = KState(ints, pool, pool.view(np.float64), heap, heap.view(np.float64), closed, labels,
-                   labels.view(np.float64), best, best.view(np.float64))
-    pool[0, 0], pool[0, 1], pool[0, 2], pool[0, 3] = start_idx, start_step, -1, -1
-    state.pool_f[0, 4] = start_fuel
-    return state
+KEEP_POOL_ROWS = 1 << 18
+"""A scratch whose pool grew past this many nodes (16 MB) is dropped after its search, not kept for the next."""
 
 
-# --- growth -----------------------------------------------------------------------------------------------
+class Scratch:
+    """The search's tables, kept from one search to the next: nothing is allocated or cleared per search.
 
-@numba.njit(cache=True)
-def _grown(a: np.ndarray, rows: int) -> np.ndarray:
-    out = np.zeros((rows, a.shape[1]), np.int64)
+    Each table is an int64 record array with a float64 view of the same memory (``*_f``), one record per row,
+    so that a lookup touches one cache line instead of one per field (the search is memory bound). The two
+    hash tables stamp each slot with the search's generation (``ints[_GEN]``): a slot stamped by an earlier
+    search is free, so a new search starts by incrementing the generation instead of clearing them.
+    Python grows a full table (NEED_ROOM) and keeps the larger one.
+    """
+
+    def __init__(self, capacity: int = 1024) -> None:
+        cap = max(64, capacity)
+        self.ints = np.zeros(9, dtype=np.int64)
+        """pool, heap, closed, label and best counts, expansions, pending node and column, generation; a pool
+        count of 0 makes the next run() start a new search."""
+        self.pool = np.zeros((cap, _POOL_W), np.int64)
+        """Nodes: cell, step, parent, action column; fuel, g1, g2 in the float view (columns 4-6)."""
+        self.heap = np.zeros((cap, _HEAP_W), np.int64)
+        """Binary heap: f1, f2 (float view), -depth, node id (= heapq's push counter)."""
+        self.labels = np.zeros((cap, _LABEL_W), np.int64)
+        """Dominance labels: fuel, g1, g2 (float view, columns 0-2), step, next label of the key."""
+        self.closed = np.zeros((2 * cap, _CLOSED_W), np.int64)
+        """Open addressing: generation, key min(step, fold) * ncells + cell, first label."""
+        self.best = np.zeros((2 * cap, _BEST_W), np.int64)
+        """Open addressing: generation, key, fuel (the key's second part), n1, n2 (float view, columns 2-4),
+        step."""
+        self.pool_f = self.pool.view(np.float64)
+        self.labels_f = self.labels.view(np.float64)
+
+    def grow(self, which: int) -> None:
+        """Double the table ``which`` (a ROOM_* value), keeping its entries."""
+        if which == ROOM_POOL:
+            self.pool, self.heap = _doubled(self.pool), _doubled(self.heap)
+            self.pool_f = self.pool.view(np.float64)
+        elif which == ROOM_LABELS:
+            self.labels = _doubled(self.labels)
+            self.labels_f = self.labels.view(np.float64)
+        elif which == ROOM_CLOSED:
+            self.closed = _rehashed(self.closed, self.ints[_GEN], False)
+        else:
+            self.best = _rehashed(self.best, self.ints[_GEN], True)
+
+    @property
+    def expansions(self) -> int:
+        return int(self.ints[_EXPANSIONS])
+
+
+def _doubled(a: np.ndarray) -> np.ndarray:
+    out = np.zeros((2 * a.shape[0], a.shape[1]), np.int64)
     out[:a.shape[0]] = a
     return out
 
 
 @numba.njit(cache=True)
-def _with_pool(s: KState) -> KState:
-    pool, heap = _grown(s.pool, 2 * s.pool.shape[0]), _grown(s.heap, 2 * s.heap.shape[0])
-    return KState(s.ints, pool, pool.view(np.float64), heap, heap.view(np.float64), s.closed, s.labels,
-                  s.labels_f, s.best, s.best_f)
-
-
-@numba.njit(cache=True)
-def _with_labels(s: KState) -> KState:
-    labels = _grown(s.labels, 2 * s.labels.shape[0])
-    return KState(s.ints, s.pool, s.pool_f, s.heap, s.heap_f, s.closed, labels, labels.view(np.float64),
-                  s.best, s.best_f)
-
-
-@numba.njit(cache=True)
-def _with_closed(s: KState, ncells: int) -> KState:
-    size = 2 * s.closed.shape[0]
+def _rehashed(table: np.ndarray, gen: int, by_fuel: bool) -> np.ndarray:
+    """The live entries (stamped ``gen``) of a hash table in one twice its size (``by_fuel``: the best table,
+    keyed on (key, fuel), else the closed table, keyed on key)."""
+    size = 2 * table.shape[0]
     mask = size - 1
-    closed = np.zeros((size, _CLOSED_W), np.int64)
-    closed[:, 0] = FREE_SLOT
-    for i in range(s.closed.shape[0]):
-        key = s.closed[i, 0]
-        if key != FREE_SLOT:
-            k = _state_slot(key, ncells, mask)
-            while closed[k, 0] != FREE_SLOT:
+    out = np.zeros((size, table.shape[1]), np.int64)
+    for i in range(table.shape[0]):
+        if table[i, 0] == gen:
+            k = _fuel_slot(table[i, 1], table[i, 2], mask) if by_fuel else _state_slot(table[i, 1], mask)
+            while out[k, 0] == gen:
                 k = (k + 1) & mask
-            closed[k, 0], closed[k, 1] = key, s.closed[i, 1]
-    return KState(s.ints, s.pool, s.pool_f, s.heap, s.heap_f, closed, s.labels, s.labels_f, s.best, s.best_f)
+            out[k] = table[i]
+    return out
 
 
 @numba.njit(cache=True, inline="always")
-def _state_slot(key: int, ncells: int, mask: int) -> int:
-    """Home slot of a (folded step, cell) key in the closed and best tables (entries of one key with other
-    fuels probe on from there). A scrambling hash: slots that keep the cell order (for cache locality) made
-    linear probing cluster into runs of thousands (measured: 20x slower)."""
+def _state_slot(key: int, mask: int) -> int:
+    """Home slot of a (folded step, cell) key in the closed table. A scrambling hash: slots that keep the cell
+    order (for cache locality) made linear probing cluster into runs of thousands (measured: 20x slower)."""
     return hash_key(key, mask)
 
 
@@ -141,46 +133,45 @@ def _fuel_slot(key: int, fuel_bits: int, mask: int) -> int:
 
 
 @numba.njit(cache=True)
-def _with_best(s: KState, ncells: int) -> KState:
-    size = 2 * s.best.shape[0]
-    mask = size - 1
-    best = np.zeros((size, _BEST_W), np.int64)
-    best[:, 0] = FREE_SLOT
-    for i in range(s.best.shape[0]):
-        key = s.best[i, 0]
-        if key != FREE_SLOT:
-            k = _fuel_slot(key, s.best[i, 1], mask)
-            while best[k, 0] != FREE_SLOT:
-                k = (k + 1) & mask
-            for j in range(_BEST_W):
-                best[k, j] = s.best[i, j]
-    return KState(s.ints, s.pool, s.pool_f, s.heap, s.heap_f, s.closed, s.labels, s.labels_f, best,
-                  best.view(np.float64))
+def route_nodes(pool: np.ndarray, node: int) -> tuple[np.ndarray, np.ndarray]:
+    """The nodes from the start to ``node`` in ``pool``: (cell, step, action column) per node, and its fuel."""
+    count = 0
+    current = node
+    while current >= 0:
+        count += 1
+        current = pool[current, 2]
+    rows = np.empty((count, 3), np.int64)
+    fuels = np.empty(count)
+    pool_f = pool.view(np.float64)
+    current = node
+    for i in range(count - 1, -1, -1):
+        rows[i, 0], rows[i, 1], rows[i, 2] = pool[current, 0], pool[current, 1], pool[current, 3]
+        fuels[i] = pool_f[current, 4]
+        current = pool[current, 2]
+    return rows, fuels
 
 
 # --- the search -------------------------------------------------------------------------------------------
 
 @numba.njit(cache=True)
-def run(s: KState, ip: np.ndarray, fp: np.ndarray,
-        lands: List, burns: List, overs: List, patch_lands: List, patch_burns: List,
-        pair_slot: np.ndarray, station: np.ndarray, coords: np.ndarray,
-        bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, goals: List,
-        gptrs: List, gidxs: List, gdatas: List, vslot: np.ndarray, vias: List,
+def run(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, heap: np.ndarray, closed: np.ndarray,
+        labels: np.ndarray, best: np.ndarray, pairs: List, pair_slot: np.ndarray, station: np.ndarray,
+        bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, goals: List, vslot: np.ndarray, vias: List,
         forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray, station_burn: np.ndarray
-        ) -> tuple[int, int, KState]:
-    """Run (or resume) the search; returns (status, argument, state).
+        ) -> tuple[int, int]:
+    """Run (or resume) the search; returns (status, argument).
 
     Args:
-        s: the state (from new_state or the previous call).
-        ip: int64[P_COUNT] parameters (P_* indices); fp: float64[2] (refuel, capacity).
-        lands, burns, overs, patch_lands, patch_burns: per pair slot, its kernel view (see
-            planner.search.tables.KernelPair).
+        ints, pool, heap, closed, labels, best: the search's tables (a :class:`Scratch`); ``ints[0] == 0``
+            starts a new search from cell ip[P_START] at step ip[P_START_STEP] with fuel fp[2].
+        ip: int64[P_COUNT] parameters (P_* indices); fp: float64[3] (refuel, capacity, start fuel).
+        pairs: per pair slot, its kernel view (planner.search.tables.KernelPair).
         pair_slot: per step t <= last change, the slot of the pair of (phase t, phase t+1) or -1 (NEED_PAIR).
-        station: uint8 per cell. coords: int64 [Y, Z] (the grid's last two sizes; flat index (x * Y + y) * Z + z).
+        station: uint8 per cell (flat index (x * ip[P_NY] + y) * ip[P_NZ] + z).
         bounds: float64 (nb, 5) per step index c = min(t + 1, last change) - base: the closed-form weights
             (zcheb, cheb, cheb_xy, z, 1 / step reach); ready[c] = 0 until bounds and table are known
-            (NEED_STEP). tslot[c]: index into ``goals`` (paused reverse Dijkstras, planner.search.goal_search) and
-            their graphs ``gptrs``/``gidxs``/``gdatas`` (>= 1: slot 0 is a placeholder), or -1 (no table).
+            (NEED_STEP). tslot[c]: index into ``goals`` (paused reverse Dijkstras, planner.search.goal_search,
+            each with its graph's indptr, indices and data; >= 1: slot 0 is a placeholder), or -1 (no table).
             vslot[c]: index into ``vias`` (the station states, on the same graph), -1 until built (NEED_VIA).
         forever: per cell the step it is held from for good (NO_STEP: never); held: set of step * ncells +
             cell; swaps: set of (t * ncells + a) * ncells + b for a drone moving a -> b at t.
@@ -194,7 +185,70 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
     Returns:
         FOUND (argument: goal node id), EMPTY, EXHAUSTED, or NEED_* with its argument.
     """
-    ints = s.ints
+    pool_f, heap_f, labels_f, best_f = pool.view(np.float64), heap.view(np.float64), labels.view(np.float64), \
+        best.view(np.float64)
+    if ints[_POOL] == 0:
+        ints[_GEN] += 1
+        ints[_POOL], ints[_HEAP], ints[_CLOSED], ints[_LABELS], ints[_BEST], ints[_EXPANSIONS] = 1, 1, 0, 0, 0, 0
+        ints[_PENDING], ints[_PENDING_COL] = -1, 0
+        pool[0, 0], pool[0, 1], pool[0, 2], pool[0, 3] = ip[P_START], ip[P_START_STEP], -1, -1
+        pool_f[0, 4], pool_f[0, 5], pool_f[0, 6] = fp[2], 0.0, 0.0
+        heap_f[0, 0], heap_f[0, 1], heap[0, 2], heap[0, 3] = 0.0, 0.0, 0, 0
+    # The loop itself runs in _expand, whose arrays are all arguments it never rebinds: an array variable that
+    # a loop rebinds gets a reference count increment and decrement (atomic) at every merge of control flow,
+    # which cost a third of a calm search. A node that needs another pair or table comes back here.
+    cur_slot, cur_gslot, cur_vslot = -1, 0, 0
+    land_all, burn_all, over = _NO_ROWS_INT, _NO_ROWS_FLOAT, _NO_ROWS_INT[0]
+    patch_land, patch_burn = _NO_ROWS_INT, _NO_ROWS_FLOAT
+    goal_state, gptr, gidx, gdata = goals[0]
+    via_state = vias[0]
+    while True:
+        status, arg = _expand(ints, ip, fp, pool, pool_f, heap, heap_f, closed, labels, labels_f, best, best_f,
+                              cur_slot, land_all, burn_all, over, patch_land, patch_burn, pair_slot, station,
+                              bounds, ready, tslot, cur_gslot, goal_state, gptr, gidx, gdata, vslot, cur_vslot,
+                              via_state, forever, held, swaps, hstar, station_burn)
+        if status == _SWITCH_PAIR:
+            land_all, burn_all, over, patch_land, patch_burn = pairs[arg]
+            cur_slot = arg
+        elif status == _SWITCH_GOAL:
+            goal_state, gptr, gidx, gdata = goals[arg]
+            cur_gslot = arg
+        elif status == _SWITCH_VIA:
+            via_state = vias[arg]
+            cur_vslot = arg
+        else:
+            return status, arg
+
+
+@numba.njit(cache=True)
+def run_untabled(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, heap: np.ndarray,
+                 closed: np.ndarray, labels: np.ndarray, best: np.ndarray, pairs: List, pair_slot: np.ndarray,
+                 station: np.ndarray, bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, vslot: np.ndarray,
+                 forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray,
+                 station_burn: np.ndarray) -> tuple[int, int]:
+    """run() for a search without goal tables (``tslot`` and ``vslot`` all -1): the same, with placeholder lists
+    made here, since each typed list passed in from Python costs ~2 us to unbox (a calm search takes ~100)."""
+    placeholder = new_goal_state(1, 0)
+    goals = List()
+    goals.append((placeholder, np.zeros(2, np.int32), np.zeros(0, np.int32), np.zeros(0)))
+    vias = List()
+    vias.append(placeholder)
+    return run(ints, ip, fp, pool, heap, closed, labels, best, pairs, pair_slot, station, bounds, ready, tslot, goals,
+               vslot, vias, forever, held, swaps, hstar, station_burn)
+
+
+@numba.njit(cache=True)
+def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, pool_f: np.ndarray,
+            heap: np.ndarray, heap_f: np.ndarray, closed: np.ndarray, labels: np.ndarray, labels_f: np.ndarray,
+            best: np.ndarray, best_f: np.ndarray, cur_slot: int, land_all: np.ndarray, burn_all: np.ndarray,
+            over: np.ndarray, patch_land: np.ndarray, patch_burn: np.ndarray, pair_slot: np.ndarray,
+            station: np.ndarray, bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, cur_gslot: int,
+            goal_state: GoalState, gptr: np.ndarray, gidx: np.ndarray, gdata: np.ndarray, vslot: np.ndarray,
+            cur_vslot: int, via_state: GoalState, forever: np.ndarray, held: np.ndarray, swaps: np.ndarray,
+            hstar: np.ndarray, station_burn: np.ndarray) -> tuple[int, int]:
+    """The search loop of run(), with the pair of slot ``cur_slot`` (its arrays), the goal state of slot
+    ``cur_gslot`` and the station state of slot ``cur_vslot``; any status of run(), or a _SWITCH_* one with the
+    slot the pending node needs."""
     goal, gx, gy, gz = ip[P_GOAL], ip[P_GX], ip[P_GY], ip[P_GZ]
     start_step, last_change, fold, limit = ip[P_START_STEP], ip[P_LAST_CHANGE], ip[P_FOLD], ip[P_LIMIT]
     timed, by_fuel, exact, fuel_aware = ip[P_TIMED] != 0, ip[P_BY_FUEL] != 0, ip[P_EXACT] != 0, ip[P_FUEL_AWARE] != 0
@@ -205,53 +259,41 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
     hx0, hy0, hz0, hbx, hby, hbz = ip[P_HX0], ip[P_HY0], ip[P_HZ0], ip[P_HBX], ip[P_HBY], ip[P_HBZ]
     hrows, hoff = hstar.shape[0], ip[P_HOFF]
     refuel, capacity = fp[0], fp[1]
-    ny, nz = coords[0], coords[1]
+    ny, nz = ip[P_NY], ip[P_NZ]
+    gen = ints[_GEN]
     inf = np.inf
     buf = np.zeros(1)
     bits = buf.view(np.int64)
-
-    # The tables as locals, re-read only after a growth: a read of a KState field may cost an incref and a
-    # decref of the array (numba's reference counts are atomic).
-    pool, pool_f, heap, heap_f = s.pool, s.pool_f, s.heap, s.heap_f
-    closed, labels, labels_f, best, best_f = s.closed, s.labels, s.labels_f, s.best, s.best_f
-    cur_slot, cur_gslot, cur_vslot = -1, 0, 0
-    land_all, burn_all, over = _NO_ROWS_INT, _NO_ROWS_FLOAT, _NO_ROWS_INT[0]
-    patch_land, patch_burn = _NO_ROWS_INT, _NO_ROWS_FLOAT
-    goal_state, gptr, gidx, gdata = goals[0], gptrs[0], gidxs[0], gdatas[0]
     goal_done, goal_dist = goal_state.settled, goal_state.dist
-    via_state = vias[0]
+    cmask, bmask = closed.shape[0] - 1, best.shape[0] - 1
+    pool_cap, labels_cap = pool.shape[0], labels.shape[0]
     node = ints[_PENDING]
     col0 = ints[_PENDING_COL]
     ints[_PENDING] = -1
     while True:
         if node < 0:
             if ints[_HEAP] == 0:
-                return EMPTY, 0, s
+                return EMPTY, 0
+            if 2 * (ints[_CLOSED] + 1) > closed.shape[0]:
+                return NEED_ROOM, ROOM_CLOSED
+            if ints[_LABELS] == labels_cap:
+                return NEED_ROOM, ROOM_LABELS
             node = heap_pop(heap, heap_f, ints[_HEAP])
             ints[_HEAP] -= 1
             idx, step = pool[node, 0], pool[node, 1]
             fuel, g1, g2 = pool_f[node, 4], pool_f[node, 5], pool_f[node, 6]
             key = (step if step < fold else fold) * ncells + idx
-            mask = closed.shape[0] - 1
-            i = _state_slot(key, ncells, mask)
-            while closed[i, 0] != FREE_SLOT and closed[i, 0] != key:
-                i = (i + 1) & mask
-            if closed[i, 0] == FREE_SLOT:
-                if 2 * (ints[_CLOSED] + 1) > closed.shape[0]:
-                    s = _with_closed(s, ncells)
-                    closed = s.closed
-                    mask = closed.shape[0] - 1
-                    i = _state_slot(key, ncells, mask)
-                    while closed[i, 0] != FREE_SLOT:
-                        i = (i + 1) & mask
-                closed[i, 0] = key
-                closed[i, 1] = -1
+            i = _state_slot(key, cmask)
+            while closed[i, 0] == gen and closed[i, 1] != key:
+                i = (i + 1) & cmask
+            if closed[i, 0] != gen:
+                closed[i, 0], closed[i, 1], closed[i, 2] = gen, key, -1
                 ints[_CLOSED] += 1
             else:
                 # The cost test matters only with the fuel-aware bound (it makes h depend on fuel, so a state
                 # popped first may carry a larger g); with a fuel-independent h it always holds.
                 dominated = False
-                lab = closed[i, 1]
+                lab = closed[i, 2]
                 while lab >= 0:
                     if (labels_f[lab, 0] >= fuel and (labels[lab, 3] <= step or not timed)
                             and (labels_f[lab, 1] < g1 or (labels_f[lab, 1] == g1 and labels_f[lab, 2] <= g2))):
@@ -261,62 +303,61 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
                 if dominated:
                     node = -1
                     continue
-            if ints[_LABELS] == labels.shape[0]:
-                s = _with_labels(s)
-                labels, labels_f = s.labels, s.labels_f
             lab = ints[_LABELS]
             ints[_LABELS] += 1
             labels_f[lab, 0], labels_f[lab, 1], labels_f[lab, 2] = fuel, g1, g2
-            labels[lab, 3], labels[lab, 4] = step, closed[i, 1]
-            closed[i, 1] = lab
+            labels[lab, 3], labels[lab, 4] = step, closed[i, 2]
+            closed[i, 2] = lab
             ints[_EXPANSIONS] += 1
             if idx == goal:
-                return FOUND, node, s
+                return FOUND, node
             if ints[_EXPANSIONS] > budget:
-                return EXHAUSTED, 0, s
+                return EXHAUSTED, 0
             col0 = 0
             if ints[_EXPANSIONS] == check_reach:
                 ints[_PENDING], ints[_PENDING_COL] = node, 0
-                return NEED_REACH, 0, s
+                return NEED_REACH, 0
         # expand node from action column col0 on
         idx, step = pool[node, 0], pool[node, 1]
         fuel, g1, g2 = pool_f[node, 4], pool_f[node, 5], pool_f[node, 6]
         if timed and step >= limit:
             node = -1
             continue
+        if ints[_POOL] + 27 > pool_cap:
+            ints[_PENDING], ints[_PENDING_COL] = node, col0
+            return NEED_ROOM, ROOM_POOL
+        if 10 * (ints[_BEST] + 27) > 7 * best.shape[0]:  # load factor 0.7 (records share cache lines)
+            ints[_PENDING], ints[_PENDING_COL] = node, col0
+            return NEED_ROOM, ROOM_BEST
         t = step if step < last_change else last_change
         slot = pair_slot[t]
         if slot < 0:
             ints[_PENDING], ints[_PENDING_COL] = node, col0
-            return NEED_PAIR, t, s
+            return NEED_PAIR, t
         nstep = step + 1
         c = (nstep if nstep < last_change else last_change) - base
         if ready[c] == 0:
             ints[_PENDING], ints[_PENDING_COL] = node, col0
-            return NEED_STEP, c, s
-        # Typed-list items are re-read only when the slot changes: each read increfs (atomically) every
-        # array of the item.
+            return NEED_STEP, c
         if slot != cur_slot:
-            land_all, burn_all, over = lands[slot], burns[slot], overs[slot]
-            patch_land, patch_burn = patch_lands[slot], patch_burns[slot]
-            cur_slot = slot
+            ints[_PENDING], ints[_PENDING_COL] = node, col0
+            return _SWITCH_PAIR, slot
+        ts = tslot[c]
+        tabled = ts >= 0
+        gslot = ts if tabled else 0  # slot 0 is a placeholder, never read
+        if gslot != cur_gslot:
+            ints[_PENDING], ints[_PENDING_COL] = node, col0
+            return _SWITCH_GOAL, gslot
+        vs = vslot[c]
+        if vs >= 0 and vs != cur_vslot:
+            ints[_PENDING], ints[_PENDING_COL] = node, col0
+            return _SWITCH_VIA, vs
         row = idx
         patched = over.size > 0 and over[idx] >= 0
         if patched:
             row = over[idx]
         wzc, wc, wxy, wz, inv_reach = bounds[c, 0], bounds[c, 1], bounds[c, 2], bounds[c, 3], bounds[c, 4]
         plain = wc <= wzc and wxy <= wzc and wz <= 2 * wzc  # then |dz| + cheb >= each other norm
-        ts = tslot[c]
-        tabled = ts >= 0
-        gslot = ts if tabled else 0  # slot 0 is a placeholder, never read
-        if gslot != cur_gslot:
-            goal_state, gptr, gidx, gdata = goals[gslot], gptrs[gslot], gidxs[gslot], gdatas[gslot]
-            goal_done, goal_dist = goal_state.settled, goal_state.dist
-            cur_gslot = gslot
-        vs = vslot[c]
-        if vs >= 0 and vs != cur_vslot:
-            via_state = vias[vs]
-            cur_vslot = vs
         nfold = nstep if nstep < fold else fold
         depth = nstep - start_step
         hrow = hstar_on and c + hoff < hrows
@@ -372,46 +413,35 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
             if fuel_aware and tabled and nfuel < ht:  # too little fuel to reach the goal without refuelling
                 if vs < 0:
                     ints[_PENDING], ints[_PENDING_COL] = node, col
-                    return NEED_VIA, c, s
+                    return NEED_VIA, c
                 hv = settle(via_state, gptr, gidx, gdata, False, lidx)
                 if hv == inf:
                     continue
                 if hv > ht:
                     ht = hv
             bkey = nfold * ncells + lidx
-            mask = best.shape[0] - 1
             buf[0] = nfuel
-            i = _fuel_slot(bkey, bits[0], mask)
-            while best[i, 0] != FREE_SLOT and not (best[i, 0] == bkey and best_f[i, 1] == nfuel):
-                i = (i + 1) & mask
-            if best[i, 0] != FREE_SLOT:
-                if (best_f[i, 2] < n1 or (best_f[i, 2] == n1 and best_f[i, 3] <= n2)) and (
-                        best[i, 4] <= nstep or not timed):
+            i = _fuel_slot(bkey, bits[0], bmask)
+            while best[i, 0] == gen and not (best[i, 1] == bkey and best_f[i, 2] == nfuel):
+                i = (i + 1) & bmask
+            if best[i, 0] == gen:
+                if (best_f[i, 3] < n1 or (best_f[i, 3] == n1 and best_f[i, 4] <= n2)) and (
+                        best[i, 5] <= nstep or not timed):
                     continue
             else:
-                if 10 * (ints[_BEST] + 1) > 7 * best.shape[0]:  # load factor 0.7 (records share cache lines)
-                    s = _with_best(s, ncells)
-                    best, best_f = s.best, s.best_f
-                    mask = best.shape[0] - 1
-                    i = _fuel_slot(bkey, bits[0], mask)
-                    while best[i, 0] != FREE_SLOT:
-                        i = (i + 1) & mask
-                best[i, 0] = bkey
-                best_f[i, 1] = nfuel
+                best[i, 0], best[i, 1] = gen, bkey
+                best_f[i, 2] = nfuel
                 ints[_BEST] += 1
-            best_f[i, 2], best_f[i, 3] = n1, n2
-            best[i, 4] = nstep
+            best_f[i, 3], best_f[i, 4] = n1, n2
+            best[i, 5] = nstep
             # A state an expanded label dominates now is dominated when popped too (labels are only added),
             # and dropped there without any effect; not pushing it keeps the pop order (push order decides
             # ties) and saves the heap traffic, which is what bounds this loop.
-            # (Written out, not a function: passing arrays to a function, even an inlined one, may incref
-            # and decref each of them, per successor.)
             dominated = False
-            cmask = closed.shape[0] - 1
-            j = _state_slot(bkey, ncells, cmask)
-            while closed[j, 0] != FREE_SLOT:
-                if closed[j, 0] == bkey:
-                    lab = closed[j, 1]
+            j = _state_slot(bkey, cmask)
+            while closed[j, 0] == gen:
+                if closed[j, 1] == bkey:
+                    lab = closed[j, 2]
                     while lab >= 0:
                         if (labels_f[lab, 0] >= nfuel and (labels[lab, 3] <= nstep or not timed)
                                 and (labels_f[lab, 1] < n1 or (labels_f[lab, 1] == n1 and labels_f[lab, 2] <= n2))):
@@ -446,9 +476,6 @@ def run(s: KState, ip: np.ndarray, fp: np.ndarray,
             else:
                 f1 = n1 + hs
                 f2 = n2 + hf
-            if ints[_POOL] == pool.shape[0]:
-                s = _with_pool(s)
-                pool, pool_f, heap, heap_f = s.pool, s.pool_f, s.heap, s.heap_f
             new = ints[_POOL]
             ints[_POOL] += 1
             pool[new, 0], pool[new, 1], pool[new, 2], pool[new, 3] = lidx, nstep, node, col

@@ -20,7 +20,10 @@ from planner.world.grid import World
 class KernelWorld:
     """Per world: the kernel views of the phase pairs reached so far, and each step's pair slot."""
 
+    pairs: object
+    """The search kernel's list: one (landing, burn, override, patch landing, patch burn) tuple per slot."""
     lands: object
+    """The same arrays one list per kind (what the cost-to-go's passes read)."""
     burns: object
     overs: object
     patch_lands: object
@@ -41,8 +44,8 @@ def kernel_world(world: World, tables: Tables) -> KernelWorld:
     found = tables.kernel
     if found is None:
         last = world.last_change_step
-        found = KernelWorld(prim.new_list_2d_int(), prim.new_list_2d_float(), prim.new_list_1d_int(),
-                             prim.new_list_2d_int(), prim.new_list_2d_float(),
+        found = KernelWorld(prim.new_pair_list(), prim.new_list_2d_int(), prim.new_list_2d_float(),
+                             prim.new_list_1d_int(), prim.new_list_2d_int(), prim.new_list_2d_float(),
                              np.full(last + 1, -1, dtype=np.int64),
                              [(world.phase(t), world.phase(t + 1)) for t in range(last + 1)],
                              np.asarray(world.size[1:], dtype=np.int64))
@@ -55,7 +58,7 @@ def resolve_pair(world: World, tables: Tables, kw: KernelWorld, t: int) -> None:
     pair = phase_pair(world, tables, t)
     slot = kw.slots.get(id(pair))
     if slot is None:
-        slot = prim.append_pair(kw.lands, kw.burns, kw.overs, kw.patch_lands, kw.patch_burns,
+        slot = prim.append_pair(kw.pairs, kw.lands, kw.burns, kw.overs, kw.patch_lands, kw.patch_burns,
                                   *pair.kernel_view())
         kw.slots[id(pair)] = slot
     key = kw.phase_keys[t]

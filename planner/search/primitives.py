@@ -216,11 +216,23 @@ def new_list_1d_float() -> List:
     return List.empty_list(types.float64[::1])
 
 
+_PAIR_TYPE = types.Tuple((types.int64[:, ::1], types.float64[:, ::1], types.int64[::1],  # type: ignore[no-untyped-call]
+                          types.int64[:, ::1], types.float64[:, ::1]))
+
+
 @numba.njit(cache=True)
-def append_pair(lands: List, burns: List, overs: List, patch_lands: List, patch_burns: List,
+def new_pair_list() -> List:
+    """A typed list of pair views (planner.search.tables.KernelPair), one item per pair slot."""
+    return List.empty_list(_PAIR_TYPE)
+
+
+@numba.njit(cache=True)
+def append_pair(pairs: List, lands: List, burns: List, overs: List, patch_lands: List, patch_burns: List,
                 land: np.ndarray, burn: np.ndarray, over: np.ndarray, patch_land: np.ndarray,
                 patch_burn: np.ndarray) -> int:
-    """Append one pair's kernel view to the per-world lists; returns its slot."""
+    """Append one pair's kernel view to the per-world lists (as one item of ``pairs``, which the search reads,
+    and one item of each of the others, which the cost-to-go reads); returns its slot."""
+    pairs.append((land, burn, over, patch_land, patch_burn))
     lands.append(land)
     burns.append(burn)
     overs.append(over)
@@ -230,29 +242,18 @@ def append_pair(lands: List, burns: List, overs: List, patch_lands: List, patch_
 
 
 @numba.njit(cache=True)
-def new_goal_lists(placeholder: GoalState, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray
-                   ) -> tuple[List, List, List, List]:
-    """(states, indptrs, indices, data) typed lists holding one placeholder entry at slot 0."""
-    states = List()
-    states.append(placeholder)
-    indptrs = List()
-    indptrs.append(indptr)
-    indices_ = List()
-    indices_.append(indices)
-    datas = List()
-    datas.append(data)
-    return states, indptrs, indices_, datas
+def new_goal_list(placeholder: GoalState, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> List:
+    """A typed list of (goal state, its graph's indptr, indices, data) holding one placeholder at slot 0."""
+    goals = List()
+    goals.append((placeholder, indptr, indices, data))
+    return goals
 
 
 @numba.njit(cache=True)
-def append_goal(states: List, indptrs: List, indices_: List, datas: List,
-                state: GoalState, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> int:
+def append_goal(goals: List, state: GoalState, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> int:
     """Append a goal state and its graph; returns the slot."""
-    states.append(state)
-    indptrs.append(indptr)
-    indices_.append(indices)
-    datas.append(data)
-    return len(states) - 1
+    goals.append((state, indptr, indices, data))
+    return len(goals) - 1
 
 
 @numba.njit(cache=True)
