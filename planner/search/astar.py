@@ -33,6 +33,7 @@ __all__ = ["CHECK_REACH_AFTER", "SEARCH_BUDGET", "TABLE_EPOCHS", "USE_COST_TO_GO
 _REEXPORTED = (phase_pair, action_row)
 
 _ACTIONS: tuple[Action, ...] = BATCH_ACTIONS
+_WAIT_COL = _ACTIONS.index(WAIT)
 
 TABLE_EPOCHS = 2
 """Goal tables follow the wind epochs for this many epoch starts after the start step, then jump to the final
@@ -131,13 +132,14 @@ _SCRATCH: list[kernel.Scratch] = []
 
 
 def _give_back(state: kernel.Scratch) -> None:
-    """Keep ``state`` for the next search (unless it grew too large to keep)."""
-    if state.pool.shape[0] <= kernel.KEEP_POOL_ROWS:
-        _SCRATCH.append(state)
+    """Keep ``state`` for the next search (trimmed if it grew too large to keep)."""
+    state.trim()
+    _SCRATCH.append(state)
 
 
 def _release(found: _Found) -> None:
-    """Give ``found``'s tables back once its route is read."""
+    """Give ``found``'s tables back once its route is read (a search that did not find one gives them back
+    itself)."""
     state, found.state = found.state, None
     if state is not None:
         _give_back(state)
@@ -347,6 +349,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     # Fuel-aware bound (planner.search.heuristic.via_array): its "must refuel" test needs exact fuel arithmetic.
     fuel_aware = tabled and query.objective == "fuel" and exact and math.isfinite(start_fuel) and bool(
         world.stations)
+    keys = (fold + 1) * len(tables.cells)
+    dense = keys <= kernel.DENSE_KEYS
     hbox, hoff = (hstar[0].box, hstar[1]) if hstar is not None else ((0, 0, 0, 0, 0, 0), 0)
     gx, gy, gz = query.goal
     _, ny, nz = world.size
@@ -354,7 +358,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
                    0 if limit_step is None else limit_step, limit_step is not None, query.objective == "fuel",
                    exact, fuel_aware, _budget(), CHECK_REACH_AFTER, steps.base, flat is not None, len(tables.cells),
                    query.objective == "steps", hstar is not None, *hbox, hoff,
-                   (start[0] * ny + start[1]) * nz + start[2], ny, nz], dtype=np.int64)
+                   (start[0] * ny + start[1]) * nz + start[2], ny, nz, dense], dtype=np.int64)
     fp = np.array([refuel, capacity, start_fuel], dtype=np.float64)
     held, swaps, forever = (flat.held, flat.swaps, flat.forever) if flat is not None else (
         _NO_SET, _NO_SET, _NO_FOREVER)
@@ -362,6 +366,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
                                                                                 ctg.station_burn(world))
     state = _SCRATCH.pop() if _SCRATCH else kernel.Scratch()
     state.ints[0] = 0  # a new search
+    if dense:
+        state.fit_keys(keys)
     station = tables.static.station_flags
     while True:
         if tabled:
@@ -401,27 +407,27 @@ def _route(world: World, state: kernel.Scratch, node: int) -> Route:
     rows, fuels = chain.tolist(), fuel_array.tolist()
     alphas = world.alpha.reshape(-1)[chain[:, 0]].tolist()  # type: ignore[union-attr]  # = world.alpha_at(cell)
     wind = world.wind
-    epochs, calm = wind.epochs, (0, 0, 0)
+    windy, calm = bool(wind.epochs), (0, 0, 0)
     # Burns per (action column, wind, alpha): most steps of a route repeat one, so each is computed once.
     burns: dict[tuple[int, Wind, float], float] = {}
-    first = rows[0]
-    out: list[RouteStep] = [RouteStep(first[1], cells[first[0]], fuels[0])]
+    origin, from_step = rows[0][0], rows[0][1]
+    out: list[RouteStep] = [RouteStep(from_step, cells[origin], fuels[0])]
     for i in range(1, len(rows)):
         idx, step, col = rows[i]
-        action = _ACTIONS[col]
-        if action == WAIT:
+        if col == _WAIT_COL:
             out.append(RouteStep(step, cells[idx], fuels[i], WAIT, calm, 0.0))
-            continue
-        blowing = calm
-        if epochs:
-            origin = cells[rows[i - 1][0]]
-            blowing = wind.at((origin[0] + action[0], origin[1] + action[1], origin[2] + action[2]),  # type: ignore[arg-type]
-                              rows[i - 1][1])
-        key = (col, blowing, alphas[i])
-        burned = burns.get(key)
-        if burned is None:
-            burned = burns[key] = burn(action, blowing, alphas[i])
-        out.append(RouteStep(step, cells[idx], fuels[i], action, blowing, burned))
+        else:
+            action = _ACTIONS[col]
+            blowing = calm
+            if windy:
+                x, y, z = cells[origin]
+                blowing = wind.at((x + action[0], y + action[1], z + action[2]), from_step)  # type: ignore[arg-type]
+            key = (col, blowing, alphas[i])
+            burned = burns.get(key)
+            if burned is None:
+                burned = burns[key] = burn(action, blowing, alphas[i])
+            out.append(RouteStep(step, cells[idx], fuels[i], action, blowing, burned))
+        origin, from_step = idx, step
     return Route(tuple(out))
 
 

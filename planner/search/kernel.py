@@ -37,8 +37,12 @@ EXPANSIONS = _EXPANSIONS
 # ip (integer parameters) of run()
 (P_GOAL, P_GX, P_GY, P_GZ, P_START_STEP, P_LAST_CHANGE, P_FOLD, P_LIMIT, P_TIMED, P_BY_FUEL, P_EXACT,
  P_FUEL_AWARE, P_BUDGET, P_CHECK_REACH, P_BASE, P_HAS_RES, P_NCELLS, P_UNWEIGHTED, P_HSTAR, P_HX0, P_HY0, P_HZ0,
- P_HBX, P_HBY, P_HBZ, P_HOFF, P_START, P_NY, P_NZ) = range(29)
-P_COUNT = 29
+ P_HBX, P_HBY, P_HBZ, P_HOFF, P_START, P_NY, P_NZ, P_DENSE) = range(30)
+P_COUNT = 30
+
+DENSE_KEYS = 1 << 20
+"""A search with at most this many keys (folded steps times cells) indexes the closed table by its key (32 MB at
+most), with no hashing; a larger one hashes the key into a table sized by the states it closes."""
 
 _POOL_W, _HEAP_W, _CLOSED_W, _LABEL_W, _BEST_W = 8, 4, 4, 8, 8
 _NO_ROWS_INT = np.zeros((1, 27), dtype=np.int64)
@@ -46,7 +50,7 @@ _NO_ROWS_FLOAT = np.zeros((1, 27), dtype=np.float64)
 """Initial values of the kernel's current-pair arrays (replaced before any read)."""
 
 KEEP_POOL_ROWS = 1 << 18
-"""A scratch whose pool grew past this many nodes (16 MB) is dropped after its search, not kept for the next."""
+"""A scratch whose pool grew past this many nodes (16 MB) is trimmed back to its first size after its search."""
 
 
 class Scratch:
@@ -60,23 +64,36 @@ class Scratch:
     """
 
     def __init__(self, capacity: int = 1024) -> None:
-        cap = max(64, capacity)
+        self.capacity = max(64, capacity)
         self.ints = np.zeros(9, dtype=np.int64)
         """pool, heap, closed, label and best counts, expansions, pending node and column, generation; a pool
         count of 0 makes the next run() start a new search."""
+        self.closed = np.zeros((2 * self.capacity, _CLOSED_W), np.int64)
+        """Generation, key min(step, fold) * ncells + cell, first label: row = key for a dense search (ip[P_DENSE]),
+        else open addressing."""
+        self._fresh_tables()
+
+    def _fresh_tables(self) -> None:
+        cap = self.capacity
         self.pool = np.zeros((cap, _POOL_W), np.int64)
         """Nodes: cell, step, parent, action column; fuel, g1, g2 in the float view (columns 4-6)."""
         self.heap = np.zeros((cap, _HEAP_W), np.int64)
         """Binary heap: f1, f2 (float view), -depth, node id (= heapq's push counter)."""
         self.labels = np.zeros((cap, _LABEL_W), np.int64)
         """Dominance labels: fuel, g1, g2 (float view, columns 0-2), step, next label of the key."""
-        self.closed = np.zeros((2 * cap, _CLOSED_W), np.int64)
-        """Open addressing: generation, key min(step, fold) * ncells + cell, first label."""
         self.best = np.zeros((2 * cap, _BEST_W), np.int64)
         """Open addressing: generation, key, fuel (the key's second part), n1, n2 (float view, columns 2-4),
         step."""
         self.pool_f = self.pool.view(np.float64)
         self.labels_f = self.labels.view(np.float64)
+
+    def trim(self) -> None:
+        """Shrink the tables back to their first size if a search grew them past KEEP_POOL_ROWS nodes (the closed
+        table stays if a dense search sized it: its rows are per key, not per search)."""
+        if self.pool.shape[0] > KEEP_POOL_ROWS:
+            self._fresh_tables()
+            if self.closed.shape[0] > 2 * DENSE_KEYS:
+                self.closed = np.zeros((2 * self.capacity, _CLOSED_W), np.int64)
 
     def grow(self, which: int) -> None:
         """Double the table ``which`` (a ROOM_* value), keeping its entries."""
@@ -90,6 +107,11 @@ class Scratch:
             self.closed = _rehashed(self.closed, self.ints[_GEN], False)
         else:
             self.best = _rehashed(self.best, self.ints[_GEN], True)
+
+    def fit_keys(self, keys: int) -> None:
+        """Give the closed table a row per key (for a dense search over ``keys`` keys)."""
+        if self.closed.shape[0] < keys:
+            self.closed = np.zeros((1 << (keys - 1).bit_length(), _CLOSED_W), np.int64)
 
     @property
     def expansions(self) -> int:
@@ -226,13 +248,12 @@ def run_untabled(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndar
                  station: np.ndarray, bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, vslot: np.ndarray,
                  forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray,
                  station_burn: np.ndarray) -> tuple[int, int]:
-    """run() for a search without goal tables (``tslot`` and ``vslot`` all -1): the same, with placeholder lists
-    made here, since each typed list passed in from Python costs ~2 us to unbox (a calm search takes ~100)."""
+    """run() for a search without goal tables (``tslot`` and ``vslot`` all -1): the same, with one-placeholder
+    tuples made here for the goal and station lists, since each typed list passed in from Python costs ~2 us to
+    unbox (a calm search takes ~100 in all)."""
     placeholder = new_goal_state(1, 0)
-    goals = List()
-    goals.append((placeholder, np.zeros(2, np.int32), np.zeros(0, np.int32), np.zeros(0)))
-    vias = List()
-    vias.append(placeholder)
+    goals = ((placeholder, np.zeros(2, np.int32), np.zeros(0, np.int32), np.zeros(0)),)
+    vias = (placeholder,)
     return run(ints, ip, fp, pool, heap, closed, labels, best, pairs, pair_slot, station, bounds, ready, tslot, goals,
                vslot, vias, forever, held, swaps, hstar, station_burn)
 
@@ -266,6 +287,7 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
     bits = buf.view(np.int64)
     goal_done, goal_dist = goal_state.settled, goal_state.dist
     cmask, bmask = closed.shape[0] - 1, best.shape[0] - 1
+    dense = ip[P_DENSE] != 0  # then the closed table has a row per key (Python sized it)
     pool_cap, labels_cap = pool.shape[0], labels.shape[0]
     node = ints[_PENDING]
     col0 = ints[_PENDING_COL]
@@ -274,7 +296,7 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
         if node < 0:
             if ints[_HEAP] == 0:
                 return EMPTY, 0
-            if 2 * (ints[_CLOSED] + 1) > closed.shape[0]:
+            if not dense and 2 * (ints[_CLOSED] + 1) > closed.shape[0]:
                 return NEED_ROOM, ROOM_CLOSED
             if ints[_LABELS] == labels_cap:
                 return NEED_ROOM, ROOM_LABELS
@@ -283,7 +305,7 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
             idx, step = pool[node, 0], pool[node, 1]
             fuel, g1, g2 = pool_f[node, 4], pool_f[node, 5], pool_f[node, 6]
             key = (step if step < fold else fold) * ncells + idx
-            i = _state_slot(key, cmask)
+            i = key if dense else _state_slot(key, cmask)
             while closed[i, 0] == gen and closed[i, 1] != key:
                 i = (i + 1) & cmask
             if closed[i, 0] != gen:
@@ -438,7 +460,7 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
             # and dropped there without any effect; not pushing it keeps the pop order (push order decides
             # ties) and saves the heap traffic, which is what bounds this loop.
             dominated = False
-            j = _state_slot(bkey, cmask)
+            j = bkey if dense else _state_slot(bkey, cmask)
             while closed[j, 0] == gen:
                 if closed[j, 1] == bkey:
                     lab = closed[j, 2]

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import planner.search.astar as astar
+import planner.search.kernel as kernel
 import planner.search.primitives as prim
 from planner.search.reservations import Reservations
 from planner.search.validate import validate_route
@@ -215,10 +216,14 @@ def test_infinite_fuel() -> None:
     assert (result.route.length, round(result.route.fuel_burned, 6)) == expected
 
 
-def test_tables_grow_past_their_initial_size(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("dense_keys", [kernel.DENSE_KEYS, 0])
+def test_tables_grow_past_their_initial_size(monkeypatch: pytest.MonkeyPatch, dense_keys: int) -> None:
     """A walled goal in a larger grid takes CHECK_REACH_AFTER expansions (far past the initial 1024 nodes)
-    before the verdict: the pool, heap and hash tables grow inside the kernel and the count is exact."""
+    before the verdict: the pool, heap and tables grow (NEED_ROOM, with the closed table dense or hashed) and the
+    count is exact."""
     monkeypatch.setattr(astar, "CHECK_REACH_AFTER", 5000)
+    monkeypatch.setattr(astar, "_SCRATCH", [])  # fresh tables of the first size
+    monkeypatch.setattr(kernel, "DENSE_KEYS", dense_keys)
     size = (50, 50, 3)  # unlimited fuel in calm air: one expansion per cell at most, 7500 > 5000
     blocked = np.zeros(size, dtype=bool)
     blocked[44:47, 44:47, :] = True
@@ -227,3 +232,53 @@ def test_tables_grow_past_their_initial_size(monkeypatch: pytest.MonkeyPatch) ->
     result = astar.plan_route(world, RouteQuery(Cell(0, 0, 0), Cell(45, 45, 1), 0, None, 200))
     assert result.infeasible is not None and result.infeasible.reason == "unreachable"
     assert result.expansions == 5000
+    assert astar._SCRATCH[0].pool.shape[0] > 1024
+
+
+def _random_queries(seed: int, count: int) -> tuple[World, list[tuple[RouteQuery, Reservations | None]]]:
+    """A small windy world with stations and fuel limits, and queries with and without random reservations."""
+    from planner.world.wind import seeded_schedule
+
+    rng = np.random.default_rng(seed)
+    size = (8, 8, 4)
+    blocked = rng.random(size) < 0.2
+    free = [Cell(*map(int, c)) for c in np.argwhere(~blocked)]
+    stations = frozenset(free[int(i)] for i in rng.choice(len(free), size=4, replace=False))
+    world = World(size=size, blocked=blocked, stations=stations, fuel=FuelParams(9.0, 3.0),
+                  wind=seeded_schedule(size, seed=seed, period=4, epochs=3))
+    queries: list[tuple[RouteQuery, Reservations | None]] = []
+    for k in range(count):
+        a, b = (free[int(i)] for i in rng.choice(len(free), size=2, replace=False))
+        table = None
+        if k % 2:
+            table = Reservations()
+            for _ in range(6):
+                table.hold(free[int(rng.integers(len(free)))], int(rng.integers(1, 12)))
+        queries.append((RouteQuery(a, b, int(rng.integers(0, 3)), None, 30, ("fuel", "steps")[k % 3 == 2]), table))
+    return world, queries
+
+
+def _answers(world: World, queries: list[tuple[RouteQuery, Reservations | None]]) -> list[object]:
+    out: list[object] = []
+    for query, table in queries:
+        result = astar.plan_route(world, query, table)
+        reason = None if result.infeasible is None else result.infeasible.reason
+        out.append((None if result.route is None else result.route.steps, reason, result.expansions))
+    return out
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_kept_tables_and_hashed_closed_table_change_nothing(monkeypatch: pytest.MonkeyPatch, seed: int) -> None:
+    """Routes, verdicts and expansion counts are the same with tables fresh for every search, with tables kept from
+    earlier searches (stale generations, grown sizes), and with the closed table hashed instead of dense."""
+    world, queries = _random_queries(seed, 24)
+    monkeypatch.setattr(astar, "_SCRATCH", [])
+    kept = _answers(world, queries)
+    assert any(answer[0] is not None for answer in kept)
+    fresh = []
+    for query in queries:
+        astar._SCRATCH.clear()
+        fresh.extend(_answers(world, [query]))
+    assert fresh == kept
+    monkeypatch.setattr(kernel, "DENSE_KEYS", 0)
+    assert _answers(world, queries) == kept
