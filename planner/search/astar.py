@@ -358,7 +358,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
                    0 if limit_step is None else limit_step, limit_step is not None, query.objective == "fuel",
                    exact, fuel_aware, _budget(), CHECK_REACH_AFTER, steps.base, flat is not None, len(tables.cells),
                    query.objective == "steps", hstar is not None, *hbox, hoff,
-                   (start[0] * ny + start[1]) * nz + start[2], ny, nz, dense], dtype=np.int64)
+                   (start[0] * ny + start[1]) * nz + start[2], ny, nz, dense, *kernel.divisor(ny),
+                   *kernel.divisor(nz)], dtype=np.int64)
     fp = np.array([refuel, capacity, start_fuel], dtype=np.float64)
     held, swaps, forever = (flat.held, flat.swaps, flat.forever) if flat is not None else (
         _NO_SET, _NO_SET, _NO_FOREVER)

@@ -31,14 +31,12 @@ _SWITCH_PAIR, _SWITCH_GOAL, _SWITCH_VIA = 8, 9, 10
 
 # counters of Scratch.ints
 _POOL, _HEAP, _CLOSED, _LABELS, _BEST, _EXPANSIONS, _PENDING, _PENDING_COL, _GEN = range(9)
-EXPANSIONS = _EXPANSIONS
-"""Index of the expansion count in ``Scratch.ints``."""
 
 # ip (integer parameters) of run()
 (P_GOAL, P_GX, P_GY, P_GZ, P_START_STEP, P_LAST_CHANGE, P_FOLD, P_LIMIT, P_TIMED, P_BY_FUEL, P_EXACT,
  P_FUEL_AWARE, P_BUDGET, P_CHECK_REACH, P_BASE, P_HAS_RES, P_NCELLS, P_UNWEIGHTED, P_HSTAR, P_HX0, P_HY0, P_HZ0,
- P_HBX, P_HBY, P_HBZ, P_HOFF, P_START, P_NY, P_NZ, P_DENSE) = range(30)
-P_COUNT = 30
+ P_HBX, P_HBY, P_HBZ, P_HOFF, P_START, P_NY, P_NZ, P_DENSE, P_MY, P_KY, P_MZ, P_KZ) = range(34)
+P_COUNT = 34
 
 DENSE_KEYS = 1 << 20
 """A search with at most this many keys (folded steps times cells) indexes the closed table by its key (32 MB at
@@ -138,6 +136,19 @@ def _rehashed(table: np.ndarray, gen: int, by_fuel: bool) -> np.ndarray:
                 k = (k + 1) & mask
             out[k] = table[i]
     return out
+
+
+def divisor(d: int) -> tuple[int, int]:
+    """(m, k) with (n * m) >> k == n // d for every 0 <= n < 2^31 (Granlund and Montgomery, "Division by invariant
+    integers using multiplication", PLDI 1994): the kernel splits flat cell indices into coordinates this way,
+    since a 64-bit division costs tens of cycles, twice per successor.
+
+    With k = 31 + ceil(log2 d) and m = ceil(2^k / d), the error e = m * d - 2^k is below d, so n * m / 2^k =
+    n // d + (n mod d + n * e / 2^k) / d, and n * e < 2^31 * 2^ceil(log2 d) = 2^k keeps the fraction below 1;
+    n * m < 2^31 * 2^32 fits int64.
+    """
+    k = 31 + (d - 1).bit_length()
+    return -(-(1 << k) // d), k
 
 
 @numba.njit(cache=True, inline="always")
@@ -281,6 +292,7 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
     hrows, hoff = hstar.shape[0], ip[P_HOFF]
     refuel, capacity = fp[0], fp[1]
     ny, nz = ip[P_NY], ip[P_NZ]
+    my, ky, mz, kz = ip[P_MY], ip[P_KY], ip[P_MZ], ip[P_KZ]  # n // ny == (n * my) >> ky (see divisor)
     gen = ints[_GEN]
     inf = np.inf
     buf = np.zeros(1)
@@ -395,8 +407,9 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
                 if ht == inf:  # no relaxed path to the goal, so no real one
                     continue
             elif hrow:
-                hrest = lidx // nz
-                hx, hy, hz = hrest // ny - hx0, hrest - (hrest // ny) * ny - hy0, lidx - hrest * nz - hz0
+                hrest = (lidx * mz) >> kz
+                hxg = (hrest * my) >> ky
+                hx, hy, hz = hxg - hx0, hrest - hxg * ny - hy0, lidx - hrest * nz - hz0
                 if 0 <= hx < hbx and 0 <= hy < hby and 0 <= hz < hbz:
                     ht = hstar[hr, (hx * hby + hy) * hbz + hz]
                     if ht == inf:  # no legal actions lead to the goal from there (planner.search.cost_to_go)
@@ -476,9 +489,10 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
                 continue
             # Closed-form bounds (planner.search.heuristic.Bounds.fuel_to_go / steps_to_go, see there for the proof).
             # Coordinates by division, not from coordinate arrays: three fewer cache misses per successor.
-            rest = lidx // nz
-            adx = abs(rest // ny - gx)
-            ady = abs(rest - (rest // ny) * ny - gy)
+            rest = (lidx * mz) >> kz
+            xg = (rest * my) >> ky
+            adx = abs(xg - gx)
+            ady = abs(rest - xg * ny - gy)
             adz = abs(lidx - rest * nz - gz)
             hxy = adx if adx > ady else ady
             c3 = hxy if hxy > adz else adz
