@@ -1,4 +1,5 @@
-"""Benchmarks: ``python -m benchmarks.search single|kernel`` (this module), ``fleet`` (benchmarks.fleet)."""
+"""Benchmarks: ``python -m benchmarks.search single|kernel|c|expansions`` (this module), ``heuristic``
+(benchmarks.heuristic), ``fleet`` (benchmarks.fleet)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
+from pathlib import Path
 from typing import Any, TypeVar
 
 import click
@@ -205,6 +207,45 @@ def kernel_load() -> int:
     return 0
 
 
+def warm_expansions(mission_path: Path | None = None, repeats: int = 3) -> int:
+    """fleet100's independent queries (as ``benchmarks.search heuristic`` builds them) searched with every table
+    already built: the search's own cost per expansion, for the relaxed goal tables and for the cost-to-go.
+
+    A first pass builds and settles the tables; then the least process time (CPU, which the other processes on a
+    shared machine move less than wall time) of ``repeats`` passes, over the pass's expansions.
+    """
+    import planner.search.astar as astar
+    from planner.fleet.plan import DroneTask, task_query
+    from planner.missionfile.loader import load_mission
+
+    path = mission_path or Path(__file__).resolve().parent.parent / "missions" / "fleet100.yaml"
+    mission = load_mission(path)
+    world = mission.world
+    queries = [task_query(DroneTask(d.id, d.start, d.goal, d.start_step), mission.options.horizon, "fuel")
+               for d in mission.drones]
+    warm(world, rows=True)
+    astar.load_kernels()
+    print(f"{path.name}: {len(queries)} independent queries, tables warm, least CPU time of {repeats} passes")
+    saved = astar.USE_COST_TO_GO
+    try:
+        for guide in ("relaxed goal tables", "cost-to-go"):
+            astar.USE_COST_TO_GO = guide == "cost-to-go"
+            if astar.USE_COST_TO_GO:
+                astar.prepare_heuristic(world, queries)
+            for query in queries:
+                astar.plan_route(world, query)
+            best_s, expansions = math.inf, 0
+            for _ in range(repeats):
+                began = time.process_time()
+                expansions = sum(astar.plan_route(world, query).expansions for query in queries)
+                best_s = min(best_s, time.process_time() - began)
+            print(f"{guide:<20} expansions {expansions:>7}, CPU {best_s:6.3f} s, "
+                  f"{best_s / max(1, expansions) * 1e6:5.2f} us per expansion")
+    finally:
+        astar.USE_COST_TO_GO = saved
+    return 0
+
+
 @dataclass(frozen=True)
 class SearchOptions:
     """The command line, as click read it."""
@@ -219,7 +260,7 @@ def parse_command_line(argv: Sequence[str] | None = None) -> SearchOptions:
     context.update(ignore_unknown_options=True, allow_interspersed_args=False)
 
     @click.command(help=__doc__, context_settings=context)
-    @click.argument("which", type=click.Choice(("single", "fleet", "kernel", "heuristic", "c")))
+    @click.argument("which", type=click.Choice(("single", "fleet", "kernel", "heuristic", "c", "expansions")))
     @click.argument("rest", nargs=-1, type=click.UNPROCESSED)
     def read(which: str, rest: tuple[str, ...]) -> SearchOptions:
         return SearchOptions(which, rest)
@@ -239,6 +280,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         calm = bench_world(7, fuel=FuelParams(float("inf"), 0.0))
         return compare_with_c(calm, bench_pairs(calm, 100, 8))
+    if args.which == "expansions":
+        return warm_expansions()
     if args.which == "heuristic":
         from benchmarks.heuristic import main as heuristic_main
 
