@@ -333,7 +333,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     fold = max(last_change, flat.last_step) if flat is not None else last_change
     tabled = use_goal_table(world, start_step)
     refuel = world.fuel.refuel
-    exact = tables.dyadic and all(_dyadic(v) for v in (start_fuel, refuel, capacity))
+    exact = tables.dyadic and _dyadic(start_fuel) and _dyadic(refuel) and _dyadic(capacity)
     # The cost-to-go sums burns in another order than the search's g: only with exact arithmetic (or unit
     # costs) are the two sides of f = g + h exact, so that a tight h cannot tip a tie the wrong way.
     hstar = None
@@ -358,9 +358,8 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
                    0 if limit_step is None else limit_step, limit_step is not None, query.objective == "fuel",
                    exact, fuel_aware, _budget(), CHECK_REACH_AFTER, steps.base, flat is not None, len(tables.cells),
                    query.objective == "steps", hstar is not None, *hbox, hoff,
-                   (start[0] * ny + start[1]) * nz + start[2], ny, nz, dense, *kernel.divisor(ny),
-                   *kernel.divisor(nz)], dtype=np.int64)
-    fp = np.array([refuel, capacity, start_fuel], dtype=np.float64)
+                   (start[0] * ny + start[1]) * nz + start[2], ny, nz, dense, *kw.divisors], dtype=np.int64)
+    fuels = float(refuel), float(capacity), float(start_fuel)  # one compiled signature: always float64
     held, swaps, forever = (flat.held, flat.swaps, flat.forever) if flat is not None else (
         _NO_SET, _NO_SET, _NO_FOREVER)
     hvalues, station_burn = (_NO_HSTAR, _NO_STATION_BURN) if hstar is None else (hstar[0].values,
@@ -372,14 +371,15 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     station = tables.static.station_flags
     while True:
         if tabled:
-            status, arg = kernel.run(state.ints, ip, fp, state.pool, state.heap, state.closed, state.labels,
+            status, arg = kernel.run(state.ints, ip, *fuels, state.pool, state.heap, state.closed, state.labels,
                                      state.best, kw.pairs, kw.pair_slot, station, steps.bounds, steps.ready,
                                      steps.tslot, steps.goals, steps.vslot, steps.vias, forever, held, swaps, hvalues,
                                      station_burn)
         else:
-            status, arg = kernel.run_untabled(state.ints, ip, fp, state.pool, state.heap, state.closed, state.labels,
-                                              state.best, kw.pairs, kw.pair_slot, station, steps.bounds, steps.ready,
-                                              steps.tslot, steps.vslot, forever, held, swaps, hvalues, station_burn)
+            status, arg = kernel.run_untabled(state.ints, ip, *fuels, state.pool, state.heap, state.closed,
+                                              state.labels, state.best, kw.pairs, kw.pair_slot, station,
+                                              steps.bounds, steps.ready, steps.tslot, steps.vslot, forever, held,
+                                              swaps, hvalues, station_burn)
         if status == kernel.NEED_ROOM:
             state.grow(arg)
             continue

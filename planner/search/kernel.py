@@ -187,17 +187,17 @@ def route_nodes(pool: np.ndarray, node: int) -> tuple[np.ndarray, np.ndarray]:
 # --- the search -------------------------------------------------------------------------------------------
 
 @numba.njit(cache=True)
-def run(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, heap: np.ndarray, closed: np.ndarray,
-        labels: np.ndarray, best: np.ndarray, pairs: List, pair_slot: np.ndarray, station: np.ndarray,
-        bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, goals: List, vslot: np.ndarray, vias: List,
-        forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray, station_burn: np.ndarray
-        ) -> tuple[int, int]:
+def run(ints: np.ndarray, ip: np.ndarray, refuel: float, capacity: float, start_fuel: float, pool: np.ndarray,
+        heap: np.ndarray, closed: np.ndarray, labels: np.ndarray, best: np.ndarray, pairs: List,
+        pair_slot: np.ndarray, station: np.ndarray, bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray,
+        goals: List, vslot: np.ndarray, vias: List, forever: np.ndarray, held: np.ndarray, swaps: np.ndarray,
+        hstar: np.ndarray, station_burn: np.ndarray) -> tuple[int, int]:
     """Run (or resume) the search; returns (status, argument).
 
     Args:
         ints, pool, heap, closed, labels, best: the search's tables (a :class:`Scratch`); ``ints[0] == 0``
-            starts a new search from cell ip[P_START] at step ip[P_START_STEP] with fuel fp[2].
-        ip: int64[P_COUNT] parameters (P_* indices); fp: float64[3] (refuel, capacity, start fuel).
+            starts a new search from cell ip[P_START] at step ip[P_START_STEP] with ``start_fuel``.
+        ip: int64[P_COUNT] parameters (P_* indices); refuel, capacity: of the world's fuel model.
         pairs: per pair slot, its kernel view (planner.search.tables.KernelPair).
         pair_slot: per step t <= last change, the slot of the pair of (phase t, phase t+1) or -1 (NEED_PAIR).
         station: uint8 per cell (flat index (x * ip[P_NY] + y) * ip[P_NZ] + z).
@@ -225,7 +225,7 @@ def run(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, heap
         ints[_POOL], ints[_HEAP], ints[_CLOSED], ints[_LABELS], ints[_BEST], ints[_EXPANSIONS] = 1, 1, 0, 0, 0, 0
         ints[_PENDING], ints[_PENDING_COL] = -1, 0
         pool[0, 0], pool[0, 1], pool[0, 2], pool[0, 3] = ip[P_START], ip[P_START_STEP], -1, -1
-        pool_f[0, 4], pool_f[0, 5], pool_f[0, 6] = fp[2], 0.0, 0.0
+        pool_f[0, 4], pool_f[0, 5], pool_f[0, 6] = start_fuel, 0.0, 0.0
         heap_f[0, 0], heap_f[0, 1], heap[0, 2], heap[0, 3] = 0.0, 0.0, 0, 0
     # The loop itself runs in _expand, whose arrays are all arguments it never rebinds: an array variable that
     # a loop rebinds gets a reference count increment and decrement (atomic) at every merge of control flow,
@@ -236,8 +236,8 @@ def run(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, heap
     goal_state, gptr, gidx, gdata = goals[0]
     via_state = vias[0]
     while True:
-        status, arg = _expand(ints, ip, fp, pool, pool_f, heap, heap_f, closed, labels, labels_f, best, best_f,
-                              cur_slot, land_all, burn_all, over, patch_land, patch_burn, pair_slot, station,
+        status, arg = _expand(ints, ip, refuel, capacity, pool, pool_f, heap, heap_f, closed, labels, labels_f, best,
+                              best_f, cur_slot, land_all, burn_all, over, patch_land, patch_burn, pair_slot, station,
                               bounds, ready, tslot, cur_gslot, goal_state, gptr, gidx, gdata, vslot, cur_vslot,
                               via_state, forever, held, swaps, hstar, station_burn)
         if status == _SWITCH_PAIR:
@@ -254,23 +254,23 @@ def run(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, heap
 
 
 @numba.njit(cache=True)
-def run_untabled(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, heap: np.ndarray,
-                 closed: np.ndarray, labels: np.ndarray, best: np.ndarray, pairs: List, pair_slot: np.ndarray,
-                 station: np.ndarray, bounds: np.ndarray, ready: np.ndarray, tslot: np.ndarray, vslot: np.ndarray,
-                 forever: np.ndarray, held: np.ndarray, swaps: np.ndarray, hstar: np.ndarray,
-                 station_burn: np.ndarray) -> tuple[int, int]:
+def run_untabled(ints: np.ndarray, ip: np.ndarray, refuel: float, capacity: float, start_fuel: float,
+                 pool: np.ndarray, heap: np.ndarray, closed: np.ndarray, labels: np.ndarray, best: np.ndarray,
+                 pairs: List, pair_slot: np.ndarray, station: np.ndarray, bounds: np.ndarray, ready: np.ndarray,
+                 tslot: np.ndarray, vslot: np.ndarray, forever: np.ndarray, held: np.ndarray, swaps: np.ndarray,
+                 hstar: np.ndarray, station_burn: np.ndarray) -> tuple[int, int]:
     """run() for a search without goal tables (``tslot`` and ``vslot`` all -1): the same, with one-placeholder
     tuples made here for the goal and station lists, since each typed list passed in from Python costs ~2 us to
     unbox (a calm search takes ~100 in all)."""
     placeholder = new_goal_state(1, 0)
     goals = ((placeholder, np.zeros(2, np.int32), np.zeros(0, np.int32), np.zeros(0)),)
     vias = (placeholder,)
-    return run(ints, ip, fp, pool, heap, closed, labels, best, pairs, pair_slot, station, bounds, ready, tslot, goals,
-               vslot, vias, forever, held, swaps, hstar, station_burn)
+    return run(ints, ip, refuel, capacity, start_fuel, pool, heap, closed, labels, best, pairs, pair_slot, station,
+               bounds, ready, tslot, goals, vslot, vias, forever, held, swaps, hstar, station_burn)
 
 
 @numba.njit(cache=True)
-def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, pool_f: np.ndarray,
+def _expand(ints: np.ndarray, ip: np.ndarray, refuel: float, capacity: float, pool: np.ndarray, pool_f: np.ndarray,
             heap: np.ndarray, heap_f: np.ndarray, closed: np.ndarray, labels: np.ndarray, labels_f: np.ndarray,
             best: np.ndarray, best_f: np.ndarray, cur_slot: int, land_all: np.ndarray, burn_all: np.ndarray,
             over: np.ndarray, patch_land: np.ndarray, patch_burn: np.ndarray, pair_slot: np.ndarray,
@@ -290,7 +290,6 @@ def _expand(ints: np.ndarray, ip: np.ndarray, fp: np.ndarray, pool: np.ndarray, 
     hstar_on = ip[P_HSTAR] != 0
     hx0, hy0, hz0, hbx, hby, hbz = ip[P_HX0], ip[P_HY0], ip[P_HZ0], ip[P_HBX], ip[P_HBY], ip[P_HBZ]
     hrows, hoff = hstar.shape[0], ip[P_HOFF]
-    refuel, capacity = fp[0], fp[1]
     ny, nz = ip[P_NY], ip[P_NZ]
     my, ky, mz, kz = ip[P_MY], ip[P_KY], ip[P_MZ], ip[P_KZ]  # n // ny == (n * my) >> ky (see divisor)
     gen = ints[_GEN]

@@ -12,6 +12,7 @@ import numpy as np
 
 import planner.search.primitives as prim
 from planner.search.jit_cache import ensure_fresh
+from planner.search.kernel import divisor
 from planner.search.tables import Tables, phase_pair
 from planner.world.grid import World
 
@@ -34,6 +35,8 @@ class KernelWorld:
     """(phase t, phase t+1) per step t <= last change."""
     coords: np.ndarray
     """[Y, Z] of the grid (the kernel turns flat indices back into coordinates)."""
+    divisors: tuple[int, int, int, int]
+    """(m, k) for Y, then for Z: the kernel's division by multiplication (planner.search.kernel.divisor)."""
     slots: dict[int, int] = field(default_factory=dict)
     """id(pair) -> slot (pairs shared by several phase keys get one slot)."""
 
@@ -48,7 +51,8 @@ def kernel_world(world: World, tables: Tables) -> KernelWorld:
                              prim.new_list_1d_int(), prim.new_list_2d_int(), prim.new_list_2d_float(),
                              np.full(last + 1, -1, dtype=np.int64),
                              [(world.phase(t), world.phase(t + 1)) for t in range(last + 1)],
-                             np.asarray(world.size[1:], dtype=np.int64))
+                             np.asarray(world.size[1:], dtype=np.int64),
+                             (*divisor(world.size[1]), *divisor(world.size[2])))
         tables.kernel = found
     return found  # type: ignore[return-value]
 
