@@ -293,6 +293,11 @@ def load_kernels() -> None:
         heuristic.TABLE_MIN_CELLS, USE_COST_TO_GO = saved
         ctg.clear()
         heuristic.clear_goal_tables()
+    # The tables' growth (compiled code too), which so small a search never needs: on the tables of its last search.
+    grown = _SCRATCH[-1]
+    for which in (kernel.ROOM_POOL, kernel.ROOM_LABELS, kernel.ROOM_CLOSED, kernel.ROOM_BEST):
+        grown.grow(which)
+    grown.trim()
     _LOADED.append(True)
 
 

@@ -101,6 +101,13 @@ class Scratch:
         elif which == ROOM_LABELS:
             self.labels = _doubled(self.labels)
             self.labels_f = self.labels.view(np.float64)
+        elif self.ints[_GEN] == 0:  # no search ran yet (generations start at 1): nothing to keep
+            table = self.closed if which == ROOM_CLOSED else self.best
+            doubled = np.zeros((2 * table.shape[0], table.shape[1]), np.int64)
+            if which == ROOM_CLOSED:
+                self.closed = doubled
+            else:
+                self.best = doubled
         elif which == ROOM_CLOSED:
             self.closed = _rehashed(self.closed, self.ints[_GEN], False)
         else:

@@ -282,3 +282,13 @@ def test_kept_tables_and_hashed_closed_table_change_nothing(monkeypatch: pytest.
     assert fresh == kept
     monkeypatch.setattr(kernel, "DENSE_KEYS", 0)
     assert _answers(world, queries) == kept
+
+
+def test_fresh_tables_grow_before_any_search() -> None:
+    """Growing the tables of a scratch that has run no search (generation 0) doubles them and keeps nothing."""
+    scratch = kernel.Scratch(64)
+    for which in (kernel.ROOM_POOL, kernel.ROOM_LABELS, kernel.ROOM_CLOSED, kernel.ROOM_BEST):
+        scratch.grow(which)
+    assert (scratch.pool.shape[0], scratch.labels.shape[0], scratch.closed.shape[0], scratch.best.shape[0]) == (
+        128, 128, 256, 256)
+    assert not scratch.closed.any() and not scratch.best.any()
