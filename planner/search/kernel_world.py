@@ -12,6 +12,7 @@ import numpy as np
 
 import planner.search.primitives as prim
 from planner.search.jit_cache import ensure_fresh
+from planner.search.kernel import divisor
 from planner.search.tables import Tables, phase_pair
 from planner.world.grid import World
 
@@ -20,7 +21,10 @@ from planner.world.grid import World
 class KernelWorld:
     """Per world: the kernel views of the phase pairs reached so far, and each step's pair slot."""
 
+    pairs: object
+    """The search kernel's list: one (landing, burn, override, patch landing, patch burn) tuple per slot."""
     lands: object
+    """The same arrays one list per kind (what the cost-to-go's passes read)."""
     burns: object
     overs: object
     patch_lands: object
@@ -31,6 +35,8 @@ class KernelWorld:
     """(phase t, phase t+1) per step t <= last change."""
     coords: np.ndarray
     """[Y, Z] of the grid (the kernel turns flat indices back into coordinates)."""
+    divisors: tuple[int, int, int, int]
+    """(m, k) for Y, then for Z: the kernel's division by multiplication (planner.search.kernel.divisor)."""
     slots: dict[int, int] = field(default_factory=dict)
     """id(pair) -> slot (pairs shared by several phase keys get one slot)."""
 
@@ -41,11 +47,12 @@ def kernel_world(world: World, tables: Tables) -> KernelWorld:
     found = tables.kernel
     if found is None:
         last = world.last_change_step
-        found = KernelWorld(prim.new_list_2d_int(), prim.new_list_2d_float(), prim.new_list_1d_int(),
-                             prim.new_list_2d_int(), prim.new_list_2d_float(),
+        found = KernelWorld(prim.new_pair_list(), prim.new_list_2d_int(), prim.new_list_2d_float(),
+                             prim.new_list_1d_int(), prim.new_list_2d_int(), prim.new_list_2d_float(),
                              np.full(last + 1, -1, dtype=np.int64),
                              [(world.phase(t), world.phase(t + 1)) for t in range(last + 1)],
-                             np.asarray(world.size[1:], dtype=np.int64))
+                             np.asarray(world.size[1:], dtype=np.int64),
+                             (*divisor(world.size[1]), *divisor(world.size[2])))
         tables.kernel = found
     return found  # type: ignore[return-value]
 
@@ -55,7 +62,7 @@ def resolve_pair(world: World, tables: Tables, kw: KernelWorld, t: int) -> None:
     pair = phase_pair(world, tables, t)
     slot = kw.slots.get(id(pair))
     if slot is None:
-        slot = prim.append_pair(kw.lands, kw.burns, kw.overs, kw.patch_lands, kw.patch_burns,
+        slot = prim.append_pair(kw.pairs, kw.lands, kw.burns, kw.overs, kw.patch_lands, kw.patch_burns,
                                   *pair.kernel_view())
         kw.slots[id(pair)] = slot
     key = kw.phase_keys[t]
