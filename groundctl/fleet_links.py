@@ -158,6 +158,30 @@ class LinkHost(Protocol):
     def on_message(self, drone: DroneRuntime, msg: Message) -> None: ...
 
 
+class FleetLatency:
+    """The fleet's one-way latency (``one_way_latency_s`` of every link's round trip), computed again only after a
+    link measured a new round trip: the mission clock reads it for every stamped message (about 5,000 a second
+    at 100 vehicles; a median over the fleet at each read was a third of the loop's time)."""
+
+    def __init__(self) -> None:
+        self._links: list[VehicleLink] = []
+        self._one_way_s = 0.0
+        self._stale = False
+
+    def add(self, link: VehicleLink) -> None:
+        self._links.append(link)
+        link.round_trip_listeners.append(self._measured)
+
+    def _measured(self) -> None:
+        self._stale = True
+
+    def __call__(self) -> float:
+        if self._stale:
+            self._stale = False
+            self._one_way_s = one_way_latency_s(link.rtt_s for link in self._links)
+        return self._one_way_s
+
+
 async def open_links(ctl: LinkHost) -> None:
     """Start the emulator if needed, connect every vehicle, ask for its streams and wait until it is ready."""
     mission = ctl.mission
@@ -174,13 +198,15 @@ async def open_links(ctl: LinkHost) -> None:
         await emulator.wait_heard()
         endpoints = [e or emulator.endpoints[i] for i, e in enumerate(endpoints)]
         ctl._emit("info", None, f"emulator up on {emulator.endpoints[0]} (+{len(endpoints) - 1})")
+    latency = FleetLatency()
     if isinstance(ctl.clock, TelemetryClock):
-        ctl.clock.use_latency(lambda: one_way_latency_s(d.link.rtt_s for d in ctl.drones.values()))
+        ctl.clock.use_latency(latency)
     for index, spec in enumerate(mission.drones):
         endpoint = endpoints[index]
         assert endpoint is not None
         link = VehicleLink(endpoint, name=spec.id, target_system=index + 1 if spec.endpoint is None else None,
                            tlog=ctl._tlog, signing_key=key_for(ctl.signing_keys, spec.id))
+        latency.add(link)
         telemetry = VehicleTelemetry()
         telemetry.attach(link)
         PositionFilter.for_world(ctl.world.frame, ctl.step_s).attach(link)

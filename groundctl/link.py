@@ -169,6 +169,11 @@ class VehicleLink:
         self._timer: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[None]] = set()
         self._round_trips: collections.deque[float] = collections.deque(maxlen=ROUND_TRIP_SAMPLES)
+        self._rtt_s: float | None = None
+        """The median of ``_round_trips``, kept with them: every stamped message of the fleet reads it
+        (groundctl.fleet_links.FleetLatency), a median per read was a third of the loop at 100 vehicles."""
+        self.round_trip_listeners: list[Callable[[], None]] = []
+        """Called after each round trip measured (a reader's cache of ``rtt_s`` is stale then)."""
         self._timesync_sent: dict[int, float] = {}
         self._next_timesync_s = 0.0
         self.timesync_period_s = timesync_period_s
@@ -182,7 +187,7 @@ class VehicleLink:
     def rtt_s(self) -> float | None:
         """The measured round trip (TIMESYNC, every TIMESYNC_PERIOD_S): the median of the recent samples, None
         before the first answer (or from a vehicle that does not answer TIMESYNC)."""
-        return statistics.median(self._round_trips) if self._round_trips else None
+        return self._rtt_s
 
     def send_timesync(self, now: float) -> None:
         """TIMESYNC request (tc1 = 0, ts1 = our clock in ns): the answer echoes ts1, so each round trip is
@@ -197,6 +202,9 @@ class VehicleLink:
         sent = self._timesync_sent.pop(int(msg.ts1), None)
         if msg.tc1 != 0 and sent is not None:
             self._round_trips.append(now - sent)
+            self._rtt_s = statistics.median(self._round_trips)
+            for listener in self.round_trip_listeners:
+                listener()
 
     def patience_s(self, timeout_s: float) -> float:
         """``timeout_s``, stretched so a wait covers the measured round trip (300 ms latency each way: a 0.3 s

@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 
 from groundctl.endpoints import Endpoint, parse_endpoint
 from groundctl.errors import EndpointError, LinkClosed, LinkTimeout
+from groundctl.fleet_links import FleetLatency
 from groundctl.link import VehicleLink
 from groundctl.tlog import TlogWriter
 from groundctl.transport import MemoryPeer, MemoryTransport
@@ -109,6 +110,39 @@ def test_other_systems_are_ignored_once_locked() -> None:
         assert msg.text == "yours"
         assert link.foreign_messages == 1
         await link.close()
+    run(body())
+
+
+def test_fleet_latency_follows_each_round_trip_measured() -> None:
+    """The mission clock's one-way latency (half the median of the links' round trips) is kept between reads and
+    follows every TIMESYNC answer of any link."""
+    async def body() -> None:
+        clock = FakeClock()
+        vehicles = [FakeVehicle(sysid=1), FakeVehicle(sysid=2)]
+        links = [memory_link(v, clock=clock, timesync_period_s=None) for v in vehicles]
+        latency = FleetLatency()
+        for link in links:
+            latency.add(link)
+            await link.start(timer=False)
+        await settle()
+
+        async def answer(index: int, rtt_s: float) -> None:
+            sent = clock.now
+            links[index].send_timesync(sent)
+            clock.now += rtt_s
+            vehicles[index].send(vehicles[index].mav.timesync_encode(1, int(sent * 1e9)))
+            await settle()
+
+        assert latency() == 0.0  # nothing measured yet
+        await answer(0, 0.2)
+        assert latency() == pytest.approx(0.1)  # the unmeasured link is left out
+        await answer(1, 0.4)
+        assert latency() == pytest.approx(0.15)
+        await answer(0, 0.6)  # link 0's round trip is the median of 0.2 and 0.6 now
+        assert links[0].rtt_s == pytest.approx(0.4)
+        assert latency() == pytest.approx(0.2)
+        for link in links:
+            await link.close()
     run(body())
 
 
