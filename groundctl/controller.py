@@ -293,28 +293,57 @@ class FleetController:
         self.runner.run(self.core.launch_failed(drone.id, "could not be launched"))
 
     async def _fly(self) -> None:
-        worker = asyncio.get_running_loop().create_task(self.runner.replan_worker())
-        try:
-            now = self.clock.step()
-            last = min(now, 0) - 1  # events known at step 0 count even if the loop starts late
-            while not self._stop.is_set():
+        """The step loop: each mission step is processed in a timer callback at its beginning by the clock.
+
+        A callback, not a coroutine waking from a sleep: a due timer runs in the very loop iteration in which it
+        falls due, whatever the telemetry in that iteration, where a coroutine's wake-up (``wait_for`` above all)
+        takes several iterations; with the sockets full after a stall each iteration is long, and the announcement
+        and the holds of many steps were handled in one burst a second late.
+        """
+        loop = asyncio.get_running_loop()
+        worker = loop.create_task(self.runner.replan_worker())
+        done: asyncio.Future[None] = loop.create_future()
+        timer: asyncio.TimerHandle | None = None
+        last = min(self.clock.step(), 0) - 1  # events known at step 0 count even if the loop starts late
+
+        def on_time() -> None:
+            nonlocal last, timer
+            try:
+                if done.done():
+                    return
                 now = self.clock.step()
                 if now > last:
                     for step in range(last + 1, now + 1):
                         self.runner.run(self.core.tick(step))
                         self._publish()
+                        self._record_lag(step)
                     last = now
-                    self._record_lag(now)
                     if now >= 0:
                         self.runner.run(self.core.give_up_silent(now))
                         if self.core.all_ended():
-                            break
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(self._stop.wait(), self._until_next_step_s())
+                            done.set_result(None)
+                            return
+                timer = loop.call_later(self._until_next_step_s(), on_time)
+            except Exception as exc:  # the flight's own errors end it, as they did from the coroutine
+                if not done.done():
+                    done.set_exception(exc)
+
+        def on_stop(_: object) -> None:
+            if not done.done():
+                done.set_result(None)
+
+        stopped = loop.create_task(self._stop.wait())
+        stopped.add_done_callback(on_stop)
+        on_time()
+        try:
+            await done
         finally:
-            worker.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await worker
+            if timer is not None:
+                timer.cancel()
+            for task in (stopped, worker):
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
         if self._land_all:
             await self._all(lambda d: commands.land(d.link))
 
@@ -325,9 +354,11 @@ class FleetController:
         return min(wall_step / 4, max(0.001, (math.floor(into) + 1 - into) * wall_step + 0.002))
 
     def _record_lag(self, step: int) -> None:
+        """How long after step ``step`` began by the clock the loop processed it (each step of a burst counts:
+        a step processed a second late is a second of lag, not the fraction of the step in progress)."""
         if isinstance(self.clock, TelemetryClock):
-            into_step_s = (self.clock.time_s() / self.step_s - step) * self.core.state.wall_step_s
-            self.core.lag_measured(max(0.0, into_step_s) * 1000.0)
+            late_s = (self.clock.time_s() / self.step_s - step) * self.core.state.wall_step_s
+            self.core.lag_measured(max(0.0, late_s) * 1000.0)
 
     def _publish(self) -> None:
         snap = self.snapshot()
