@@ -103,6 +103,8 @@ class FleetController:
         self._tlog: TlogWriter | None = None
         self._started_s = clock()
         self._message = ""
+        self.step_lag_ms: list[float] = []
+        """How long after its beginning (by the mission clock) the step loop processed each step."""
 
     # --- the core's state, as the front ends, the report and the link helpers read it ----------------------
 
@@ -316,7 +318,7 @@ class FleetController:
                     for step in range(last + 1, now + 1):
                         self.runner.run(self.core.tick(step))
                         self._publish()
-                        self._record_lag(step)
+                    self._record_lag(last + 1, now)
                     last = now
                     if now >= 0:
                         self.runner.run(self.core.give_up_silent(now))
@@ -353,12 +355,19 @@ class FleetController:
         into = self.clock.time_s() / self.step_s
         return min(wall_step / 4, max(0.001, (math.floor(into) + 1 - into) * wall_step + 0.002))
 
-    def _record_lag(self, step: int) -> None:
-        """How long after step ``step`` began by the clock the loop processed it (each step of a burst counts:
-        a step processed a second late is a second of lag, not the fraction of the step in progress)."""
+    def _record_lag(self, first: int, now: int) -> None:
+        """How late the loop processed steps ``first`` to ``now`` (one pass), for the report and for the guard.
+
+        The report counts each step, from its beginning by the clock: a step processed a second late in a burst is
+        a second of lag. The guard's margin (``FlightCore.lag_measured``) keeps its own measure, how far into the
+        step in progress the pass came: one sample a pass, as its rules were tuned with.
+        """
         if isinstance(self.clock, TelemetryClock):
-            late_s = (self.clock.time_s() / self.step_s - step) * self.core.state.wall_step_s
-            self.core.lag_measured(max(0.0, late_s) * 1000.0)
+            into_steps = self.clock.time_s() / self.step_s
+            wall_step_s = self.core.state.wall_step_s
+            self.core.lag_measured(max(0.0, into_steps - now) * wall_step_s * 1000.0)
+            self.step_lag_ms.extend(max(0.0, into_steps - step) * wall_step_s * 1000.0
+                                    for step in range(first, now + 1))
 
     def _publish(self) -> None:
         snap = self.snapshot()
@@ -391,7 +400,7 @@ class FleetController:
     def loop_figures(self) -> dict[str, float]:
         """Lag behind the emulator per step (p50/p95 ms), stale-plan steps, replan latency."""
         state = self.core.state
-        lag, replans = state.lag_ms, state.replan_latency_ms
+        lag, replans = self.step_lag_ms, state.replan_latency_ms
         return {"lag_p50_ms": round(statistics.median(lag), 3) if lag else 0.0,
                 "lag_p95_ms": round(percentile(lag, 95), 3), "stale_plan_steps": float(state.stale_steps),
                 "replan_p50_ms": round(statistics.median(replans), 3) if replans else 0.0,
