@@ -261,16 +261,28 @@ class FleetController:
                     await fly
 
     async def _prepare(self, drone: DroneRuntime) -> None:
-        try:
-            await links.start_streams(self, drone)
-        except (LinkError, GroundctlError) as exc:
-            self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
+        """Its flight streams and its route: on the emulator the route first.
+
+        The flight streams of 100 vehicles (about 5,000 messages a second) share each link's socket with the
+        mission protocol's answers; on a loaded machine the loop could not keep up with both, the answers waited
+        behind the telemetry, and half of the uploads ended with "no answer after 40 retries". A real vehicle's
+        streams go first, as before: its steering streams (groundctl.ardupilot_flight) are set on top of them.
+        """
         if self.ardupilot is not None:
+            await self._start_streams(drone)
             await self.ardupilot.prepare(self, drone)  # limits read and set; RouteNotFlyable ends the flight
         actions = self.core.initial_upload(drone.id)
         self.runner.run([a for a in actions if not isinstance(a, UploadRoute)])
         for upload in (a for a in actions if isinstance(a, UploadRoute)):
             await self.runner.upload(upload, initial=True)  # the launch waits for it
+        if self.ardupilot is None:
+            await self._start_streams(drone)
+
+    async def _start_streams(self, drone: DroneRuntime) -> None:
+        try:
+            await links.start_streams(self, drone)
+        except (LinkError, GroundctlError) as exc:
+            self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
 
     async def _takeoff(self, drone: DroneRuntime) -> None:
         route = drone.route
