@@ -19,10 +19,8 @@ from groundctl.errors import EndpointError, LinkLost
 DataCallback = Callable[[bytes], None]
 ErrorCallback = Callable[[Exception], None]
 
-_MAX_DATAGRAMS_PER_WAKEUP = 4
-"""Reads per readiness callback, so one chatty link cannot starve the other 99 on the same loop, and a loop
-iteration stays short when every socket is full (100 links x 4 datagrams: about 30 ms of parsing; the step
-loop's timer runs after that iteration's reads)."""
+_MAX_DATAGRAMS_PER_WAKEUP = 16
+"""Reads per readiness callback, so one chatty link cannot starve the other 99 on the same loop."""
 
 
 class Transport(ABC):
