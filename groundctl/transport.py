@@ -59,13 +59,6 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
-LOOPBACK_RCVBUF_BYTES = 16384
-"""Receive buffer of a udpout link to a vehicle on this machine (the kernel doubles it: about 40 datagrams,
-0.7 s of one emulated vehicle's telemetry at 10 steps/s). With the default (208 KB, about 500 datagrams, 9 s)
-a loop that fell behind on a loaded machine worked through seconds-old telemetry, and the answers to its
-commands and uploads waited behind it: every AUTO of a launch confirmed 11-16 s late. A full buffer drops what
-comes next instead, which the protocols' retries and the tracking handle as packet loss."""
-
 UDPIN_RELOCK_S = 10.0
 """A udpin link locked to a peer that has been silent this long takes the next sender as its peer (a vehicle
 or router that restarted on a new port); while the peer talks, nobody else is heard."""
@@ -104,7 +97,6 @@ class UdpTransport(Transport):
                 self._peer = (str(host), int(port))
                 if ipaddress.ip_address(self._peer[0]).is_loopback:
                     sock.bind((self._peer[0], 0))  # a vehicle on this machine: nobody outside can reach us
-                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, LOOPBACK_RCVBUF_BYTES)
         except OSError:
             sock.close()
             raise

@@ -18,7 +18,7 @@ from groundctl.errors import EndpointError, LinkClosed, LinkTimeout
 from groundctl.fleet_links import FleetLatency
 from groundctl.link import VehicleLink
 from groundctl.tlog import TlogWriter
-from groundctl.transport import MemoryPeer, MemoryTransport, UdpTransport
+from groundctl.transport import MemoryPeer, MemoryTransport
 from tests.groundctl.fakes import FakeVehicle, memory_link, start_udp_vehicle
 
 
@@ -417,25 +417,3 @@ def test_serial_link_over_a_pty() -> None:
             os.close(slave)
     run(body())
 
-
-def test_a_loopback_udp_link_keeps_well_under_a_second_of_telemetry_waiting() -> None:
-    """A loop that fell behind reads at most a short queue per link (later datagrams are dropped, as by packet
-    loss), not the kernel default's 9 s of one vehicle's telemetry (about 500 datagrams)."""
-    async def body() -> int:
-        vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        vehicle.bind(("127.0.0.1", 0))
-        transport = UdpTransport(parse_endpoint(f"udpout:127.0.0.1:{vehicle.getsockname()[1]}"))
-        received: list[bytes] = []
-        await transport.open(received.append, lambda exc: None)
-        assert transport._sock is not None
-        ours = transport._sock.getsockname()
-        for _ in range(500):  # the loop does not run meanwhile: they queue in the socket
-            vehicle.sendto(b"\xfd" + bytes(40), ours)
-        for _ in range(200):
-            await asyncio.sleep(0)
-        transport.close()
-        vehicle.close()
-        return len(received)
-
-    queued = run(body())
-    assert 10 <= queued <= 100, queued  # 54 messages a second per emulated vehicle: under 2 s
