@@ -416,4 +416,3 @@ def test_serial_link_over_a_pty() -> None:
             os.close(master)
             os.close(slave)
     run(body())
-
