@@ -103,6 +103,8 @@ class FleetController:
         self._tlog: TlogWriter | None = None
         self._started_s = clock()
         self._message = ""
+        self.step_lag_ms: list[float] = []
+        """How long after its beginning (by the mission clock) the step loop processed each step."""
 
     # --- the core's state, as the front ends, the report and the link helpers read it ----------------------
 
@@ -259,16 +261,28 @@ class FleetController:
                     await fly
 
     async def _prepare(self, drone: DroneRuntime) -> None:
-        try:
-            await links.start_streams(self, drone)
-        except (LinkError, GroundctlError) as exc:
-            self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
+        """Its flight streams and its route: on the emulator the route first.
+
+        The flight streams of 100 vehicles (about 5,000 messages a second) share each link's socket with the
+        mission protocol's answers; on a loaded machine the loop could not keep up with both, the answers waited
+        behind the telemetry, and half of the uploads ended with "no answer after 40 retries". A real vehicle's
+        streams go first, as before: its steering streams (groundctl.ardupilot_flight) are set on top of them.
+        """
         if self.ardupilot is not None:
+            await self._start_streams(drone)
             await self.ardupilot.prepare(self, drone)  # limits read and set; RouteNotFlyable ends the flight
         actions = self.core.initial_upload(drone.id)
         self.runner.run([a for a in actions if not isinstance(a, UploadRoute)])
         for upload in (a for a in actions if isinstance(a, UploadRoute)):
             await self.runner.upload(upload, initial=True)  # the launch waits for it
+        if self.ardupilot is None:
+            await self._start_streams(drone)
+
+    async def _start_streams(self, drone: DroneRuntime) -> None:
+        try:
+            await links.start_streams(self, drone)
+        except (LinkError, GroundctlError) as exc:
+            self._emit("error", drone.id, f"telemetry streams not confirmed: {exc}")
 
     async def _takeoff(self, drone: DroneRuntime) -> None:
         route = drone.route
@@ -293,28 +307,57 @@ class FleetController:
         self.runner.run(self.core.launch_failed(drone.id, "could not be launched"))
 
     async def _fly(self) -> None:
-        worker = asyncio.get_running_loop().create_task(self.runner.replan_worker())
-        try:
-            now = self.clock.step()
-            last = min(now, 0) - 1  # events known at step 0 count even if the loop starts late
-            while not self._stop.is_set():
+        """The step loop: each mission step is processed in a timer callback at its beginning by the clock.
+
+        A callback, not a coroutine waking from a sleep: a due timer runs in the very loop iteration in which it
+        falls due, whatever the telemetry in that iteration, where a coroutine's wake-up (``wait_for`` above all)
+        takes several iterations; with the sockets full after a stall each iteration is long, and the announcement
+        and the holds of many steps were handled in one burst a second late.
+        """
+        loop = asyncio.get_running_loop()
+        worker = loop.create_task(self.runner.replan_worker())
+        done: asyncio.Future[None] = loop.create_future()
+        timer: asyncio.TimerHandle | None = None
+        last = min(self.clock.step(), 0) - 1  # events known at step 0 count even if the loop starts late
+
+        def on_time() -> None:
+            nonlocal last, timer
+            try:
+                if done.done():
+                    return
                 now = self.clock.step()
                 if now > last:
                     for step in range(last + 1, now + 1):
                         self.runner.run(self.core.tick(step))
                         self._publish()
+                    self._record_lag(last + 1, now)
                     last = now
-                    self._record_lag(now)
                     if now >= 0:
                         self.runner.run(self.core.give_up_silent(now))
                         if self.core.all_ended():
-                            break
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(self._stop.wait(), self._until_next_step_s())
+                            done.set_result(None)
+                            return
+                timer = loop.call_later(self._until_next_step_s(), on_time)
+            except Exception as exc:  # the flight's own errors end it, as they did from the coroutine
+                if not done.done():
+                    done.set_exception(exc)
+
+        def on_stop(_: object) -> None:
+            if not done.done():
+                done.set_result(None)
+
+        stopped = loop.create_task(self._stop.wait())
+        stopped.add_done_callback(on_stop)
+        on_time()
+        try:
+            await done
         finally:
-            worker.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await worker
+            if timer is not None:
+                timer.cancel()
+            for task in (stopped, worker):
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
         if self._land_all:
             await self._all(lambda d: commands.land(d.link))
 
@@ -324,10 +367,19 @@ class FleetController:
         into = self.clock.time_s() / self.step_s
         return min(wall_step / 4, max(0.001, (math.floor(into) + 1 - into) * wall_step + 0.002))
 
-    def _record_lag(self, step: int) -> None:
+    def _record_lag(self, first: int, now: int) -> None:
+        """How late the loop processed steps ``first`` to ``now`` (one pass), for the report and for the guard.
+
+        The report counts each step, from its beginning by the clock: a step processed a second late in a burst is
+        a second of lag. The guard's margin (``FlightCore.lag_measured``) keeps its own measure, how far into the
+        step in progress the pass came: one sample a pass, as its rules were tuned with.
+        """
         if isinstance(self.clock, TelemetryClock):
-            into_step_s = (self.clock.time_s() / self.step_s - step) * self.core.state.wall_step_s
-            self.core.lag_measured(max(0.0, into_step_s) * 1000.0)
+            into_steps = self.clock.time_s() / self.step_s
+            wall_step_s = self.core.state.wall_step_s
+            self.core.lag_measured(max(0.0, into_steps - now) * wall_step_s * 1000.0)
+            self.step_lag_ms.extend(max(0.0, into_steps - step) * wall_step_s * 1000.0
+                                    for step in range(first, now + 1))
 
     def _publish(self) -> None:
         snap = self.snapshot()
@@ -360,7 +412,7 @@ class FleetController:
     def loop_figures(self) -> dict[str, float]:
         """Lag behind the emulator per step (p50/p95 ms), stale-plan steps, replan latency."""
         state = self.core.state
-        lag, replans = state.lag_ms, state.replan_latency_ms
+        lag, replans = self.step_lag_ms, state.replan_latency_ms
         return {"lag_p50_ms": round(statistics.median(lag), 3) if lag else 0.0,
                 "lag_p95_ms": round(percentile(lag, 95), 3), "stale_plan_steps": float(state.stale_steps),
                 "replan_p50_ms": round(statistics.median(replans), 3) if replans else 0.0,
