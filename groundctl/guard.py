@@ -23,6 +23,7 @@ from groundctl.flight_actions import Hold, Resume
 from groundctl.meeting import Meeting, expected_flight, hold_is_clear, meetings
 from groundctl.safety import ClosureThreat, closure_threat, hold_safe, live_closures
 from groundctl.vehicle_runtime import DroneRuntime, current_item
+from planner.fleet.table import TRAFFIC_BUFFER
 from planner.missionfile.model import Traffic
 from planner.replan.changes import ClosureChange
 from planner.world.grid import World
@@ -85,32 +86,39 @@ class Guard:
 
         The flights are predicted from where each drone was last seen (groundctl.meeting). A meeting of two
         drones at step ``m`` is acted on at the last moment a hold can still stop the move into it (a replan may
-        move the other drone first); a meeting with an aircraft sooner than a route replanned now could be flown,
-        at once (later ones are the replanner's: it routes around the aircraft's track). Of two
-        drones, the one off its plan is held first; a hold must be clear of every other flight and aircraft for
-        the steps looked at, else the other drone is held; a drone that is about to meet an aircraft and cannot
-        hold clear of it lands.
+        move the other drone first). A flight meets an aircraft where it enters the aircraft's buffer (one cell
+        around its predicted track, as the planner blocks it); that is acted on at once when it comes before the
+        flight can change: before a route replanned now could be flown, or, for a drone replanned after a
+        deviation, before the end of the prefix its replan keeps (that prefix is judged too, as predicted for the
+        replan: the replanner's "cannot be replanned away"). Later ones are the replanner's: it routes around
+        the aircraft's buffered track. Of two drones, the one off its plan is held first; a hold must be clear
+        of every other flight and aircraft for the steps looked at, else the other drone is held; a drone that
+        is about to meet an aircraft and cannot hold clear of it lands.
         """
         act_by = step + 1 + math.ceil(need)
-        unchangeable = step + self.flight.reroute_steps()  # no route replanned now can be flown before this step
-        until = max(act_by, unchangeable) + 2
+        drones = self.flight.drones
+        fixed = {d.id: self._fixed_until(d, step) for d in drones.values() if not d.ended}
+        until = max([act_by, *fixed.values()]) + 2
         flights = self._flights(step, world, until)
         traffic = self.flight.airspace.predicted_traffic()
-        for meeting in meetings(flights, traffic, step):
+        held = [d for d in flights if drones[d].state == "holding"]
+        found = meetings(flights, traffic, step, TRAFFIC_BUFFER, held)
+        found += self._kept_meetings(step, traffic, found)
+        for meeting in found:
             urgent = meeting.step <= act_by
             # Another drone may yet be replanned out of the way (planner.replan.flown): wait for the last moment.
             # An aircraft will not be: hold at once, while a clear hold is at hand.
-            if not urgent and not (meeting.traffic and meeting.step <= unchangeable):
+            if not urgent and not (meeting.traffic and meeting.step <= fixed.get(meeting.drone, step)):
                 continue
             if not urgent and self._avoiding_on_its_way(meeting, traffic, until):
                 continue
             candidates = [meeting.drone] if meeting.traffic else self._hold_order(meeting.drone, meeting.other, step)
-            held = False
+            stopped = False
             for drone_id in candidates:
-                drone = self.flight.drones[drone_id]
+                drone = drones[drone_id]
                 if drone.state == "holding" or drone.guard_busy or not drone.link.is_up:
                     continue
-                flight = flights[drone_id]
+                flight = flights.get(drone_id, [])
                 # Where it stops: the cell it is in when the command lands (by the next tick when it needs less
                 # than a step). A command that may land later can still be early: stopping short of the meeting
                 # is what is judged (a LAND would come as late).
@@ -124,17 +132,53 @@ class Guard:
                                      f"{tuple(meeting.cell)} at step {meeting.step}, sooner than a new route can be "
                                      "on board: holding (LOITER)", other=partner, step_at=meeting.step)
                     drone.guard_busy = True
+                    drone.kept_flight = ()  # it holds instead
                     self.flight.act(Hold(drone_id, None, None))
                     flights[drone_id] = kept + [RouteStep(s, kept[-1].cell, 0.0) for s in range(kept[-1].step + 1,
                                                                                                until + 1)]
-                    held = True
+                    stopped = True
                     break
-            if not held and meeting.traffic and urgent:
-                drone = self.flight.drones[meeting.drone]
+            if not stopped and meeting.traffic and urgent:
+                drone = drones[meeting.drone]
                 if drone.state in ("flying", "holding") and not drone.guard_busy and drone.link.is_up:
+                    drone.kept_flight = ()
                     self.flight.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
                                   f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
                                   f"needs {need:.2f} steps): landing where it is")
+
+    def _fixed_until(self, drone: DroneRuntime, step: int) -> int:
+        """The last step before which nothing uploaded from now on changes ``drone``'s flight.
+
+        A route replanned now is flown after ``reroute_steps``; a deviating drone's replan keeps the flight of
+        its lead (planned from its state that far ahead), and the prefix its last deviation replan kept is
+        flown to its end whatever is uploaded meanwhile.
+        """
+        until = step + self.flight.reroute_steps()
+        if drone.deviation is not None:
+            until = max(until, step + self.flight.effective_lead())
+        if drone.kept_flight:
+            until = max(until, drone.kept_flight[-1].step)
+        return until
+
+    def _kept_meetings(self, step: int, traffic: list[Traffic], found: list[Meeting]) -> list[Meeting]:
+        """Meetings with aircraft of the prefixes kept by deviation replans (the replanner's facts), for drones
+        whose own predicted flight does not meet that aircraft sooner."""
+        first = {(m.drone, m.other): m.step for m in found if m.traffic}
+        extra: list[Meeting] = []
+        for drone in self.flight.drones.values():
+            if not drone.kept_flight or drone.ended or drone.state != "flying" or drone.kept_flight[-1].step <= step:
+                continue
+            rest = [s for s in drone.kept_flight if s.step >= step]
+            for meeting in meetings({drone.id: rest}, traffic, step, TRAFFIC_BUFFER):
+                if meeting.step < first.get((drone.id, meeting.other), meeting.step + 1):
+                    extra.append(meeting)
+        return extra
+
+    def replanned(self, step: int) -> None:
+        """A replan result was applied: judge the meetings now, not at the next step (its kept prefixes are facts
+        that may meet an aircraft before then)."""
+        if step >= 0 and not self.flight.paused:
+            self._guard_meetings(step, self.flight.guard_world(), self.flight.guard_need_steps())
 
     def hold_clear_now(self, drone: DroneRuntime) -> bool:
         """Whether ``drone`` can hold where it is for the next few steps: no other drone's predicted flight and
@@ -178,7 +222,7 @@ class Guard:
             return False
         planned = {meeting.drone: [s for s in route.steps if meeting.step - 1 <= s.step <= until]}
         aircraft = [a for a in traffic if a.ident == meeting.other]
-        return not meetings(planned, aircraft, meeting.step - 2)
+        return not meetings(planned, aircraft, meeting.step - 2, TRAFFIC_BUFFER)
 
     def _hold_order(self, first: str, second: str, step: int) -> list[str]:
         """Who to hold of two drones that meet: the one off its route first (it is the one flying late)."""

@@ -10,6 +10,7 @@ each other and against the traffic tracks, and holds a drone (LOITER) when they 
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Collection
 from dataclasses import dataclass
 
 from groundctl.tracking import predict_flight, remaining_waypoints
@@ -49,8 +50,14 @@ def expected_flight(world: World, route: Route, seen: RouteStep, seq: int | None
     return flight
 
 
-def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int) -> list[Meeting]:
+def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int, buffer_cells: int = 0,
+             exact: Collection[str] = ()) -> list[Meeting]:
     """Every first meeting after ``from_step``: two flights in one cell (or swapping), a flight in an aircraft's cell.
+
+    ``buffer_cells``: a flight meets an aircraft within this Chebyshev distance of its cell at the same step (the
+    planner's traffic buffer, planner.fleet.table.TRAFFIC_BUFFER): a flight predicted one cell from an aircraft
+    is one step of misprediction (a wind nobody reported, a report a step late) from its cell. The flights of
+    ``exact`` (drones holding where they are: nothing to mispredict) meet an aircraft only in its cell.
 
     Each pair of drones is reported once (under the first id in ``flights`` order, with that drone's cell);
     each drone's first meeting with each aircraft once. Drones' meetings come first by drone, then by other
@@ -92,16 +99,21 @@ def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_s
     for drone, mine in cells.items():
         found.extend(by_drone.get(drone, ()))
         steps = sorted(mine)
+        radius = 0 if drone in exact else buffer_cells
         for aircraft in traffic:
             for step in steps:
                 if step <= from_step:
                     continue
                 there, before = aircraft.cell_at(step), aircraft.cell_at(step - 1)
-                if there == mine[step] or (before is not None and before == mine[step]
-                                           and there == mine.get(step - 1)):
+                if (there is not None and _chebyshev(there, mine[step]) <= radius) \
+                        or (before is not None and before == mine[step] and there == mine.get(step - 1)):
                     found.append(Meeting(drone, aircraft.ident, step, mine[step], True))
                     break
     return found
+
+
+def _chebyshev(a: Cell, b: Cell) -> int:
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2]))
 
 
 def hold_is_clear(cell: Cell, from_step: int, until: int, drone: str, flights: dict[str, list[RouteStep]],

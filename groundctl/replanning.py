@@ -129,6 +129,7 @@ class Replanning:
             prefix.append(RouteStep(last.step + 1, last.cell, max(0.0, round(last.fuel - burn, 9)), WAIT,
                                     (0, 0, 0), burn))
         drone.prefix = prefix
+        drone.kept_flight = () if drone.prefix_hold else tuple(prefix)  # a hold is judged as one (guard)
         end = prefix[-1]
         drone.kept_until = end.step
         flight.emit("info", drone.id, f"replanning from {tuple(end.cell)} with fuel {end.fuel:.2f} at step {end.step}"
@@ -230,6 +231,10 @@ class Replanning:
                 flight.act(Hold(drone_id, None, None))
                 continue
             flight.land_now(drone_id, "failed", f"{why}: landing where it is")  # one line, not the operator's
+        if result.notes:
+            # What the replan could not undo (a kept flight into an aircraft's buffer) is acted on now: holding,
+            # or landing, cannot wait for the next step.
+            self.guard.replanned(max(flight.clock.step(), 0))
 
     def rejoin(self, drone: DroneRuntime) -> None:
         """Its link is back: the goal changes kept for it go to the replanner; a failed upload is sent again."""

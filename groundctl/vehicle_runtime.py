@@ -97,6 +97,9 @@ class DroneRuntime:
     prefix: list[RouteStep] | None = None
     kept_until: int | None = None
     """The last step of the prefix kept by its latest deviation replan (its old mission flown until then)."""
+    kept_flight: tuple[RouteStep, ...] = ()
+    """That prefix, as predicted for the replan: a fact no replan changes, judged by the safety rules until it
+    ends (groundctl.guard)."""
     deviation_streak: int = 0
     """Deviations in a row, each before the end of the prefix kept by the replan of the one before."""
     optimal: Route | None = None

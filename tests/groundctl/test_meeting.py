@@ -52,3 +52,16 @@ def test_a_hold_is_clear_unless_someone_flies_through_it() -> None:
     assert hold_is_clear(Cell(3, 0, 0), 4, 6, "b", {"a": a}, [])
     assert hold_is_clear(Cell(3, 0, 0), 1, 4, "a", {"a": a}, [])  # its own flight does not count
     assert not hold_is_clear(Cell(3, 5, 0), 1, 4, "b", {}, [tfc])
+
+
+def test_a_flight_meets_an_aircraft_in_its_buffer_unless_it_holds() -> None:
+    """One cell from the aircraft's track at the same step is a meeting with a buffer, not without one; a drone
+    holding there (nothing to mispredict) meets only an aircraft that flies into its cell."""
+    tfc = Traffic("T1", 1, Cell(5, 5, 0), (0, -1, 0), 0, 20)  # south along x=5: (5, 1) at step 4
+    c = [RouteStep(s, Cell(s + 1, 0, 0), 9.0) for s in range(6)]  # in (5, 0) at step 4, (6, 0) at step 5
+    assert meetings({"c": c}, [tfc], 0) == []
+    found = meetings({"c": c}, [tfc], 0, buffer_cells=1)
+    assert [(m.step, m.cell) for m in found] == [(4, Cell(5, 0, 0))]
+    hold = [RouteStep(s, Cell(4, 1, 0), 9.0, WAIT) for s in range(6)]  # beside the track
+    assert meetings({"h": hold}, [tfc], 0, buffer_cells=1, exact=("h",)) == []
+    assert [m.step for m in meetings({"h": hold}, [tfc], 0, buffer_cells=1)] == [3]

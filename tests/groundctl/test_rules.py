@@ -223,6 +223,62 @@ def test_a_meeting_with_a_drone_whose_flight_starts_later_holds_the_other() -> N
     assert any("predicted to meet b at (5, 0, 1) at step 5" in e.message for e in f.events)
 
 
+TFC01 = 0x4B1801
+"""The ICAO address of the traffic tests' aircraft (dynamic.yaml's TFC01)."""
+
+B_THROUGH_THE_HOLD = [(3, 4, 1), (3, 3, 1), (3, 2, 1), (3, 1, 1), (2, 1, 1), (1, 1, 1)]
+"""From step 1: through (3, 1, 1) at step 4, the cell c stops in when it is held at step 3."""
+
+
+@pytest.mark.parametrize(("seen_at", "other", "effects"), [
+    # At step 5 the aircraft is at (5, 1, 1) and c, flying its route from (3, 1, 1), at (5, 0, 1): never in
+    # the aircraft's cell, but in its buffer at steps 5 and 6. The wind that put c at (3, 1, 1) pushes it
+    # north once more, or holds it back a step, and it is in the aircraft's cell (dynamic.yaml: c's crash).
+    (1, None, ["hold c"]),
+    (1, B_THROUGH_THE_HOLD, ["land c"]),  # b flies through where c would hold: no clear hold, it lands
+    (3, None, []),  # seen two steps later, the aircraft passes two cells behind c: nothing to do
+])
+def test_a_flight_into_an_aircraft_buffer_sooner_than_an_upload_is_held_or_landed(seen_at, other,
+                                                                                   effects) -> None:
+    routes = {"c": straight(0, EAST)}
+    if other is not None:
+        routes["b"] = straight(1, other)
+    f = flight(routes)
+    f.state.upload_latency_ms = [2000.0]  # 20% loss: no route replanned now is flown before step 6
+    f.state.airspace.report_traffic(TFC01, "TFC01", Cell(5, 5, 1), seen_at, (0, -1, 0))  # south along x = 5
+    seen(f, "c", 3, (3, 1, 1), 36.0)  # pushed north by a wind nobody reported
+    if other is not None:
+        seen(f, "b", 3, other[2], 38.0)
+    f.step(3)
+    assert f.effects == effects
+    if effects:
+        assert any("predicted to meet TFC01" in e.message for e in f.events if e.kind == "safety")
+
+
+def test_a_kept_prefix_the_replan_cannot_change_is_acted_on_when_its_result_comes() -> None:
+    """c, held back a step by a headwind at step 3, is replanned from its state 3 steps ahead; the flight until
+    then is kept and enters the buffer of TFC01 (flying east a row north, two cells behind c's route) at step 4:
+    the replanner's "cannot be replanned away". Its result is applied mid-step: c is held at once."""
+    f = flight({"c": straight(0, EAST)})
+    f.state.upload_latency_ms = [2000.0]
+    f.state.airspace.report_traffic(TFC01, "TFC01", Cell(1, 1, 1), 3, (1, 0, 0))  # (s - 2, 1, 1) at step s
+    seen(f, "c", 2, (2, 0, 1), 38.0)
+    f.step(3)  # on its route c stays two cells ahead of the aircraft: nothing to do
+    assert f.effects == []
+    seen(f, "c", 3, (2, 0, 1), 37.0)
+    f.core.watch._check(f.drone("c"), 3, Cell(2, 0, 1), None)
+    job, actions = f.core.replan_job()
+    f.run(actions)
+    assert [(s.step, tuple(s.cell)) for s in f.drone("c").prefix or ()][:2] == [(3, (2, 0, 1)), (4, (3, 0, 1))]
+    new = straight(6, [(5, 0, 1), (6, 0, 1), (7, 0, 1)], 34.0)
+    result = SimpleNamespace(plan=SimpleNamespace(routes={"c": new}, goals={}, parked={}),
+                             world=f.state.airspace.world, replanned={"c": "deviation"}, parked={}, failed={},
+                             notes=("c: its flight until step 6 enters traffic's buffer at (3, 0, 1) at step 4",))
+    f.run(f.core.replan_succeeded(job, result, 50.0))
+    assert f.effects == ["upload c", "hold c"]
+    assert any("predicted to meet TFC01 at (3, 0, 1) at step 4" in e.message for e in f.events)
+
+
 # --- low fuel ----------------------------------------------------------------------------------------------
 
 PAD = Cell(11, 5, 1)
