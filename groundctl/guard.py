@@ -132,7 +132,6 @@ class Guard:
                                      f"{tuple(meeting.cell)} at step {meeting.step}, sooner than a new route can be "
                                      "on board: holding (LOITER)", other=partner, step_at=meeting.step)
                     drone.guard_busy = True
-                    drone.kept_flight = ()  # it holds instead
                     self.flight.act(Hold(drone_id, None, None))
                     flights[drone_id] = kept + [RouteStep(s, kept[-1].cell, 0.0) for s in range(kept[-1].step + 1,
                                                                                                until + 1)]
@@ -141,7 +140,6 @@ class Guard:
             if not stopped and meeting.traffic and urgent:
                 drone = drones[meeting.drone]
                 if drone.state in ("flying", "holding") and not drone.guard_busy and drone.link.is_up:
-                    drone.kept_flight = ()
                     self.flight.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
                                   f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
                                   f"needs {need:.2f} steps): landing where it is")
@@ -307,6 +305,7 @@ class Guard:
         entry = route.steps[max(0, min(len(route.steps) - 1, at - route.start.step))] if route is not None else None
         fuel = drone.track.last_fuel if drone.track.last_fuel is not None else (entry.fuel if entry else 0.0)
         drone.life.to(Phase.HOLDING)
+        drone.kept_flight = ()  # it holds instead of flying the prefix its last replan kept
         drone.hold_cell = cell
         drone.hold_since = at
         drone.hold_plan = None
