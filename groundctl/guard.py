@@ -97,7 +97,8 @@ class Guard:
         """
         act_by = step + 1 + math.ceil(need)
         drones = self.flight.drones
-        fixed = {d.id: self._fixed_until(d, step) for d in drones.values() if not d.ended}
+        reroute, lead = self.flight.reroute_steps(), self.flight.effective_lead()
+        fixed = {d.id: self._fixed_until(d, step, reroute, lead) for d in drones.values() if not d.ended}
         until = max([act_by, *fixed.values()]) + 2
         flights = self._flights(step, world, until)
         traffic = self.flight.airspace.predicted_traffic()
@@ -144,16 +145,17 @@ class Guard:
                                   f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
                                   f"needs {need:.2f} steps): landing where it is")
 
-    def _fixed_until(self, drone: DroneRuntime, step: int) -> int:
+    @staticmethod
+    def _fixed_until(drone: DroneRuntime, step: int, reroute_steps: int, lead_steps: int) -> int:
         """The last step before which nothing uploaded from now on changes ``drone``'s flight.
 
         A route replanned now is flown after ``reroute_steps``; a deviating drone's replan keeps the flight of
-        its lead (planned from its state that far ahead), and the prefix its last deviation replan kept is
-        flown to its end whatever is uploaded meanwhile.
+        its lead (``lead_steps``: it is planned from its state that far ahead), and the prefix its last
+        deviation replan kept is flown to its end whatever is uploaded meanwhile.
         """
-        until = step + self.flight.reroute_steps()
+        until = step + reroute_steps
         if drone.deviation is not None:
-            until = max(until, step + self.flight.effective_lead())
+            until = max(until, step + lead_steps)
         if drone.kept_flight:
             until = max(until, drone.kept_flight[-1].step)
         return until
