@@ -35,11 +35,15 @@ ROOT = Path(__file__).resolve().parent.parent
 INCIDENTS = ("collisions", "traffic_collisions", "obstacle_crashes", "fuel_outs")
 
 
-def fly_once(mission_path: Path, seed: int, loss: float) -> dict[str, Any]:
-    """One flight of the scenario as the end-to-end test flies it, with the loss generator's ``seed``."""
+def fly_once(mission_path: Path, seed: int, loss: float, keep: Path | None = None) -> dict[str, Any]:
+    """One flight of the scenario as the end-to-end test flies it, with the loss generator's ``seed``.
+
+    ``keep``: the flight's files (events.jsonl, report.json, the emulator's) go to ``keep/seed-N``.
+    """
     mission = load_mission(mission_path)
-    with tempfile.TemporaryDirectory() as out:
-        controller = FleetController(mission, out_dir=Path(out), loss=loss, timeout_s=200, boot_s=0.3,
+    with tempfile.TemporaryDirectory() as scratch:
+        out = Path(scratch) if keep is None else keep / f"seed-{seed}"
+        controller = FleetController(mission, out_dir=out, loss=loss, timeout_s=200, boot_s=0.3,
                                      emulator_args=("--kill", "e@6", "--seed", str(seed)))
         report = asyncio.run(controller.run())
     records = controller.events.records
@@ -61,10 +65,12 @@ def fly_once(mission_path: Path, seed: int, loss: float) -> dict[str, Any]:
     }
 
 
-def _child(mission_path: Path, seed: int, loss: float) -> dict[str, Any]:
+def _child(mission_path: Path, seed: int, loss: float, keep: Path | None) -> dict[str, Any]:
     """Run one flight in a child process (each flight starts its own emulator and planner process)."""
+    kept = ["--keep", str(keep.resolve())] if keep is not None else []
     done = subprocess.run([sys.executable, "-m", "benchmarks.flight_dynamic", "--one", str(seed), "--loss", str(loss),
-                           "--mission", str(mission_path)], capture_output=True, text=True, timeout=400, cwd=ROOT)
+                           "--mission", str(mission_path), *kept], capture_output=True, text=True, timeout=400,
+                          cwd=ROOT)
     lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
     if done.returncode != 0 or not lines:
         return {"seed": seed, "exit": None, "error": (done.stderr.strip().splitlines() or ["no output"])[-1]}
@@ -87,6 +93,7 @@ class DynamicFlightOptions:
     loss: float
     parallel: int
     cpu_hogs: int
+    keep: Path | None
     one: int | None
 
 
@@ -103,10 +110,12 @@ def parse_command_line(argv: Sequence[str] | None = None) -> DynamicFlightOption
                   help="flights at a time (2 loads a 2-core machine)")
     @click.option("--cpu-hogs", type=click.IntRange(0, 8), default=0, show_default=True,
                   help="processes spinning on the CPU during the flights")
+    @click.option("--keep", type=click.Path(path_type=Path), default=None,
+                  help="keep each flight's files in KEEP/seed-N (default: none kept)")
     @click.option("--one", type=int, default=None, hidden=True)
-    def read(mission: Path, runs: int, loss: float, parallel: int, cpu_hogs: int, one: int | None
-             ) -> DynamicFlightOptions:
-        return DynamicFlightOptions(mission, runs, loss, parallel, cpu_hogs, one)
+    def read(mission: Path, runs: int, loss: float, parallel: int, cpu_hogs: int, keep: Path | None,
+             one: int | None) -> DynamicFlightOptions:
+        return DynamicFlightOptions(mission, runs, loss, parallel, cpu_hogs, keep, one)
 
     return read_options(read, argv, "python -m benchmarks.flight_dynamic", DynamicFlightOptions)
 
@@ -114,14 +123,15 @@ def parse_command_line(argv: Sequence[str] | None = None) -> DynamicFlightOption
 def main(argv: list[str] | None = None) -> int:
     args = parse_command_line(argv)
     if args.one is not None:
-        print(json.dumps(fly_once(args.mission, args.one, args.loss)))
+        print(json.dumps(fly_once(args.mission, args.one, args.loss, args.keep)))
         return 0
     hogs = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(args.cpu_hogs)]
     for hog in hogs:
         hog.start()
     try:
         with ThreadPoolExecutor(max_workers=max(1, args.parallel)) as pool:
-            results = list(pool.map(lambda seed: _child(args.mission, seed, args.loss), range(1, args.runs + 1)))
+            results = list(pool.map(lambda seed: _child(args.mission, seed, args.loss, args.keep),
+                                    range(1, args.runs + 1)))
     finally:
         for hog in hogs:
             hog.terminate()
