@@ -86,30 +86,28 @@ class Guard:
 
         The flights are predicted from where each drone was last seen (groundctl.meeting). A meeting of two
         drones at step ``m`` is acted on at the last moment a hold can still stop the move into it (a replan may
-        move the other drone first). A flight meets an aircraft where it enters the aircraft's buffer (one cell
-        around its predicted track, as the planner blocks it); that is acted on at once when it comes before the
-        flight can change: before a route replanned now could be flown, or, for a drone replanned after a
-        deviation, before the end of the prefix its replan keeps (that prefix is judged too, as predicted for the
-        replan: the replanner's "cannot be replanned away"). Later ones are the replanner's: it routes around
-        the aircraft's buffered track. Of two drones, the one off its plan is held first; a hold must be clear
-        of every other flight and aircraft for the steps looked at, else the other drone is held; a drone that
-        is about to meet an aircraft and cannot hold clear of it lands.
+        move the other drone first). A flight meets an aircraft where it moves into the aircraft's buffer (one
+        cell around its predicted track, as the planner blocks it); the prefix a deviation replan keeps is judged
+        too, as predicted for that replan (the replanner's "cannot be replanned away"). Such a meeting sooner than
+        a route replanned now could be flown is acted on at once (the aircraft will not move aside); a later one
+        at the last moment, if it is still predicted then (the replanner may route around it, newer reports may
+        move it). Of two drones, the one off its plan is held first; a hold must be clear of every other flight
+        and aircraft for the steps looked at, else the other drone is held; a drone that is about to meet an
+        aircraft and cannot hold clear of it lands.
         """
         act_by = step + 1 + math.ceil(need)
+        unchangeable = step + self.flight.reroute_steps()  # no route replanned now can be flown before this step
+        until = max(act_by, unchangeable) + 2
         drones = self.flight.drones
-        reroute, lead = self.flight.reroute_steps(), self.flight.effective_lead()
-        fixed = {d.id: self._fixed_until(d, step, reroute, lead) for d in drones.values() if not d.ended}
-        until = max([act_by, *fixed.values()]) + 2
         flights = self._flights(step, world, until)
         traffic = self.flight.airspace.predicted_traffic()
-        held = [d for d in flights if drones[d].state == "holding"]
-        found = meetings(flights, traffic, step, TRAFFIC_BUFFER, held)
+        found = meetings(flights, traffic, step, TRAFFIC_BUFFER)
         found += self._kept_meetings(step, traffic, found)
         for meeting in found:
             urgent = meeting.step <= act_by
             # Another drone may yet be replanned out of the way (planner.replan.flown): wait for the last moment.
             # An aircraft will not be: hold at once, while a clear hold is at hand.
-            if not urgent and not (meeting.traffic and meeting.step <= fixed.get(meeting.drone, step)):
+            if not urgent and not (meeting.traffic and meeting.step <= unchangeable):
                 continue
             if not urgent and self._avoiding_on_its_way(meeting, traffic, until):
                 continue
@@ -144,21 +142,6 @@ class Guard:
                     self.flight.land_now(meeting.drone, "safety", f"predicted to meet {meeting.other} at "
                                   f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
                                   f"needs {need:.2f} steps): landing where it is")
-
-    @staticmethod
-    def _fixed_until(drone: DroneRuntime, step: int, reroute_steps: int, lead_steps: int) -> int:
-        """The last step before which nothing uploaded from now on changes ``drone``'s flight.
-
-        A route replanned now is flown after ``reroute_steps``; a deviating drone's replan keeps the flight of
-        its lead (``lead_steps``: it is planned from its state that far ahead), and the prefix its last
-        deviation replan kept is flown to its end whatever is uploaded meanwhile.
-        """
-        until = step + reroute_steps
-        if drone.deviation is not None:
-            until = max(until, step + lead_steps)
-        if drone.kept_flight:
-            until = max(until, drone.kept_flight[-1].step)
-        return until
 
     def _kept_meetings(self, step: int, traffic: list[Traffic], found: list[Meeting]) -> list[Meeting]:
         """Meetings with aircraft of the prefixes kept by deviation replans (the replanner's facts), for drones

@@ -10,7 +10,6 @@ each other and against the traffic tracks, and holds a drone (LOITER) when they 
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Collection
 from dataclasses import dataclass
 
 from groundctl.tracking import predict_flight, remaining_waypoints
@@ -50,14 +49,15 @@ def expected_flight(world: World, route: Route, seen: RouteStep, seq: int | None
     return flight
 
 
-def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int, buffer_cells: int = 0,
-             exact: Collection[str] = ()) -> list[Meeting]:
+def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int, buffer_cells: int = 0
+             ) -> list[Meeting]:
     """Every first meeting after ``from_step``: two flights in one cell (or swapping), a flight in an aircraft's cell.
 
     ``buffer_cells``: a flight meets an aircraft within this Chebyshev distance of its cell at the same step (the
-    planner's traffic buffer, planner.fleet.table.TRAFFIC_BUFFER): a flight predicted one cell from an aircraft
-    is one step of misprediction (a wind nobody reported, a report a step late) from its cell. The flights of
-    ``exact`` (drones holding where they are: nothing to mispredict) meet an aircraft only in its cell.
+    planner's traffic buffer, planner.fleet.table.TRAFFIC_BUFFER) at each step it moves into a cell: a flight
+    predicted one cell from an aircraft is one step of misprediction (a wind nobody reported, a report a step
+    late) from its cell. At a step it hovers (the cell of the step before: a hold, a wait) there is nothing to
+    mispredict (a held drone hovers throughout), and it meets an aircraft only in its cell.
 
     Each pair of drones is reported once (under the first id in ``flights`` order, with that drone's cell);
     each drone's first meeting with each aircraft once. Drones' meetings come first by drone, then by other
@@ -99,11 +99,11 @@ def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_s
     for drone, mine in cells.items():
         found.extend(by_drone.get(drone, ()))
         steps = sorted(mine)
-        radius = 0 if drone in exact else buffer_cells
         for aircraft in traffic:
             for step in steps:
                 if step <= from_step:
                     continue
+                radius = 0 if mine.get(step - 1) == mine[step] else buffer_cells
                 there, before = aircraft.cell_at(step), aircraft.cell_at(step - 1)
                 if (there is not None and _chebyshev(there, mine[step]) <= radius) \
                         or (before is not None and before == mine[step] and there == mine.get(step - 1)):

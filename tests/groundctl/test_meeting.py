@@ -56,12 +56,27 @@ def test_a_hold_is_clear_unless_someone_flies_through_it() -> None:
 
 def test_a_flight_meets_an_aircraft_in_its_buffer_unless_it_holds() -> None:
     """One cell from the aircraft's track at the same step is a meeting with a buffer, not without one; a drone
-    holding there (nothing to mispredict) meets only an aircraft that flies into its cell."""
+    holding beside the track (nothing to mispredict) meets only an aircraft that flies into its cell."""
     tfc = Traffic("T1", 1, Cell(5, 5, 0), (0, -1, 0), 0, 20)  # south along x=5: (5, 1) at step 4
     c = [RouteStep(s, Cell(s + 1, 0, 0), 9.0) for s in range(6)]  # in (5, 0) at step 4, (6, 0) at step 5
     assert meetings({"c": c}, [tfc], 0) == []
     found = meetings({"c": c}, [tfc], 0, buffer_cells=1)
     assert [(m.step, m.cell) for m in found] == [(4, Cell(5, 0, 0))]
     hold = [RouteStep(s, Cell(4, 1, 0), 9.0, WAIT) for s in range(6)]  # beside the track
-    assert meetings({"h": hold}, [tfc], 0, buffer_cells=1, exact=("h",)) == []
-    assert [m.step for m in meetings({"h": hold}, [tfc], 0, buffer_cells=1)] == [3]
+    assert meetings({"h": hold}, [tfc], 0, buffer_cells=1) == []
+    assert [m.step for m in meetings({"h": [*hold[:3], RouteStep(3, Cell(4, 2, 0), 9.0)]}, [tfc], 0,
+                                     buffer_cells=1)] == [3]  # moving up beside it is a meeting
+    into = [RouteStep(s, Cell(5, 1, 0), 9.0, WAIT) for s in range(6)]
+    assert [m.step for m in meetings({"h": into}, [tfc], 0, buffer_cells=1)] == [4]  # it flies into the hold
+
+
+def test_a_flight_hovering_beside_an_aircraft_s_track_does_not_meet_it() -> None:
+    """A route that waits beside the track (hold items after a hold) is where it is, late or not: only its moves
+    into a cell are judged with the buffer."""
+    tfc = Traffic("T1", 1, Cell(5, 5, 0), (0, -1, 0), 0, 20)  # south along x=5: (5, 1) at step 4
+    waits = [RouteStep(s, Cell(4, 1, 0), 9.0, WAIT) for s in range(6)] + [RouteStep(6, Cell(3, 1, 0), 8.0)]
+    assert meetings({"w": waits}, [tfc], 0, buffer_cells=1) == []
+    arrives = [RouteStep(0, Cell(4, 0, 0), 9.0), *waits[1:]]  # moves in at step 1, beside (5, 4): not in the buffer
+    assert meetings({"w": arrives}, [tfc], 0, buffer_cells=1) == []
+    late = [RouteStep(s, Cell(4, 0, 0), 9.0) for s in range(3)] + waits[3:]  # moves in at step 3, beside (5, 2)
+    assert [m.step for m in meetings({"w": late}, [tfc], 0, buffer_cells=1)] == [3]

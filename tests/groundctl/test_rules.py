@@ -255,22 +255,6 @@ def test_a_flight_into_an_aircraft_buffer_sooner_than_an_upload_is_held_or_lande
         assert any("predicted to meet TFC01" in e.message for e in f.events if e.kind == "safety")
 
 
-@pytest.mark.parametrize(("deviating", "effects"), [
-    (True, ["hold c"]),  # its replan keeps the next 6 steps of what it flies: the meeting at step 7 is a fact
-    (False, []),  # on its plan: a traffic replan can still change its route before step 7 (3 steps away)
-])
-def test_a_deviating_drone_s_flight_is_fixed_for_its_lead(deviating, effects) -> None:
-    f = flight({"c": straight(0, EAST)})
-    f.state.lead = 6
-    f.state.upload_latency_ms = [2000.0]
-    f.state.airspace.report_traffic(TFC01, "TFC01", Cell(7, 5, 1), 3, (0, -1, 0))  # (7, 1, 1) at step 7
-    seen(f, "c", 3, (3, 1, 1) if deviating else (3, 0, 1), 36.0)
-    if deviating:
-        f.drone("c").replan_from(RouteStep(3, Cell(3, 1, 1), 36.0))
-    f.step(3)
-    assert f.effects == effects
-
-
 def test_a_kept_prefix_the_replan_cannot_change_is_acted_on_when_its_result_comes() -> None:
     """c, held back a step by a headwind at step 3, is replanned from its state 3 steps ahead; the flight until
     then is kept and enters the buffer of TFC01 (flying east a row north, two cells behind c's route) at step 4:
