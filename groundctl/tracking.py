@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.world.autopilot import choose_move
+from planner.world.autopilot import choose_move, hold_burn
 from planner.world.cost import fuel_after, outcome
 from planner.world.grid import Frame, World
 from planner.world.route import Route, RouteStep
@@ -227,11 +227,21 @@ def predict_flight(world: World, start: RouteStep, waypoints: list[tuple[Cell, b
     index = 0
     while state.step < until_step:
         while index < len(waypoints) and tuple(waypoints[index][0]) == tuple(state.cell) \
-                and not (waypoints[index][1] and world.is_pad(state.cell)):
+                and not waypoints[index][1]:
             index += 1  # already there: the item counts as reached
         if index >= len(waypoints):
             break
         target, hold = waypoints[index]
+        if hold and tuple(target) == tuple(state.cell) and not world.is_pad(state.cell):
+            # A hold item off a pad (a route from a hold, a prefix blocked on its way): the vehicle hovers there
+            # for its step, as the emulator and ArduCopter's LOITER_TIME do, burning the hover's fuel.
+            burn = hold_burn(world, state.cell)
+            if state.fuel - burn < 0:
+                break
+            state = RouteStep(state.step + 1, state.cell, round(state.fuel - burn, 9), WAIT, (0, 0, 0), burn)
+            steps.append(state)
+            index += 1
+            continue
         action = autopilot_action(world, state.cell, state.step, target, hold)
         if action is None:
             break

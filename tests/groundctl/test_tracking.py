@@ -133,3 +133,14 @@ def test_prediction_stops_when_waypoints_run_out() -> None:
     predicted, used = predict_flight(world, RouteStep(0, Cell(0, 0, 1), 20.0), [(Cell(1, 0, 1), False)], 5)
     assert [s.cell for s in predicted] == [Cell(1, 0, 1)]
     assert used == 1
+
+
+def test_prediction_hovers_at_hold_items_off_a_pad() -> None:
+    """A route from a hold waits in its hold cell (hold items, one step each) before it moves on: the vehicle
+    hovers there, burning 1.0 a step, and the prediction does too (it used to skip them and fly on at once)."""
+    world = empty_world((8, 8, 4))
+    waypoints = [(Cell(2, 0, 1), True), (Cell(2, 0, 1), True), (Cell(3, 0, 1), False)]
+    predicted, used = predict_flight(world, RouteStep(4, Cell(2, 0, 1), 20.0), waypoints, until_step=7)
+    assert [(s.step, s.cell, s.action, s.fuel) for s in predicted] == [
+        (5, Cell(2, 0, 1), WAIT, 19.0), (6, Cell(2, 0, 1), WAIT, 18.0), (7, Cell(3, 0, 1), (1, 0, 0), 17.0)]
+    assert used == 3
