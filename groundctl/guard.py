@@ -101,8 +101,8 @@ class Guard:
         drones = self.flight.drones
         flights = self._flights(step, world, until)
         traffic = self.flight.airspace.predicted_traffic()
-        found = meetings(flights, traffic, step, TRAFFIC_BUFFER)
-        found += self._kept_meetings(step, traffic, found)
+        found = meetings(flights, traffic, step, TRAFFIC_BUFFER, world.size)
+        found += self._kept_meetings(step, traffic, found, world.size)
         for meeting in found:
             urgent = meeting.step <= act_by
             # Another drone may yet be replanned out of the way (planner.replan.flown): wait for the last moment.
@@ -143,7 +143,8 @@ class Guard:
                                   f"{tuple(meeting.cell)} at step {meeting.step} with no clear hold (a command "
                                   f"needs {need:.2f} steps): landing where it is")
 
-    def _kept_meetings(self, step: int, traffic: list[Traffic], found: list[Meeting]) -> list[Meeting]:
+    def _kept_meetings(self, step: int, traffic: list[Traffic], found: list[Meeting], size: tuple[int, int, int]
+                       ) -> list[Meeting]:
         """Meetings with aircraft of the prefixes kept by deviation replans (the replanner's facts), for drones
         whose own predicted flight does not meet that aircraft sooner."""
         first = {(m.drone, m.other): m.step for m in found if m.traffic}
@@ -152,7 +153,7 @@ class Guard:
             if not drone.kept_flight or drone.ended or drone.state != "flying" or drone.kept_flight[-1].step <= step:
                 continue
             rest = [s for s in drone.kept_flight if s.step >= step]
-            for meeting in meetings({drone.id: rest}, traffic, step, TRAFFIC_BUFFER):
+            for meeting in meetings({drone.id: rest}, traffic, step, TRAFFIC_BUFFER, size):
                 if meeting.step < first.get((drone.id, meeting.other), meeting.step + 1):
                     extra.append(meeting)
         return extra
@@ -205,7 +206,7 @@ class Guard:
             return False
         planned = {meeting.drone: [s for s in route.steps if meeting.step - 1 <= s.step <= until]}
         aircraft = [a for a in traffic if a.ident == meeting.other]
-        return not meetings(planned, aircraft, meeting.step - 2, TRAFFIC_BUFFER)
+        return not meetings(planned, aircraft, meeting.step - 2, TRAFFIC_BUFFER, self.flight.world.size)
 
     def _hold_order(self, first: str, second: str, step: int) -> list[str]:
         """Who to hold of two drones that meet: the one off its route first (it is the one flying late)."""

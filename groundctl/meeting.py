@@ -49,15 +49,16 @@ def expected_flight(world: World, route: Route, seen: RouteStep, seq: int | None
     return flight
 
 
-def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int, buffer_cells: int = 0
-             ) -> list[Meeting]:
+def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_step: int, buffer_cells: int = 0,
+             size: tuple[int, int, int] | None = None) -> list[Meeting]:
     """Every first meeting after ``from_step``: two flights in one cell (or swapping), a flight in an aircraft's cell.
 
     ``buffer_cells``: a flight meets an aircraft within this Chebyshev distance of its cell at the same step (the
     planner's traffic buffer, planner.fleet.table.TRAFFIC_BUFFER) at each step it moves into a cell: a flight
     predicted one cell from an aircraft is one step of misprediction (a wind nobody reported, a report a step
     late) from its cell. At a step it hovers (the cell of the step before: a hold, a wait) there is nothing to
-    mispredict (a held drone hovers throughout), and it meets an aircraft only in its cell.
+    mispredict (a held drone hovers throughout), and it meets an aircraft only in its cell. ``size``: the grid;
+    an aircraft outside it (gone past the edge) meets nobody.
 
     Each pair of drones is reported once (under the first id in ``flights`` order, with that drone's cell);
     each drone's first meeting with each aircraft once. Drones' meetings come first by drone, then by other
@@ -104,12 +105,18 @@ def meetings(flights: dict[str, list[RouteStep]], traffic: list[Traffic], from_s
                 if step <= from_step:
                     continue
                 radius = 0 if mine.get(step - 1) == mine[step] else buffer_cells
-                there, before = aircraft.cell_at(step), aircraft.cell_at(step - 1)
+                there, before = _inside(aircraft.cell_at(step), size), _inside(aircraft.cell_at(step - 1), size)
                 if (there is not None and _chebyshev(there, mine[step]) <= radius) \
                         or (before is not None and before == mine[step] and there == mine.get(step - 1)):
                     found.append(Meeting(drone, aircraft.ident, step, mine[step], True))
                     break
     return found
+
+
+def _inside(cell: Cell | None, size: tuple[int, int, int] | None) -> Cell | None:
+    if cell is None or size is None or all(0 <= c < n for c, n in zip(cell, size, strict=True)):
+        return cell
+    return None
 
 
 def _chebyshev(a: Cell, b: Cell) -> int:

@@ -72,6 +72,8 @@ def test_a_drone_with_no_route_from_its_lead_is_held_and_replanned_not_landed(tm
     for key in (*FAILURES, "traffic_collisions"):
         assert report.referee[key] == 0, (key, summary)
     safety = [r.message for r in records if r.kind == "safety" and r.drone == "a"]
-    assert any("no safe route" in m and "holding" in m for m in safety), summary
+    # Held where it is, by the meeting rule (its committed route moves into the aircraft's buffer) or, when the
+    # replan finds no route first, by the no-safe-route rule.
+    assert any("holding" in m and ("no safe route" in m or "predicted to meet LATE1" in m) for m in safety), summary
     assert any("AUTO again" in m for m in safety), summary
     assert not any(r.kind == "failed" for r in records), summary

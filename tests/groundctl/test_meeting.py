@@ -80,3 +80,11 @@ def test_a_flight_hovering_beside_an_aircraft_s_track_does_not_meet_it() -> None
     assert meetings({"w": arrives}, [tfc], 0, buffer_cells=1) == []
     late = [RouteStep(s, Cell(4, 0, 0), 9.0) for s in range(3)] + waits[3:]  # moves in at step 3, beside (5, 2)
     assert [m.step for m in meetings({"w": late}, [tfc], 0, buffer_cells=1)] == [3]
+
+
+def test_an_aircraft_past_the_grid_s_edge_meets_nobody() -> None:
+    tfc = Traffic("T1", 1, Cell(5, 2, 0), (0, -1, 0), 0, 20)  # (5, 0) at step 2, (5, -1) at step 3: gone
+    edge = [RouteStep(s, Cell(2 + s, 0, 0), 9.0) for s in range(5)]  # (4, 0) at step 2, (5, 0) at step 3
+    assert [m.step for m in meetings({"e": edge}, [tfc], 0, buffer_cells=1)] == [2]
+    assert meetings({"e": edge[2:]}, [tfc], 2, buffer_cells=1, size=(10, 10, 1)) == []
+    assert [m.step for m in meetings({"e": edge[2:]}, [tfc], 2, buffer_cells=1)] == [3]
