@@ -180,6 +180,21 @@ def _combine(w: np.ndarray, unit: bool, c3: int, direct: float, via: float, t: i
     return float(math.floor(f * 256.0) / 256.0)
 
 
+@numba.njit(cache=True, inline="always")
+def _queue(head: np.ndarray, enode: np.ndarray, enext: np.ndarray, entries: int, node: int,
+           bucket: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Entry ``entries`` of the bucket queue: ``node`` at the front of ``bucket``'s list (the arrays grown
+    as needed, so the caller rebinds them)."""
+    while bucket >= head.size:
+        head = np.concatenate((head, np.full(head.size, -1, np.int64)))
+    if entries == enode.size:
+        enode = np.concatenate((enode, np.empty(enode.size, np.int64)))
+        enext = np.concatenate((enext, np.empty(enext.size, np.int64)))
+    enode[entries], enext[entries] = node, head[bucket]
+    head[bucket] = entries
+    return head, enode, enext
+
+
 @numba.njit(cache=True)
 def _settle(indptrs: List, origins: List, costs: List, slot_of: np.ndarray, count: int, ny: int, nz: int,
             t0: int, last: int, start: int, goal: int, w: np.ndarray, unit: bool, pads: np.ndarray,
@@ -218,14 +233,7 @@ def _settle(indptrs: List, origins: List, costs: List, slot_of: np.ndarray, coun
             continue
         dist[node] = 0.0
         fval[node] = f
-        bucket = int(f * 256.0)
-        while bucket >= head.size:
-            head = np.concatenate((head, np.full(head.size, -1, np.int64)))
-        if entries == enode.size:
-            enode = np.concatenate((enode, np.empty(enode.size, np.int64)))
-            enext = np.concatenate((enext, np.empty(enext.size, np.int64)))
-        enode[entries], enext[entries] = node, head[bucket]
-        head[bucket] = entries
+        head, enode, enext = _queue(head, enode, enext, entries, node, int(f * 256.0))
         entries += 1
     stop = 1 << 60
     cur_slot = -1
@@ -294,14 +302,8 @@ def _settle(indptrs: List, origins: List, costs: List, slot_of: np.ndarray, coun
                             continue
                         fval[unode] = fu
                     dist[unode] = through
-                    bucket = int((through + fval[unode]) * 256.0)
-                    while bucket >= head.size:
-                        head = np.concatenate((head, np.full(head.size, -1, np.int64)))
-                    if entries == enode.size:
-                        enode = np.concatenate((enode, np.empty(enode.size, np.int64)))
-                        enext = np.concatenate((enext, np.empty(enext.size, np.int64)))
-                    enode[entries], enext[entries] = unode, head[bucket]
-                    head[bucket] = entries
+                    head, enode, enext = _queue(head, enode, enext, entries, unode,
+                                                int((through + fval[unode]) * 256.0))
                     entries += 1
     return answer, start_value, touched[:ntouched], settled
 

@@ -13,29 +13,14 @@ import planner.search.astar as astar
 import planner.search.cost_to_go as ctg
 import planner.search.heuristic as heuristic
 from planner.search.astar import plan_route
-from planner.search.heuristic import world_bounds
 from planner.search.reservations import Reservations
 from planner.search.validate import validate_route
-from planner.world.cost import transition
-from planner.world.grid import FuelParams, World
+from planner.world.grid import FuelParams
 from planner.world.route import RouteQuery
-from planner.world.types import MOVES, WAIT, Cell
-from tests.planner.reference import reaches, reference_cost
+from planner.world.types import Cell
+from tests.planner.cost_to_go_checks import check_consistent, effective
+from tests.planner.reference import reference_cost
 from tests.planner.worlds import random_case
-
-
-def _effective(world: World, table: ctg.CostToGo, goal: Cell, objective: str, cell: Cell, step: int) -> float:
-    """What the search kernel uses at (cell, step): max(closed-form bound, table inside its box and rows)."""
-    folded = min(step, world.last_change_step)
-    bounds = world_bounds(world, folded)
-    delta = (cell[0] - goal[0], cell[1] - goal[1], cell[2] - goal[2])
-    value = bounds.fuel_to_go(*delta) if objective == "fuel" else bounds.steps_to_go(*delta)
-    x0, y0, z0, bx, by, bz = table.box
-    row = folded - table.lo
-    inside = 0 <= cell[0] - x0 < bx and 0 <= cell[1] - y0 < by and 0 <= cell[2] - z0 < bz
-    if 0 <= row < table.values.shape[0] and inside:
-        value = max(value, float(table.values[row, ((cell[0] - x0) * by + cell[1] - y0) * bz + cell[2] - z0]))
-    return value
 
 
 @pytest.fixture(autouse=True)
@@ -66,23 +51,7 @@ def test_consistent_on_every_transition(first: int, margin: int | None, monkeypa
             found = ctg.lookup(world, case.start_step, case.goal, objective)
             assert found is not None and found[0].box == (0, 0, 0, *world.size)
         table, _ = ctg.cost_to_go(world, case.start, case.start_step, case.goal, objective)
-        free = [c for c in world.cells() if not world.blocked[c]]
-        for step in range(table.lo, world.last_change_step + 3):
-            assert _effective(world, table, case.goal, objective, case.goal, step) == 0.0
-            for cell in free:
-                if cell == case.goal:
-                    continue
-                here = _effective(world, table, case.goal, objective, cell, step)
-                if here == math.inf:  # only where no route exists: such a state is pruned, never on a route
-                    assert not reaches(replace(world, closures=()), cell, step, case.goal), (seed, cell, step)
-                    continue
-                for action in (*MOVES, WAIT):
-                    result = transition(world, cell, math.inf, step, action)
-                    if isinstance(result, str):
-                        continue
-                    cost = result.outcome.burn if objective == "fuel" else 1.0
-                    after = _effective(world, table, case.goal, objective, result.cell, step + 1)
-                    assert here <= cost + after + 1e-9, (seed, cell, step, action, here, cost, after)
+        check_consistent(world, table, case.goal, objective, seed, tolerance=1e-9)
 
 
 @pytest.mark.parametrize("objective", ["fuel", "steps"])
@@ -103,7 +72,7 @@ def test_exact_mode_is_the_optimum_without_fuel(objective: str, monkeypatch: pyt
             for cell in [free[i] for i in np.random.default_rng(seed).integers(len(free), size=5)]:
                 expected = reference_cost(world, cell, case.goal, step, math.inf, step + 2 * sum(world.size) + last,
                                           objective)
-                got = _effective(world, table, case.goal, objective, cell, step)
+                got = effective(world, table, case.goal, objective, cell, step)
                 if expected is None:
                     assert got > 0 or cell == case.goal
                     continue

@@ -15,8 +15,7 @@ from planner.search.tables import phase_pair, world_tables
 from planner.world.cost import transition
 from planner.world.grid import Closure, World
 from planner.world.types import MOVES, WAIT, Cell
-from tests.planner.reference import reaches
-from tests.planner.test_cost_to_go import _effective
+from tests.planner.cost_to_go_checks import check_consistent, effective
 from tests.planner.worlds import random_case
 
 
@@ -29,30 +28,6 @@ def _free(world: World) -> list[Cell]:
     return [c for c in world.cells() if not world.blocked[c]]
 
 
-def _check_consistent(world: World, table: ctg.CostToGo, goal: Cell, objective: str, label: object) -> int:
-    """Assert h(c, t) <= cost + h(c', t + 1) on every free cell, action and step from the table's first step to
-    past the last change, h(goal) = 0, inf only where no route exists; returns the transitions checked."""
-    checked = 0
-    for step in range(table.lo, world.last_change_step + 3):
-        assert _effective(world, table, goal, objective, goal, step) == 0.0
-        for cell in _free(world):
-            if cell == goal:
-                continue
-            here = _effective(world, table, goal, objective, cell, step)
-            if here == math.inf:
-                assert not reaches(replace(world, closures=()), cell, step, goal), (label, cell, step)
-                continue
-            for action in (*MOVES, WAIT):
-                result = transition(world, cell, math.inf, step, action)
-                if isinstance(result, str):
-                    continue
-                cost = result.outcome.burn if objective == "fuel" else 1.0
-                after = _effective(world, table, goal, objective, result.cell, step + 1)
-                assert here <= cost + after, (label, cell, step, action, here, cost, after)
-                checked += 1
-    return checked
-
-
 @pytest.mark.parametrize("first", range(0, 24, 8))
 def test_consistent_on_every_transition(first: int) -> None:
     """On random windy worlds with closures and pads, both objectives, from the query's own start and step."""
@@ -62,7 +37,7 @@ def test_consistent_on_every_transition(first: int) -> None:
         objective = "fuel" if seed % 2 == 0 else "steps"
         table, offset = ctg.focused(case.world, case.start, case.start_step, case.goal, objective)
         assert offset == 0
-        checked += _check_consistent(case.world, table, case.goal, objective, seed)
+        checked += check_consistent(case.world, table, case.goal, objective, seed)
     assert checked > 1000
 
 
@@ -74,7 +49,7 @@ def test_consistent_when_stopped_early(budget: int, monkeypatch: pytest.MonkeyPa
         case = random_case(seed)
         objective = "fuel" if seed % 2 == 0 else "steps"
         table, _ = ctg.focused(case.world, case.start, case.start_step, case.goal, objective)
-        _check_consistent(case.world, table, case.goal, objective, (seed, budget))
+        check_consistent(case.world, table, case.goal, objective, (seed, budget))
 
 
 @pytest.mark.parametrize("objective", ["fuel", "steps"])
@@ -95,8 +70,8 @@ def test_never_above_the_exact_cost_to_go_and_exact_at_the_start(objective: str,
         assert table.lo == exact.lo
         for step in range(table.lo, world.last_change_step + 2):
             for cell in _free(world):
-                got = _effective(world, table, case.goal, objective, cell, step)
-                want = _effective(world, exact, case.goal, objective, cell, step)
+                got = effective(world, table, case.goal, objective, cell, step)
+                want = effective(world, exact, case.goal, objective, cell, step)
                 assert got <= want, (seed, cell, step, got, want)
         # h*(start) through the start's successors: the focused values there equal the exact ones on the best.
         if case.start != case.goal and case.start_step < world.last_change_step:
@@ -107,8 +82,8 @@ def test_never_above_the_exact_cost_to_go_and_exact_at_the_start(objective: str,
                     continue
                 cost = result.outcome.burn if objective == "fuel" else 1.0
                 step = case.start_step + 1
-                options.append((cost + _effective(world, exact, case.goal, objective, result.cell, step),
-                                cost + _effective(world, table, case.goal, objective, result.cell, step)))
+                options.append((cost + effective(world, exact, case.goal, objective, result.cell, step),
+                                cost + effective(world, table, case.goal, objective, result.cell, step)))
             best = min((want for want, _ in options), default=math.inf)
             if best < math.inf:
                 assert all(got == want for want, got in options if want == best), (seed, options)
@@ -127,7 +102,7 @@ def test_a_table_serves_queries_from_other_starts() -> None:
         assert found is not None and found[0] is table
         again, _ = ctg.focused(case.world, other, case.start_step, case.goal, "fuel")
         assert again is table
-        _check_consistent(case.world, table, case.goal, "fuel", seed)
+        check_consistent(case.world, table, case.goal, "fuel", seed)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -174,7 +149,7 @@ def test_a_storm_that_moves_the_last_change_is_served_by_the_plans_tables(focuse
         extended, offset = found
         assert extended.lo + offset == min(case.start_step + 1, last + 4)
         assert extended.lo + extended.values.shape[0] == last + 5  # rows up to the new last change
-        _check_consistent(stormy, extended, case.goal, "fuel", seed)
+        check_consistent(stormy, extended, case.goal, "fuel", seed)
         served += 1
         if world.wind.epochs:
             calm = replace(stormy, wind=type(world.wind)(world.size, ()))
