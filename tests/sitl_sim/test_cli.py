@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import queue
+import re
 import signal
 import subprocess
 import sys
@@ -98,11 +99,16 @@ def test_sigterm_writes_the_final_summary_and_exits_0(tmp_path):
     assert summary["final"] is True and set(summary["vehicles"]) == {"a", "b"}
 
 
+PROMPT = re.compile(r"^(?:[A-Z0-9_]+> )+")
+"""MAVProxy's prompt ("MAV> ", a mode's "STABILIZE> "), written without a newline: the next output line starts
+with it whenever the prompt came first."""
+
+
 def _reader(stream, lines: queue.Queue[str]) -> None:
     # The test closes the pipe when it ends, possibly while this thread is between reads.
     try:
         for line in stream:
-            lines.put(line)
+            lines.put(PROMPT.sub("", line))
     except ValueError:
         pass
 
