@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import queue
+import re
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -359,3 +361,18 @@ def wait_for(predicate: Callable[[], bool], timeout: float) -> bool:
             return True
         time.sleep(0.05)
     return predicate()
+
+
+MAVPROXY_PROMPT = re.compile(r"^(?:[A-Z0-9_]+> )+")
+"""MAVProxy's prompt ("MAV> ", a mode's "STABILIZE> "), written without a newline: the next output line starts
+with it whenever the prompt came first."""
+
+
+def read_mavproxy_lines(stream: Iterable[str], lines: queue.Queue[str]) -> None:
+    """A reader thread's body: MAVProxy's output lines into ``lines``, its prompts stripped."""
+    # The test closes the pipe when it ends, possibly while this thread is between reads.
+    try:
+        for line in stream:
+            lines.put(MAVPROXY_PROMPT.sub("", line))
+    except ValueError:
+        pass

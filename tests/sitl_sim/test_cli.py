@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 import queue
-import re
 import signal
 import subprocess
 import sys
@@ -19,7 +18,7 @@ from planner.missionfile.loader import load_mission
 from planner.world.types import Cell
 from sitl_sim.mav import mavlink
 from sitl_sim.referee import read_summary
-from tests.sitl_sim.helpers import Client, free_port_block, route_items, upload_mission, wait_for
+from tests.sitl_sim.helpers import Client, free_port_block, read_mavproxy_lines, route_items, upload_mission, wait_for
 
 DATA = Path(__file__).parent / "data"
 TWO = DATA / "two.yaml"
@@ -99,20 +98,6 @@ def test_sigterm_writes_the_final_summary_and_exits_0(tmp_path):
     assert summary["final"] is True and set(summary["vehicles"]) == {"a", "b"}
 
 
-PROMPT = re.compile(r"^(?:[A-Z0-9_]+> )+")
-"""MAVProxy's prompt ("MAV> ", a mode's "STABILIZE> "), written without a newline: the next output line starts
-with it whenever the prompt came first."""
-
-
-def _reader(stream, lines: queue.Queue[str]) -> None:
-    # The test closes the pipe when it ends, possibly while this thread is between reads.
-    try:
-        for line in stream:
-            lines.put(PROMPT.sub("", line))
-    except ValueError:
-        pass
-
-
 @pytest.mark.sitl
 @pytest.mark.slow
 def test_mavproxy_lists_parameters_and_downloads_the_mission(tmp_path):
@@ -148,7 +133,7 @@ def test_mavproxy_lists_parameters_and_downloads_the_mission(tmp_path):
             text=True,
         )
         lines: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=_reader, args=(mavproxy.stdout, lines), daemon=True).start()
+        threading.Thread(target=read_mavproxy_lines, args=(mavproxy.stdout, lines), daemon=True).start()
         seen: list[str] = []
 
         def until(pred, timeout: float) -> bool:

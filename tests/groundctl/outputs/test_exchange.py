@@ -22,7 +22,7 @@ from groundctl.exchange import parse_wpl
 from planner.missionfile.loader import load_mission
 from planner.plandoc.document import read_plan_document
 from planner.world.types import Cell
-from tests.sitl_sim.helpers import free_port_block
+from tests.sitl_sim.helpers import free_port_block, read_mavproxy_lines
 
 REPO = Path(__file__).resolve().parents[3]
 TINY = REPO / "tests" / "data" / "missions" / "tiny.yaml"
@@ -123,15 +123,6 @@ def test_kml_parses_with_a_placemark_per_drone(exported: tuple[Path, dict[str, l
         _check_points([(lat, lon, alt) for lon, lat, alt in points], cells, f"kml {drone}")
 
 
-def _reader(stream: object, lines: queue.Queue[str]) -> None:
-    # The test closes the pipe when it ends, possibly while this thread is between reads.
-    try:
-        for line in stream:  # type: ignore[attr-defined]
-            lines.put(line)
-    except ValueError:
-        pass
-
-
 @pytest.mark.sitl
 @pytest.mark.slow
 def test_mavproxy_wp_load_uploads_the_route_to_the_emulator(
@@ -154,7 +145,7 @@ def test_mavproxy_wp_load_uploads_the_route_to_the_emulator(
              f"--master=udpout:127.0.0.1:{base}", "--default-modules=param,wp,mode,cmdlong"],
             cwd=workdir, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         lines: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=_reader, args=(mavproxy.stdout, lines), daemon=True).start()
+        threading.Thread(target=read_mavproxy_lines, args=(mavproxy.stdout, lines), daemon=True).start()
         seen: list[str] = []
 
         def until(pred: Callable[[str], bool], timeout_s: float) -> bool:
