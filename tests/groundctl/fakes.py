@@ -1,4 +1,5 @@
-"""Scripted fake vehicles for the ground-station tests: MAVLink peers over the in-memory transport or UDP."""
+"""Scripted fake vehicles for the ground-station tests (MAVLink peers over the in-memory transport or UDP) and a
+wall clock they set by hand."""
 
 from __future__ import annotations
 
@@ -14,6 +15,16 @@ from groundctl.link import VehicleLink
 from groundctl.transport import MemoryPeer, MemoryTransport
 
 M = mavlink2
+
+
+class FakeClock:
+    """A wall clock standing at ``now`` (seconds) until a test moves it."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
 
 
 @dataclass

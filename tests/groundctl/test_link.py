@@ -19,7 +19,7 @@ from groundctl.fleet_links import FleetLatency
 from groundctl.link import VehicleLink
 from groundctl.tlog import TlogWriter
 from groundctl.transport import MemoryPeer, MemoryTransport
-from tests.groundctl.fakes import FakeVehicle, memory_link, start_udp_vehicle
+from tests.groundctl.fakes import FakeClock, FakeVehicle, memory_link, start_udp_vehicle
 
 
 def run(coro: Coroutine[Any, Any, Any], timeout_s: float = 10.0) -> Any:
@@ -27,14 +27,6 @@ def run(coro: Coroutine[Any, Any, Any], timeout_s: float = 10.0) -> Any:
         async with asyncio.timeout(timeout_s):
             return await coro
     return asyncio.run(guarded())
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 async def settle() -> None:

@@ -10,16 +10,9 @@ import pytest
 from groundctl.controller import FleetController
 from groundctl.missionclock import TelemetryClock
 from planner.missionfile.loader import load_mission
+from tests.groundctl.fakes import FakeClock
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def test_a_pass_that_processes_a_burst_counts_each_steps_lag(tmp_path: Path) -> None:

@@ -5,14 +5,7 @@ from __future__ import annotations
 import pytest
 
 from groundctl.missionclock import MissionClockError, TelemetryClock, WallClock
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
+from tests.groundctl.fakes import FakeClock
 
 
 def test_telemetry_clock_steps_from_boot_ms_and_t0() -> None:
