@@ -317,8 +317,8 @@ def clear_search_caches() -> None:
 
     ctg.clear()
     clear_goal_caches()
-    heuristic._GRAPHS.clear()  # noqa: SLF001  # the relaxed graphs, by content
-    tables._STATICS.clear()  # noqa: SLF001  # the outcome arrays, by content
+    heuristic.clear_relaxed_graphs()
+    tables.clear_static_parts()
     _UNTABLED.clear()
 
 
@@ -376,6 +376,7 @@ def _search(world: World, query: RouteQuery, reservations: Reservations | None, 
     hbox, hoff = (hstar[0].box, hstar[1]) if hstar is not None else ((0, 0, 0, 0, 0, 0), 0)
     gx, gy, gz = query.goal
     _, ny, nz = world.size
+    # The kernel's integer parameters, in the order of kernel.P_GOAL ... P_KZ.
     ip = np.array([(gx * ny + gy) * nz + gz, gx, gy, gz, start_step, last_change, fold,
                    0 if limit_step is None else limit_step, limit_step is not None, query.objective == "fuel",
                    exact, fuel_aware, _budget(), CHECK_REACH_AFTER, steps.base, flat is not None, len(tables.cells),

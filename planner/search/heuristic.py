@@ -515,6 +515,11 @@ def via_array(world: World, goal: Cell, from_step: int) -> array[float]:
     return found
 
 
+def clear_relaxed_graphs() -> None:
+    """Forget every cached relaxed graph (benchmarks that plan a world again from cold caches)."""
+    _GRAPHS.clear()
+
+
 def clear_goal_tables() -> None:
     """Forget every cached full goal table and station array (the paused ones are
     `planner.search.goal_table.clear_goal_caches`'s; the relaxed graphs are kept)."""

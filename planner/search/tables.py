@@ -148,6 +148,12 @@ _PATCH_MAX_CHANGED = 256
 """A pair is derived from a cached one when at most this many cells differ (open flag or wind)."""
 
 
+def clear_static_parts() -> None:
+    """Forget every grid's static part and the outcome arrays it keeps (benchmarks that plan a world again from
+    cold caches)."""
+    _STATICS.clear()
+
+
 def world_tables(world: World) -> Tables:
     found = _TABLES.get(world)
     if found is None:
